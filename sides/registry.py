@@ -53,3 +53,14 @@ def site_class(role: str, variant: str) -> type[Participant]:
         )
     module_name, _, class_name = table[variant].partition(":")
     return getattr(importlib.import_module(module_name), class_name)
+
+
+def variant_for(role: str, scenario: object) -> str:
+    """The variant that plays ``role`` in ``scenario`` (``master.device``, ``slave.robot``)."""
+    if role == "master":
+        return str(scenario.master.device)  # type: ignore[attr-defined]
+    if role == "slave":
+        return str(scenario.slave.robot)  # type: ignore[attr-defined]
+    if role == "network":
+        return "link"
+    raise KeyError(f"unknown site role {role!r}; roles are {', '.join(ROLES)}")

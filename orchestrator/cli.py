@@ -1,0 +1,275 @@
+"""The ``telewalk`` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import uuid
+from pathlib import Path
+
+from sides.registry import ROLES
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+DESCRIPTION = """\
+telewalk — a distributed co-simulation of intercontinental bilateral
+tele-cooperation with a walking humanoid (the Munich–Tsukuba experiment).
+
+A run is four processes talking over Zenoh: the master site (operator and
+haptic interface), the slave site (the robot), the network (the emulated
+link) and the orchestrator (`telewalk run`), which starts the others
+locally unless told they run elsewhere.
+"""
+
+EPILOG = """\
+examples:
+  telewalk validate scenarios/examples/bilateral-1dof.yaml
+  telewalk run scenarios/examples/bilateral-1dof.yaml --out runs/b1
+  telewalk run scenarios/examples/bilateral-1dof.yaml --seed 7 --mode realtime
+  telewalk report runs/b1/run.mcap
+
+two machines (the slave site in Tsukuba, the rest in Munich):
+  tsukuba$ telewalk site slave --run-id exp1 --listen tcp/0.0.0.0:7447 \\
+               --connect tcp/munich.example.org:7447
+  munich$  telewalk run scenario.yaml --run-id exp1 --attach slave \\
+               --listen tcp/0.0.0.0:7447
+
+exit codes: 0 the run completed, 1 it ran but failed (a lost site, a fall),
+2 bad input (the message names the field).
+"""
+
+
+def _add_bus_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("bus (Zenoh)")
+    g.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)",
+    )
+    g.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="endpoint of a peer to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)",
+    )
+    g.add_argument(
+        "--bus-config",
+        type=Path,
+        metavar="FILE",
+        help="a Zenoh JSON5 config file (TLS, access control); the flags above override it",
+    )
+    g.add_argument(
+        "--multicast-scouting",
+        action="store_true",
+        help="also find peers by UDP multicast on the local network (off by default)",
+    )
+
+
+def _bus(args: argparse.Namespace) -> object:
+    from sides.bus.session import BusConfig
+
+    return BusConfig(
+        listen=args.listen,
+        connect=args.connect,
+        config_file=args.bus_config,
+        multicast_scouting=args.multicast_scouting,
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``telewalk`` command."""
+    parser = argparse.ArgumentParser(
+        prog="telewalk",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--log-level", default="INFO", help="DEBUG, INFO, WARNING or ERROR")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "run",
+        help="run a scenario: launch (or attach) the sites, record, report",
+        description="Run a YAML scenario and write DIR/run.mcap, metrics.json, tracking.png.",
+    )
+    p.add_argument("scenario", type=Path, help="the scenario file (YAML)")
+    p.add_argument("--out", type=Path, help="output folder (default: runs/<scenario name>)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), help="override the scenario's mode")
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument(
+        "--attach",
+        action="append",
+        default=[],
+        choices=ROLES,
+        metavar="ROLE",
+        help="do not start this site: wait for one already running (repeatable)",
+    )
+    p.add_argument(
+        "--run-id",
+        help="the run's id (default: the scenario name, plus a random "
+        "suffix when every site is local)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--step-timeout-s",
+        type=float,
+        default=30.0,
+        help="fail the run if one lockstep step takes longer (wall time)",
+    )
+    _add_bus_flags(p)
+
+    p = sub.add_parser(
+        "site",
+        help="run one site process (the orchestrator does this for local runs)",
+        description="Run one site; it fetches the scenario from the orchestrator of --run-id.",
+    )
+    p.add_argument("role", choices=ROLES, help="which site: " + ", ".join(ROLES))
+    p.add_argument("--run-id", required=True, help="the id of the run to join")
+    p.add_argument(
+        "--config-timeout-s",
+        type=float,
+        default=60.0,
+        help="how long to wait for the orchestrator's scenario",
+    )
+    _add_bus_flags(p)
+
+    p = sub.add_parser(
+        "validate",
+        help="check scenario files against the schema",
+        description="Validate scenario files; exit 2 naming each bad field.",
+    )
+    p.add_argument("files", type=Path, nargs="+", help="scenario files")
+
+    p = sub.add_parser("report", help="metrics.json and tracking.png from a recording")
+    p.add_argument("recording", type=Path, help="a run.mcap")
+    p.add_argument("--out", type=Path, help="output folder (default: beside the recording)")
+
+    p = sub.add_parser("schema", help="print the JSON Schema of the scenario format")
+    p.add_argument("--write", type=Path, metavar="PATH", help="write it to PATH instead")
+    return parser
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from orchestrator.scenario import ScenarioError, load_scenario
+
+    code = EXIT_OK
+    for path in args.files:
+        try:
+            sc = load_scenario(path)
+        except ScenarioError as exc:
+            print(f"{path}: invalid\n{exc}", file=sys.stderr)
+            code = EXIT_BAD_INPUT
+            continue
+        print(f"{path}: ok ({sc.name}, {sc.duration_s:g} s, {sc.mode}, {sc.n_steps} steps)")
+    return code
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from orchestrator.run import RunOptions, run_scenario
+    from orchestrator.scenario import ScenarioError, load_scenario_text
+
+    try:
+        scenario, text = load_scenario_text(args.scenario)
+        scenario = scenario.with_overrides(mode=args.mode, seed=args.seed)
+    except ScenarioError as exc:
+        print(f"{args.scenario}: invalid\n{exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    attach = tuple(args.attach) + tuple(r for r in ROLES if getattr(scenario.launch, r) == "attach")
+    run_id = args.run_id
+    if run_id is None:
+        run_id = scenario.name if attach else f"{scenario.name}-{uuid.uuid4().hex[:8]}"
+    try:
+        from sides.bus.keys import check_run_id
+
+        check_run_id(run_id)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = args.out or Path("runs") / scenario.name
+    overrides = {k: str(v) for k, v in (("mode", args.mode), ("seed", args.seed)) if v is not None}
+    opts = RunOptions(
+        scenario=scenario,
+        scenario_text=text,
+        out_dir=out,
+        attach=attach,
+        bus=_bus(args),  # type: ignore[arg-type]
+        run_id=run_id,
+        progress=not args.no_progress,
+        log_level=args.log_level,
+        step_timeout_s=args.step_timeout_s,
+        extra_metadata={"overrides": overrides} if overrides else {},
+    )
+    return run_scenario(opts)
+
+
+def _cmd_site(args: argparse.Namespace) -> int:
+    from sides.logs import setup_logging
+    from sides.runtime import Runtime
+
+    stamp = setup_logging(args.role, args.log_level)
+    return Runtime(
+        args.role,
+        _bus(args),
+        args.run_id,  # type: ignore[arg-type]
+        stamp=stamp,
+        config_timeout_s=args.config_timeout_s,
+    ).run()
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from orchestrator.report import write_outputs
+
+    if not args.recording.is_file():
+        print(f"{args.recording}: no such recording", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        metrics = write_outputs(args.recording, args.out or args.recording.parent)
+    except Exception as exc:  # noqa: BLE001 - a broken file is bad input, not a crash
+        print(f"{args.recording}: cannot be read as a telewalk recording: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(json.dumps(metrics, indent=2))
+    return EXIT_OK
+
+
+def _cmd_schema(args: argparse.Namespace) -> int:
+    from orchestrator.scenario import scenario_json_schema
+
+    text = json.dumps(scenario_json_schema(), indent=2) + "\n"
+    if args.write:
+        args.write.write_text(text)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+COMMANDS = {
+    "run": _cmd_run,
+    "site": _cmd_site,
+    "validate": _cmd_validate,
+    "report": _cmd_report,
+    "schema": _cmd_schema,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``telewalk`` command; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command != "site":
+        from sides.logs import setup_logging
+
+        setup_logging("orchestrator", args.log_level)
+    try:
+        return COMMANDS[args.command](args)
+    except KeyboardInterrupt:
+        logging.getLogger(__name__).warning("interrupted")
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

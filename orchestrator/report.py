@@ -1,0 +1,193 @@
+"""Metrics and plots of a run, computed from its recording alone (DESIGN.md §4).
+
+``telewalk report RUN.mcap`` and the end of ``telewalk run`` both call
+:func:`write_outputs`, so a report can be made again from any recording.
+
+Every key of the contract is present; a key whose part does not exist in
+the run (no walking robot, no Stack of Tasks yet) is ``null``, never made up.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.reader import make_reader
+
+from sides.bus import keys
+from sides.bus.messages import Batch, Decoder, LinkStats, SlaveOut, Telemetry
+
+NS_PER_S = 1_000_000_000
+NS_PER_MS = 1_000_000
+
+#: The keys of metrics.json (DESIGN.md §4), in the order they are written.
+METRIC_KEYS: tuple[str, ...] = (
+    "sim_time_s",
+    "wall_time_s",
+    "realtime_factor",
+    "fell",
+    "ee_tracking_rms_m",
+    "body_deviation_rms_m",
+    "steps_taken",
+    "walk_distance_m",
+    "zmp_margin_min_m",
+    "loss_measured",
+    "rtt_measured_ms",
+    "sot_solve_ms_p99",
+    "pg_solve_ms_p99",
+)
+#: Telemetry signal names the report reads (each site publishes them in its world frame).
+HAND_RIGHT = "hand_right_position"
+BODY = "body_position"
+#: Link keys whose loss is the measured loss of the link (control traffic, not camera frames).
+CONTROL_LINK_KEYS = (keys.MASTER_OUT, keys.SLAVE_OUT)
+MASTER_COLOR = "black"
+ROBOT_COLOR = "0.55"
+
+
+@dataclass
+class RunData:
+    """What the report needs from a recording."""
+
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: site -> signal -> list of (t_ns, value)
+    telemetry: dict[str, dict[str, list[tuple[int, Any]]]] = field(
+        default_factory=lambda: defaultdict(lambda: defaultdict(list))
+    )
+    link_stats: LinkStats | None = None
+    #: round trips seen by the master: arrival of slave/out minus the master sample it answers
+    round_trips_ns: list[int] = field(default_factory=list)
+    last_t_ns: int = 0
+
+
+def read_run(mcap_path: Path) -> RunData:
+    """Read the parts of a recording the report uses."""
+    data = RunData()
+    decoder = Decoder()
+    with mcap_path.open("rb") as fh:
+        reader = make_reader(fh)
+        for record in reader.iter_metadata():
+            data.metadata[record.name] = dict(record.metadata)
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            topic = channel.topic
+            data.last_t_ns = max(data.last_t_ns, message.log_time)
+            if topic.endswith("/telemetry"):
+                msg = decoder.decode(topic, message.data)
+                if isinstance(msg, Telemetry):
+                    for name, value in msg.values.items():
+                        data.telemetry[msg.site][name].append((msg.t_ns, value))
+            elif topic == keys.NETWORK_STATS:
+                msg = decoder.decode(topic, message.data)
+                if isinstance(msg, LinkStats):
+                    data.link_stats = msg
+            elif topic == keys.to_site("master"):
+                msg = decoder.decode(topic, message.data)
+                if isinstance(msg, Batch):
+                    for item in msg.items:
+                        if item.key != keys.SLAVE_OUT:
+                            continue
+                        inner = decoder.decode(item.key, item.payload)
+                        if isinstance(inner, SlaveOut) and inner.master_t_ns >= 0:
+                            data.round_trips_ns.append(item.due_ns - inner.master_t_ns)
+    return data
+
+
+def _series(data: RunData, site: str, name: str) -> dict[int, np.ndarray]:
+    return {t: np.asarray(v, dtype=float) for t, v in data.telemetry.get(site, {}).get(name, [])}
+
+
+def _rms_at_same_time(
+    a: dict[int, np.ndarray], b: dict[int, np.ndarray], dims: slice
+) -> float | None:
+    common = sorted(set(a) & set(b))
+    if not common:
+        return None
+    err = [np.linalg.norm(a[t][dims] - b[t][dims]) for t in common]
+    return float(math.sqrt(float(np.mean(np.square(err)))))
+
+
+def _float(meta: dict[str, str], key: str) -> float | None:
+    try:
+        return float(meta[key])
+    except (KeyError, ValueError):
+        return None
+
+
+def compute_metrics(data: RunData) -> dict[str, Any]:
+    """The metrics of DESIGN.md §4 from what the recording holds."""
+    outcome = data.metadata.get("outcome", {})
+    sim_s = _float(outcome, "sim_time_s")
+    if sim_s is None:
+        sim_s = data.last_t_ns / NS_PER_S
+    wall_s = _float(outcome, "wall_time_s")
+    metrics: dict[str, Any] = dict.fromkeys(METRIC_KEYS)
+    metrics["sim_time_s"] = sim_s
+    metrics["wall_time_s"] = wall_s
+    metrics["realtime_factor"] = sim_s / wall_s if wall_s else None
+    metrics["ee_tracking_rms_m"] = _rms_at_same_time(
+        _series(data, "master", HAND_RIGHT), _series(data, "slave", HAND_RIGHT), slice(0, 3)
+    )
+    metrics["body_deviation_rms_m"] = _rms_at_same_time(
+        _series(data, "master", BODY), _series(data, "slave", BODY), slice(0, 2)
+    )
+    if data.link_stats is not None:
+        control = [e for e in data.link_stats.links if e.key in CONTROL_LINK_KEYS]
+        sent = sum(e.sent for e in control)
+        metrics["loss_measured"] = sum(e.lost for e in control) / sent if sent else None
+    if data.round_trips_ns:
+        metrics["rtt_measured_ms"] = float(np.median(data.round_trips_ns)) / NS_PER_MS
+    metrics["outcome"] = outcome.get("outcome")
+    if outcome.get("failure"):
+        metrics["failure"] = outcome["failure"]
+    try:
+        metrics["rejected_messages"] = json.loads(outcome.get("rejected_messages", "{}"))
+    except ValueError:
+        metrics["rejected_messages"] = None
+    return metrics
+
+
+def plot_tracking(data: RunData, path: Path) -> None:
+    """The paper's Fig. 6/7: x of body (dashed), right hand (solid); master black, robot grey."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    drawn = False
+    for site, color, who in (("master", MASTER_COLOR, "operator"), ("slave", ROBOT_COLOR, "robot")):
+        for name, style, what in ((HAND_RIGHT, "-", "right hand"), (BODY, "--", "body")):
+            series = data.telemetry.get(site, {}).get(name, [])
+            if not series:
+                continue
+            t = np.array([s[0] for s in series], dtype=float) / NS_PER_S
+            x = np.array([s[1][0] for s in series], dtype=float)
+            ax.plot(t, x, style, color=color, label=f"{who} {what}")
+            drawn = True
+    ax.set_xlabel("time in s")
+    ax.set_ylabel("position x in m")
+    name = data.metadata.get("scenario", {}).get("name", "")
+    ax.set_title(f"Position tracking of body and end-effectors — {name}")
+    if drawn:
+        ax.legend(loc="best")
+    else:
+        ax.text(0.5, 0.5, "no position telemetry recorded", ha="center", transform=ax.transAxes)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_outputs(mcap_path: Path, out_dir: Path) -> dict[str, Any]:
+    """Write ``metrics.json`` and ``tracking.png`` for a recording; returns the metrics."""
+    data = read_run(mcap_path)
+    metrics = compute_metrics(data)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    plot_tracking(data, out_dir / "tracking.png")
+    return metrics

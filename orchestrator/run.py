@@ -1,0 +1,455 @@
+"""``telewalk run``: one scenario, from launch to report (DESIGN.md §2–§4).
+
+The orchestrator joins the bus, serves the scenario on ``config``, starts the
+local sites (or waits for attached ones' liveliness tokens), drives simulated
+time — lockstep grants, or the realtime start epoch — fires the scenario's
+events, records every topic, watches liveliness, and writes ``run.mcap``,
+``metrics.json`` and ``tracking.png``.
+
+Exit codes (DESIGN.md §4): 0 the run completed, 1 it ran but failed (a lost
+site, a step that never completed, an interruption, a fall), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import signal
+import threading
+import time
+import uuid
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from orchestrator.launch import SiteProcess, launch_local
+from orchestrator.lockstep import Recorded, StepCollector
+from orchestrator.progress import RunProgress
+from orchestrator.recorder import Recorder, package_versions
+from orchestrator.report import write_outputs
+from orchestrator.scenario import Scenario
+from sides.bus import keys
+from sides.bus.messages import Decoder, Event, EventBody, Grant, Message, Timing
+from sides.bus.session import BusConfig, free_tcp_port, open_session
+from sides.registry import ROLES
+from sides.runtime import START_PHASE
+
+log = logging.getLogger(__name__)
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+#: Suffixes the orchestrator publishes itself (it records them directly, not from the bus).
+OWN_KEYS = (keys.GRANT, keys.EVENTS, keys.CONFIG)
+NS_PER_S = 1_000_000_000
+
+
+@dataclass
+class RunOptions:
+    """How to run a scenario; the CLI fills it from its flags."""
+
+    scenario: Scenario
+    scenario_text: str
+    out_dir: Path
+    attach: tuple[str, ...] = ()
+    bus: BusConfig | None = None
+    run_id: str | None = None
+    progress: bool = True
+    log_level: str = "INFO"
+    #: A step that does not complete within this wall time fails the run.
+    step_timeout_s: float = 30.0
+    #: How long to wait for every site's liveliness token at the start.
+    start_timeout_s: float = 60.0
+    #: How long local sites get to exit after the end or an abort.
+    stop_timeout_s: float = 10.0
+    #: Lead time between announcing a realtime start and the start itself.
+    realtime_lead_s: float = 0.5
+    extra_metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+
+
+class RunFailedError(RuntimeError):
+    """The run cannot go on; the message names the site or step and why."""
+
+
+class Orchestrator:
+    """One run of one scenario. Use :meth:`run`."""
+
+    def __init__(self, opts: RunOptions) -> None:
+        self.opts = opts
+        self.scenario = opts.scenario
+        self.run_id = opts.run_id or f"{self.scenario.name}-{uuid.uuid4().hex[:8]}"
+        self.space = keys.KeySpace(self.run_id)
+        self.decoder = Decoder()
+        self.queue: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
+        self.sites: dict[str, SiteProcess] = {}
+        self.alive: set[str] = set()
+        self.recorder: Recorder | None = None
+        self.collector = StepCollector(ROLES)
+        self.session: zenoh.Session | None = None
+        self._event_seq = 0
+        self._sim_ns = 0
+        self._interrupted: str | None = None
+        self.rejected_by_sites: Counter[str] = Counter()
+
+    # -- bus --------------------------------------------------------------------------------------
+
+    def _bus_config(self) -> BusConfig:
+        if self.opts.bus is not None and (self.opts.bus.listen or self.opts.bus.config_file):
+            return self.opts.bus
+        base = self.opts.bus or BusConfig()
+        port = free_tcp_port()
+        return base.model_copy(update={"listen": [f"tcp/127.0.0.1:{port}"]})
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self.queue.put(("sample", str(sample.key_expr), sample.payload.to_bytes()))
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        tag = "up" if sample.kind == zenoh.SampleKind.PUT else "down"
+        self.queue.put((tag, str(sample.key_expr), b""))
+
+    def _serve_config(self, queryable: zenoh.Queryable, stop: threading.Event) -> None:
+        doc = json.dumps(
+            {
+                "run_id": self.run_id,
+                "scenario": self.scenario.to_data(),
+                "scenario_text": self.opts.scenario_text,
+            }
+        )
+        while not stop.is_set():
+            query = queryable.try_recv()
+            if query is None:
+                time.sleep(0.01)
+                continue
+            query.reply(self.space.key(keys.CONFIG), doc)
+
+    def _publish(self, suffix: str, msg: Message) -> None:
+        assert self.session is not None
+        data = msg.encode()
+        self.session.put(
+            self.space.key(suffix),
+            data,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.REAL_TIME,
+            express=True,
+        )
+        return None
+
+    def _record_own(self, suffix: str, msg: Message) -> tuple[str, Message, bytes]:
+        return (suffix, msg, msg.encode())
+
+    def _event(self, t_ns: int, body: EventBody) -> Event:
+        ev = Event(t_ns=t_ns, seq=self._event_seq, event=body)
+        self._event_seq += 1
+        return ev
+
+    # -- the run ----------------------------------------------------------------------------------
+
+    def run(self) -> int:
+        """Run the scenario; returns the exit code."""
+        out = self.opts.out_dir
+        out.mkdir(parents=True, exist_ok=True)
+        bus = self._bus_config()
+        self.recorder = Recorder(out / "run.mcap", self._metadata(bus))
+        wall_start = time.perf_counter()
+        outcome, failure = "completed", ""
+        stop_serving = threading.Event()
+        previous = self._install_signal_handlers()
+        try:
+            self.session = session = open_session(bus)
+            queryable = session.declare_queryable(self.space.key(keys.CONFIG))
+            server = threading.Thread(
+                target=self._serve_config, args=(queryable, stop_serving), daemon=True
+            )
+            server.start()
+            token = session.liveliness().declare_token(self.space.key(keys.alive("orchestrator")))
+            sub = session.declare_subscriber(self.space.everything, self._on_sample)
+            live = session.liveliness().declare_subscriber(
+                self.space.key(keys.alive("*")), self._on_liveliness, history=True
+            )
+            try:
+                self._start_sites(bus)
+                self._wait_for_sites()
+                wall_start = time.perf_counter()
+                if self.scenario.mode == "lockstep":
+                    self._lockstep()
+                else:
+                    self._realtime()
+                self._finish("end", "the run completed")
+            except RunFailedError as exc:
+                outcome, failure = "failed", str(exc)
+                log.error("%s", exc)
+                self._finish("abort", failure)
+            finally:
+                sub.undeclare()
+                live.undeclare()
+                token.undeclare()
+                stop_serving.set()
+                server.join(timeout=1.0)
+                queryable.undeclare()
+        finally:
+            self._restore_signal_handlers(previous)
+            wall_s = time.perf_counter() - wall_start
+            self._stop_sites()
+            if self.session is not None:
+                self.session.close()
+            self.recorder.add_metadata(
+                "outcome",
+                {
+                    "outcome": outcome,
+                    "failure": failure,
+                    "sim_time_s": repr(self._sim_ns / NS_PER_S),
+                    "wall_time_s": repr(wall_s),
+                    "rejected_messages": json.dumps(self._rejected()),
+                    "unaccounted_messages": str(self.collector.unaccounted()),
+                },
+            )
+            self.recorder.close()
+        metrics = write_outputs(out / "run.mcap", out)
+        fell = metrics.get("fell") is True
+        if outcome == "completed" and not fell:
+            log.info("run %s completed: %s", self.run_id, _summary(metrics))
+            return EXIT_OK
+        if fell:
+            log.error("the robot fell")
+        return EXIT_FAILED
+
+    def _metadata(self, bus: BusConfig) -> dict[str, dict[str, str]]:
+        meta = {
+            "scenario": {
+                "name": self.scenario.name,
+                "text": self.opts.scenario_text,
+                "effective": json.dumps(self.scenario.to_data(), sort_keys=True),
+            },
+            "run": {
+                "run_id": self.run_id,
+                "seed": str(self.scenario.seed),
+                "mode": self.scenario.mode,
+                "step_ms": str(self.scenario.step_ms),
+                "attached": ",".join(self.opts.attach),
+            },
+            "versions": package_versions(),
+        }
+        meta.update(self.opts.extra_metadata)
+        return meta
+
+    def _rejected(self) -> dict[str, int]:
+        total = Counter(self.decoder.rejected)
+        total.update(self.collector.refused)
+        total.update({f"at {k}": v for k, v in self.rejected_by_sites.items()})
+        return dict(sorted(total.items()))
+
+    # -- signals ----------------------------------------------------------------------------------
+
+    def _install_signal_handlers(self) -> dict[int, Any]:
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        previous = {}
+
+        def handler(signum: int, _frame: object) -> None:
+            self._interrupted = f"interrupted by {signal.Signals(signum).name}"
+            self.queue.put(("interrupt", "", b""))
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, handler)
+        return previous
+
+    @staticmethod
+    def _restore_signal_handlers(previous: dict[int, Any]) -> None:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+    # -- sites ------------------------------------------------------------------------------------
+
+    def _start_sites(self, bus: BusConfig) -> None:
+        connect = [e.replace("0.0.0.0", "127.0.0.1") for e in bus.listen]
+        for role in ROLES:
+            if role in self.opts.attach or getattr(self.scenario.launch, role) == "attach":
+                self.sites[role] = SiteProcess(role, None, None)
+                log.info("waiting for the %s site to attach (run id %s)", role, self.run_id)
+            else:
+                self.sites[role] = launch_local(
+                    role, self.run_id, connect, self.opts.out_dir / "logs", self.opts.log_level
+                )
+
+    def _wait_for_sites(self) -> None:
+        deadline = time.monotonic() + self.opts.start_timeout_s
+        while not all(role in self.alive for role in ROLES):
+            if time.monotonic() > deadline:
+                missing = [r for r in ROLES if r not in self.alive]
+                raise RunFailedError(
+                    f"site(s) {', '.join(missing)} did not come up within "
+                    f"{self.opts.start_timeout_s:.0f} s (run id {self.run_id})"
+                )
+            self._poll(timeout_s=0.05, started=False)
+        log.info("all sites are up: %s", ", ".join(ROLES))
+
+    def _check_processes(self) -> None:
+        for role, site in self.sites.items():
+            code = site.exit_code()
+            if code is not None:
+                raise RunFailedError(
+                    f"the {role} site exited with code {code}"
+                    + (f"; its log ends with:\n{site.log_tail()}" if site.log_tail() else "")
+                )
+
+    def _poll(self, timeout_s: float, started: bool = True) -> Message | None:
+        """Handle one item from the bus queue; returns a valid site message if it was one."""
+        try:
+            tag, key, payload = self.queue.get(timeout=timeout_s)
+        except queue.Empty:
+            self._check_processes()
+            return None
+        if tag == "interrupt":
+            raise RunFailedError(self._interrupted or "interrupted")
+        if tag in ("up", "down"):
+            role = key.rsplit("/", 1)[-1]
+            if tag == "up":
+                self.alive.add(role)
+            elif role in self.alive:
+                self.alive.discard(role)
+                if role in ROLES:
+                    raise RunFailedError(
+                        f"the {role} site disappeared (its liveliness token is gone)"
+                    )
+            return None
+        suffix = self.space.suffix(key)
+        if suffix is None or suffix in OWN_KEYS:
+            return None
+        msg = self.decoder.decode(suffix, payload)
+        if msg is None:
+            return None
+        if self.scenario.mode == "lockstep":
+            self.collector.add(suffix, msg, payload)
+        elif self.recorder is not None:
+            self.recorder.write(suffix, msg, payload)
+        if suffix.endswith("/timing"):
+            for k, v in msg.rejected.items():  # type: ignore[attr-defined]
+                self.rejected_by_sites[f"{suffix.split('/')[0]}:{k}"] = v
+        return msg
+
+    def _stop_sites(self) -> None:
+        for site in self.sites.values():
+            site.stop(self.opts.stop_timeout_s)
+
+    def _finish(self, kind: str, reason: str) -> None:
+        """Tell every site that the run ended (``end``) or must stop safely (``abort``)."""
+        if self.session is None:
+            return
+        ev = self._event(self._sim_ns, EventBody(kind=kind, reason=reason))  # type: ignore[arg-type]
+        self._publish(keys.EVENTS, ev)
+        assert self.recorder is not None
+        self.recorder.write(*self._record_own(keys.EVENTS, ev))
+
+    # -- lockstep ---------------------------------------------------------------------------------
+
+    def _lockstep(self) -> None:
+        """The master algorithm of DESIGN.md §2, step by step."""
+        sc = self.scenario
+        h = sc.step_ns
+        previous: tuple[int, list[Recorded], float] | None = None
+        with RunProgress(sc.duration_s, enabled=self.opts.progress) as progress:
+            for k in range(sc.n_steps):
+                t = k * h
+                granted_at = time.perf_counter()
+                own = self._grant(k, t, h)
+                if previous is not None:
+                    # Step k-1 is written while the sites work on step k: off the critical path.
+                    self._write_step(*previous)
+                deadline = time.monotonic() + self.opts.step_timeout_s
+                while not self.collector.complete(k):
+                    if time.monotonic() > deadline:
+                        raise RunFailedError(
+                            f"step {k} (t = {t / NS_PER_S:.3f} s) did not complete within "
+                            f"{self.opts.step_timeout_s:.0f} s; waiting for "
+                            + "; ".join(self.collector.missing(k))
+                        )
+                    self._poll(timeout_s=0.05)
+                previous = (k, own + self.collector.take(k), time.perf_counter() - granted_at)
+                self._sim_ns = t + h
+                progress.update(self._sim_ns / NS_PER_S)
+            if previous is not None:
+                self._write_step(*previous)
+
+    def _grant(self, k: int, t: int, h: int) -> list[Recorded]:
+        """Publish grant k with the events of step k; returns them for the recording."""
+        events = [EventBody(kind="set", set=e.set) for e in self.scenario.events_in_step(k)]
+        grant = Grant(t_ns=t, seq=k, step=k, h_ns=h, events=events)
+        self._publish(keys.GRANT, grant)
+        own = [self._record_own(keys.GRANT, grant)]
+        for body in events:
+            ev = self._event(t, body)
+            self._publish(keys.EVENTS, ev)
+            own.append(self._record_own(keys.EVENTS, ev))
+            self.scenario = self.scenario.apply_set(body.set)
+            log.info("event: %s", body.set)
+        return own
+
+    def _write_step(self, k: int, records: list[Recorded], step_wall_s: float) -> None:
+        """Record a complete step, and the orchestrator's own timing of it."""
+        assert self.recorder is not None
+        began = time.perf_counter()
+        self.recorder.write_all(records)
+        timing = Timing(
+            t_ns=(k + 1) * self.scenario.step_ns,
+            seq=k,
+            site="orchestrator",
+            values={
+                "step_wall_ms": step_wall_s * 1e3,
+                "record_ms": (time.perf_counter() - began) * 1e3,
+            },
+        )
+        self.recorder.write(keys.timing("orchestrator"), timing, timing.encode())
+
+    # -- realtime ---------------------------------------------------------------------------------
+
+    def _realtime(self) -> None:
+        """Announce the start epoch, fire events by the wall clock, record what arrives."""
+        sc = self.scenario
+        assert self.recorder is not None
+        epoch = time.time_ns() + int(self.opts.realtime_lead_s * NS_PER_S)
+        start = self._event(
+            0, EventBody(kind="phase", reason=START_PHASE, set={"wall_epoch_ns": epoch})
+        )
+        self._publish(keys.EVENTS, start)
+        self.recorder.write(*self._record_own(keys.EVENTS, start))
+        pending = sorted(sc.events, key=lambda e: e.t)
+        with RunProgress(sc.duration_s, enabled=self.opts.progress) as progress:
+            while True:
+                sim = max(0, time.time_ns() - epoch)
+                while pending and pending[0].t_ns <= sim:
+                    body = EventBody(kind="set", set=pending.pop(0).set)
+                    ev = self._event(sim, body)
+                    self._publish(keys.EVENTS, ev)
+                    self.recorder.write(*self._record_own(keys.EVENTS, ev))
+                    self.scenario = self.scenario.apply_set(body.set)
+                if sim >= sc.duration_ns:
+                    self._sim_ns = sc.duration_ns
+                    break
+                self._sim_ns = sim
+                self._poll(timeout_s=0.01)
+                progress.update(sim / NS_PER_S)
+
+
+def _summary(metrics: dict[str, Any]) -> str:
+    names = (
+        "sim_time_s",
+        "realtime_factor",
+        "ee_tracking_rms_m",
+        "loss_measured",
+        "rtt_measured_ms",
+    )
+    parts = []
+    for k in names:
+        v = metrics.get(k)
+        parts.append(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}")
+    return ", ".join(parts)
+
+
+def run_scenario(opts: RunOptions) -> int:
+    """Run one scenario as ``opts`` says; returns the exit code of DESIGN.md §4."""
+    return Orchestrator(opts).run()

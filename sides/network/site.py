@@ -1,0 +1,228 @@
+"""The network site: the intercontinental link between the two sites (paper Sec. V-A).
+
+Every message a site sends to the other passes through here. Per direction
+and per key a :class:`~sides.network.link.PacketLink` decides whether the
+sample is sent (rate), when it is due (delay, jitter) or that it is lost
+(Gilbert–Elliott), and whether it is stale when it arrives (order policy).
+
+Lockstep (DESIGN.md §2, step 3): once the site holds every message the other
+sites published in step k (their *done* counts tell it), it runs the links up
+to the end of step k and publishes, per recipient, the delivery batch of step
+k + 1: every message due in [t + h, t + 2h), of any key, in order of due time.
+Realtime: every millisecond it delivers what is due, one message a batch.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import ClassVar
+
+from sides.bus import keys
+from sides.bus.messages import Batch, Delivery, LinkStats, LinkStatsEntry
+from sides.network.link import LinkParams, PacketLink, Transmission, link_seed
+from sides.runtime import Inbound, Participant, SiteContext
+
+NS_PER_MS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Route:
+    """Keys matching ``pattern`` travel in ``direction`` to ``recipient``."""
+
+    pattern: str
+    direction: str
+    recipient: str
+
+
+#: What crosses the link (DESIGN.md §2 key table). A new link key is one line here.
+ROUTES: tuple[Route, ...] = (
+    Route(keys.MASTER_OUT, "master_to_slave", "slave"),
+    Route(keys.SLAVE_OUT, "slave_to_master", "master"),
+    Route("slave/camera/*", "slave_to_master", "master"),
+)
+RECIPIENTS: tuple[str, ...] = ("master", "slave")
+
+
+@dataclass(frozen=True)
+class NetworkSiteConfig:
+    """Settings of the network site that are not link physics (those are in the scenario)."""
+
+    #: Period of the statistics published on ``network/stats``.
+    stats_period_ns: int = 1_000 * NS_PER_MS
+    #: Step of realtime mode: the resolution of delivery times.
+    realtime_step_ns: int = 1 * NS_PER_MS
+
+
+def route_of(suffix: str) -> Route | None:
+    """The route of a key suffix, or None when the key does not cross the link."""
+    for route in ROUTES:
+        if fnmatch.fnmatchcase(suffix, route.pattern):
+            return route
+    return None
+
+
+def link_params(scenario: object, direction: str, suffix: str) -> LinkParams:
+    """The link parameters of one direction and key, from the scenario's ``network`` section."""
+    net = scenario.network  # type: ignore[attr-defined]
+    d = getattr(net, direction)
+    return LinkParams(
+        rate_hz=float(net.rates_hz.get(suffix, net.rate_hz)),
+        delay_ms=float(d.delay_ms),
+        jitter_ms=float(d.jitter_ms),
+        loss=float(d.loss),
+        burst_length=float(d.burst_length),
+    )
+
+
+@dataclass(order=True, frozen=True, slots=True)
+class _Pending:
+    due_ns: int
+    key: str
+    seq: int
+    payload: str
+    tx: Transmission
+    link: tuple[str, str]
+
+
+class NetworkSite(Participant):
+    """The emulated link, as a participant of the co-simulation."""
+
+    role: ClassVar[str] = "network"
+    listens: ClassVar[tuple[str, ...]] = tuple(r.pattern for r in ROUTES)
+    waits_for: ClassVar[tuple[str, ...]] = RECIPIENTS
+    receives_batches: ClassVar[bool] = False
+    config: ClassVar[NetworkSiteConfig] = NetworkSiteConfig()
+    realtime_step_ns: ClassVar[int | None] = config.realtime_step_ns
+
+    def __init__(self, ctx: SiteContext) -> None:
+        super().__init__(ctx)
+        self.links: dict[tuple[str, str], PacketLink] = {}
+        self._payloads: dict[tuple[str, str], dict[int, str]] = defaultdict(dict)
+        self._pending: dict[str, list[_Pending]] = {r: [] for r in RECIPIENTS}
+        self._batch_seq = 0
+        self.late_deliveries = 0
+
+    # -- links ----------------------------------------------------------------------------------
+
+    def _link(self, direction: str, suffix: str) -> PacketLink:
+        link = self.links.get((direction, suffix))
+        if link is None:
+            scenario = self.ctx.scenario
+            link = PacketLink(
+                link_params(scenario, direction, suffix),
+                link_seed(scenario.seed, direction, suffix),
+            )
+            self.links[(direction, suffix)] = link
+        return link
+
+    def on_set(self, changes: dict[str, object]) -> None:
+        for (direction, suffix), link in self.links.items():
+            link.set_params(link_params(self.ctx.scenario, direction, suffix))
+
+    # -- stepping -------------------------------------------------------------------------------
+
+    def on_grant(self, step: int, t_ns: int, h_ns: int) -> None:
+        if step == 0 and self.ctx.scenario.mode == "lockstep":
+            for recipient in RECIPIENTS:  # nothing can be due in the first step
+                self._publish_batch(recipient, 0, t_ns, [])
+
+    def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
+        end_ns = t_ns + h_ns
+        for item in inbox:
+            route = route_of(item.key)
+            if route is None:
+                continue
+            link_id = (route.direction, item.key)
+            self._link(*link_id).offer(item.message.seq, item.message.t_ns)
+            self._payloads[link_id][item.message.seq] = item.payload.decode()
+        for link_id, link in self.links.items():
+            payloads = self._payloads[link_id]
+            recipient = route_of(link_id[1]).recipient  # type: ignore[union-attr]
+            for tx in link.advance(end_ns):
+                payload = payloads.pop(tx.seq, None)
+                for old in [s for s in payloads if s < tx.seq]:
+                    del payloads[old]  # thinned: older than a sample already sent
+                if tx.due_ns is not None and payload is not None:
+                    self._pending[recipient].append(
+                        _Pending(tx.due_ns, link_id[1], tx.seq, payload, tx, link_id)
+                    )
+        if self.ctx.scenario.mode == "lockstep":
+            self._deliver_lockstep(end_ns, h_ns)
+        else:
+            self._deliver_now(end_ns)
+        if end_ns % self.config.stats_period_ns == 0 or end_ns >= self.ctx.scenario.duration_ns:
+            self._publish_stats(end_ns)
+
+    def _deliver_lockstep(self, end_ns: int, h_ns: int) -> None:
+        """Batches of the next step: everything due in [end, end + h) (late ones too, counted)."""
+        horizon = end_ns + h_ns
+        step_next = end_ns // h_ns
+        for recipient in RECIPIENTS:
+            due, later = [], []
+            for p in self._pending[recipient]:
+                (due if p.due_ns < horizon else later).append(p)
+            self._pending[recipient] = later
+            items = []
+            for p in sorted(due):
+                if p.due_ns < end_ns:
+                    self.late_deliveries += 1
+                    self.ctx.log.warning(
+                        "%s seq %d due at %d ns delivered late (step starts %d ns)",
+                        p.key,
+                        p.seq,
+                        p.due_ns,
+                        end_ns,
+                    )
+                if self.links[p.link].accept(p.tx):
+                    items.append(Delivery(key=p.key, due_ns=p.due_ns, payload=p.payload))
+            self._publish_batch(recipient, step_next, end_ns, items)
+
+    def _deliver_now(self, end_ns: int) -> None:
+        """Realtime: each message due by now goes out at once, one message a batch."""
+        for recipient in RECIPIENTS:
+            due = sorted(p for p in self._pending[recipient] if p.due_ns <= end_ns)
+            if not due:
+                continue
+            self._pending[recipient] = [p for p in self._pending[recipient] if p.due_ns > end_ns]
+            for p in due:
+                if self.links[p.link].accept(p.tx):
+                    item = Delivery(key=p.key, due_ns=p.due_ns, payload=p.payload)
+                    self._publish_batch(recipient, end_ns // NS_PER_MS, end_ns, [item])
+
+    def _publish_batch(self, recipient: str, step: int, t_ns: int, items: list[Delivery]) -> None:
+        self.ctx.publish(keys.to_site(recipient), Batch, t_ns=t_ns, step=step, items=items)
+
+    def _publish_stats(self, t_ns: int) -> None:
+        entries = []
+        for (direction, suffix), link in sorted(self.links.items()):
+            s = link.stats()
+            entries.append(
+                LinkStatsEntry(
+                    direction=direction,  # type: ignore[arg-type]
+                    key=suffix,
+                    offered=s.offered,
+                    sent=s.sent,
+                    thinned=s.thinned,
+                    late=s.late,
+                    lost=s.lost,
+                    delivered=s.delivered,
+                    stale=s.stale,
+                    loss_bursts=s.loss_bursts,
+                    mean_burst_length=s.mean_burst_length,
+                    delay_mean_ms=s.delay_mean_ms,
+                    delay_std_ms=s.delay_std_ms,
+                    histogram_lo_ms=s.delay_histogram.lo_ms,
+                    histogram_bin_ms=s.delay_histogram.bin_ms,
+                    histogram=list(s.delay_histogram.counts),
+                )
+            )
+        self.ctx.publish(
+            keys.NETWORK_STATS,
+            LinkStats,
+            t_ns=t_ns,
+            links=entries,
+            late_deliveries=self.late_deliveries,
+        )

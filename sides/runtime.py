@@ -1,0 +1,562 @@
+"""The participant lifecycle every site shares (DESIGN.md §2).
+
+A site process is a :class:`Runtime` around one :class:`Participant`:
+
+1. join the bus, fetch the scenario from the orchestrator's ``config``
+   queryable (the same path whether the orchestrator launched the site or the
+   site was started by hand on another machine), declare ``alive/<site>``;
+2. **lockstep**: on grant k, wait for what step k needs (the network's
+   delivery batch k, or for the network the other sites' step-k output, known
+   complete from the counts in their *done* reports), let the participant
+   advance from t to t + h, publish what it produced, then report *done* with
+   the count of messages published per key;
+   **realtime**: pace the same steps to the wall clock from the start epoch
+   the orchestrator announces;
+3. stop cleanly on the ``end`` event, and in a safe state on ``abort``, on
+   SIGINT/SIGTERM or when the orchestrator's liveliness token disappears.
+
+Samples from Zenoh go through one queue: subscriber callbacks only enqueue
+bytes, they never block and never call back into Zenoh.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import json
+import logging
+import queue
+import signal
+import threading
+import time
+from abc import ABC, abstractmethod
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import zenoh
+
+from sides.bus import keys
+from sides.bus.messages import (
+    Batch,
+    Decoder,
+    Done,
+    Event,
+    EventBody,
+    Grant,
+    Message,
+    Telemetry,
+    Timing,
+)
+from sides.bus.session import BusConfig, open_session
+from sides.logs import SimTimeFilter
+
+log = logging.getLogger(__name__)
+
+#: Keys whose traffic is control traffic: real-time priority, express (no batching).
+CONTROL_KEYS: tuple[str, ...] = ("clock/*", "clock/done/*", "master/out", "slave/out", "net/to_*")
+#: How long a site waits for the orchestrator's scenario before it gives up.
+DEFAULT_CONFIG_TIMEOUT_S = 60.0
+#: Poll period of the main loop while it waits (bounds the reaction to a signal).
+POLL_S = 0.05
+#: Phase-event reason that starts a realtime run; ``set.wall_epoch_ns`` carries the epoch.
+START_PHASE = "start"
+NS_PER_S = 1_000_000_000
+
+
+class SiteError(RuntimeError):
+    """A site could not start or continue (the message says why)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Inbound:
+    """A message handed to a participant: where it came from, when it takes effect, what it is."""
+
+    key: str
+    due_ns: int
+    message: Message
+    payload: bytes
+
+
+class Outbox:
+    """Messages a participant publishes during a step; numbers them per key."""
+
+    def __init__(self) -> None:
+        self._seq: dict[str, int] = defaultdict(int)
+        self._pending: list[tuple[str, Message]] = []
+
+    def publish(self, suffix: str, cls: type[Message], **fields: Any) -> Message:
+        """Build a ``cls`` message with the next sequence number of ``suffix`` and queue it."""
+        msg = cls(seq=self._seq[suffix], **fields)
+        self._seq[suffix] += 1
+        self._pending.append((suffix, msg))
+        return msg
+
+    def take(self) -> list[tuple[str, Message]]:
+        """The queued messages, in publication order; empties the queue."""
+        out, self._pending = self._pending, []
+        return out
+
+
+@dataclass
+class SiteContext:
+    """What a participant may use of its process: scenario, outbox, logger, timing values."""
+
+    role: str
+    scenario: Any
+    outbox: Outbox
+    log: logging.Logger
+    #: Wall-clock measurements of the current step, published on ``<site>/timing``.
+    timing: dict[str, float] = field(default_factory=dict)
+
+    def publish(self, suffix: str, cls: type[Message], **fields: Any) -> Message:
+        """Publish a message at the end of the current step (see :meth:`Outbox.publish`)."""
+        return self.outbox.publish(suffix, cls, **fields)
+
+    def telemetry(self, t_ns: int, values: dict[str, float | list[float]]) -> None:
+        """Publish named internal signals sampled at ``t_ns`` on ``<site>/telemetry``."""
+        self.outbox.publish(
+            keys.telemetry(self.role), Telemetry, t_ns=t_ns, site=self.role, values=values
+        )
+
+
+class Participant(ABC):
+    """One site's simulation, stepped by the :class:`Runtime`.
+
+    Subclasses set the class variables that say what a step waits for, and
+    implement :meth:`step`.
+    """
+
+    #: The role this participant plays (``master``, ``slave``, ``network``).
+    role: ClassVar[str]
+    #: Key suffix patterns delivered to :meth:`step` as they are published (the network's input).
+    listens: ClassVar[tuple[str, ...]] = ()
+    #: Roles whose step-k output (their *done* and every counted message) gates step k.
+    waits_for: ClassVar[tuple[str, ...]] = ()
+    #: Whether step k waits for the network's delivery batch k.
+    receives_batches: ClassVar[bool] = True
+    #: The step of realtime mode; None means the scenario's communication step.
+    realtime_step_ns: ClassVar[int | None] = None
+
+    def __init__(self, ctx: SiteContext) -> None:
+        self.ctx = ctx
+
+    def on_grant(self, step: int, t_ns: int, h_ns: int) -> None:  # noqa: B027 - optional hook
+        """Called when grant ``step`` arrives, before waiting for its inputs."""
+
+    @abstractmethod
+    def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
+        """Advance the simulation from ``t_ns`` to ``t_ns + h_ns``.
+
+        ``inbox`` holds the messages that take effect in this step, in order
+        of ``due_ns``; each must be applied at its due time. What the step
+        samples is published through ``self.ctx``.
+        """
+
+    def on_set(self, changes: dict[str, Any]) -> None:  # noqa: B027 - optional hook
+        """Run-time parameters changed; ``self.ctx.scenario`` already holds the new values."""
+
+    def safe_stop(self, reason: str) -> None:  # noqa: B027 - optional hook
+        """Bring the simulated hardware into a safe state (the run is aborted)."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """The run ended normally."""
+
+
+def fetch_scenario(
+    session: zenoh.Session, space: keys.KeySpace, timeout_s: float
+) -> dict[str, Any]:
+    """Ask the orchestrator's ``config`` queryable for the run's configuration.
+
+    Returns the decoded JSON document (``{"scenario": {...}, "run_id": ...}``).
+    Retries until ``timeout_s`` has passed, then raises :class:`SiteError`.
+    """
+    deadline = time.monotonic() + timeout_s
+    key = space.key(keys.CONFIG)
+    while time.monotonic() < deadline:
+        for reply in session.get(key, timeout=1.0):
+            if reply.ok is None:
+                continue
+            try:
+                doc = json.loads(reply.ok.payload.to_bytes())
+            except ValueError as exc:
+                raise SiteError(f"the orchestrator's config on {key} is not JSON: {exc}") from exc
+            if not isinstance(doc, dict) or "scenario" not in doc:
+                raise SiteError(f"the orchestrator's config on {key} has no scenario")
+            return doc
+        time.sleep(POLL_S)
+    raise SiteError(
+        f"no orchestrator answered on {key} within {timeout_s:.0f} s "
+        "(is `telewalk run` started with the same --run-id and reachable endpoints?)"
+    )
+
+
+def _matches(suffix: str, patterns: Sequence[str]) -> bool:
+    return any(fnmatch.fnmatchcase(suffix, p) for p in patterns)
+
+
+class Runtime:
+    """Runs one participant through a whole run; see the module docstring."""
+
+    def __init__(
+        self,
+        role: str,
+        bus: BusConfig,
+        run_id: str,
+        *,
+        stamp: SimTimeFilter | None = None,
+        config_timeout_s: float = DEFAULT_CONFIG_TIMEOUT_S,
+    ) -> None:
+        self.role = role
+        self.bus = bus
+        self.space = keys.KeySpace(run_id)
+        self.stamp = stamp
+        self.config_timeout_s = config_timeout_s
+        self.decoder = Decoder()
+        self._queue: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
+        self._stop_reason: str | None = None
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._published_seq: dict[str, int] = defaultdict(int)
+        self._session: zenoh.Session | None = None
+        self.participant: Participant | None = None
+
+    # -- plumbing -------------------------------------------------------------------------------
+
+    def _enqueue(self, tag: str) -> Any:
+        def callback(sample: zenoh.Sample) -> None:
+            self._queue.put((tag, str(sample.key_expr), sample.payload.to_bytes()))
+
+        return callback
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            self._queue.put(("lost", str(sample.key_expr), b""))
+
+    def _publisher(self, suffix: str) -> zenoh.Publisher:
+        pub = self._publishers.get(suffix)
+        if pub is None:
+            assert self._session is not None
+            control = _matches(suffix, CONTROL_KEYS)
+            pub = self._session.declare_publisher(
+                self.space.key(suffix),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME if control else zenoh.Priority.DATA,
+                express=control,
+            )
+            self._publishers[suffix] = pub
+        return pub
+
+    def _flush(self, outbox: Outbox, counts: dict[str, int]) -> None:
+        for suffix, msg in outbox.take():
+            self._publisher(suffix).put(msg.encode())
+            counts[suffix] = counts.get(suffix, 0) + 1
+
+    def _set_sim_time(self, t_ns: int) -> None:
+        if self.stamp is not None:
+            self.stamp.sim_ns = t_ns
+
+    def request_stop(self, reason: str) -> None:
+        """Ask the main loop to stop the site in a safe state (thread- and signal-safe)."""
+        self._queue.put(("stop", reason, b""))
+
+    # -- lifecycle ------------------------------------------------------------------------------
+
+    def run(self) -> int:
+        """Run the site until the run ends; returns the process exit code (0 ok, 1 failed)."""
+        from orchestrator.scenario import Scenario  # the schema is shared by every process
+        from sides.registry import site_class, variant_for
+
+        self._session = session = open_session(self.bus)
+        try:
+            doc = fetch_scenario(session, self.space, self.config_timeout_s)
+            scenario = Scenario.model_validate_json(json.dumps(doc["scenario"]))
+            cls = site_class(self.role, variant_for(self.role, scenario))
+            ctx = SiteContext(
+                role=self.role,
+                scenario=scenario,
+                outbox=Outbox(),
+                log=logging.getLogger(cls.__module__),
+            )
+            self.participant = cls(ctx)
+            log.info("%s site %s ready for run %s", self.role, cls.__name__, self.space.run_id)
+            subscriptions = [
+                session.declare_subscriber(self.space.key(keys.GRANT), self._enqueue("grant")),
+                session.declare_subscriber(self.space.key(keys.EVENTS), self._enqueue("event")),
+                session.liveliness().declare_subscriber(
+                    self.space.key(keys.alive("orchestrator")), self._on_liveliness
+                ),
+            ]
+            if cls.receives_batches:
+                subscriptions.append(
+                    session.declare_subscriber(
+                        self.space.key(keys.to_site(self.role)), self._enqueue("batch")
+                    )
+                )
+            for pattern in cls.listens:
+                subscriptions.append(
+                    session.declare_subscriber(self.space.key(pattern), self._enqueue("data"))
+                )
+            for role in cls.waits_for:
+                subscriptions.append(
+                    session.declare_subscriber(
+                        self.space.key(keys.done(role)), self._enqueue("done")
+                    )
+                )
+            token = session.liveliness().declare_token(self.space.key(keys.alive(self.role)))
+            previous = self._install_signal_handlers()
+            try:
+                if scenario.mode == "lockstep":
+                    return self._lockstep(self.participant)
+                return self._realtime(self.participant)
+            finally:
+                self._restore_signal_handlers(previous)
+                token.undeclare()
+                for sub in subscriptions:
+                    sub.undeclare()
+        except SiteError as exc:
+            log.error("%s", exc)
+            return 1
+        finally:
+            session.close()
+
+    def _install_signal_handlers(self) -> dict[int, Any]:
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        previous = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(
+                sig, lambda s, _f: self.request_stop(f"signal {signal.Signals(s).name}")
+            )
+        return previous
+
+    @staticmethod
+    def _restore_signal_handlers(previous: dict[int, Any]) -> None:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+    # -- lockstep -------------------------------------------------------------------------------
+
+    def _lockstep(self, p: Participant) -> int:
+        """The site's half of the lockstep protocol of DESIGN.md §2."""
+        grants: dict[int, Grant] = {}
+        batches: dict[int, Batch] = {}
+        dones: dict[tuple[str, int], Done] = {}
+        gathered: dict[str, dict[int, Inbound]] = defaultdict(dict)
+        consumed: dict[str, int] = defaultdict(int)
+        k = 0
+        granted = -1
+        counts: dict[str, int] = {}
+        wait_started = time.perf_counter()
+        while True:
+            try:
+                tag, key, payload = self._queue.get(timeout=POLL_S)
+            except queue.Empty:
+                continue
+            if tag == "stop":
+                return self._abort(p, key)
+            if tag == "lost":
+                return self._abort(p, "the orchestrator disappeared")
+            suffix = self.space.suffix(key) or key
+            msg = self.decoder.decode(suffix, payload)
+            if msg is None:
+                continue
+            if tag == "grant" and isinstance(msg, Grant):
+                grants.setdefault(msg.step, msg)
+            elif tag == "batch" and isinstance(msg, Batch):
+                batches.setdefault(msg.step, msg)
+            elif tag == "done" and isinstance(msg, Done):
+                dones.setdefault((msg.site, msg.step), msg)
+            elif tag == "data":
+                gathered[suffix].setdefault(msg.seq, Inbound(suffix, msg.t_ns, msg, payload))
+            elif tag == "event" and isinstance(msg, Event):
+                if msg.event.kind == "end":
+                    p.close()
+                    log.info("run ended")
+                    return 0
+                if msg.event.kind == "abort":
+                    return self._abort(p, msg.event.reason or "aborted by the orchestrator")
+            # Run every step whose inputs are complete.
+            while True:
+                grant = grants.get(k)
+                if grant is None:
+                    break
+                if granted < k:
+                    granted = k
+                    self._set_sim_time(grant.t_ns)
+                    p.on_grant(k, grant.t_ns, grant.h_ns)
+                    self._flush(p.ctx.outbox, counts)
+                    wait_started = time.perf_counter()
+                inbox = self._inputs(p, k, batches, dones, gathered, consumed)
+                if inbox is None:
+                    break
+                waited = time.perf_counter() - wait_started
+                self._apply_events(p, grant.events)
+                began = time.perf_counter()
+                p.step(grant.t_ns, grant.h_ns, inbox)
+                stepped = time.perf_counter() - began
+                self._set_sim_time(grant.t_ns + grant.h_ns)
+                self._flush(p.ctx.outbox, counts)
+                self._publish_timing(p, grant.t_ns + grant.h_ns, k, stepped, waited, counts)
+                done = Done(
+                    t_ns=grant.t_ns + grant.h_ns,
+                    seq=k,
+                    site=self.role,
+                    step=k,
+                    counts=dict(sorted(counts.items())),
+                )
+                self._publisher(keys.done(self.role)).put(done.encode())
+                counts = {}
+                grants.pop(k, None)
+                batches.pop(k, None)
+                k += 1
+
+    def _inputs(
+        self,
+        p: Participant,
+        k: int,
+        batches: dict[int, Batch],
+        dones: dict[tuple[str, int], Done],
+        gathered: dict[str, dict[int, Inbound]],
+        consumed: dict[str, int],
+    ) -> list[Inbound] | None:
+        """The inbox of step k, or None while something step k needs has not arrived."""
+        inbox: list[Inbound] = []
+        if p.receives_batches:
+            batch = batches.get(k)
+            if batch is None:
+                return None
+            for item in batch.items:
+                raw = item.payload.encode()
+                msg = self.decoder.decode(item.key, raw)
+                if msg is not None:
+                    inbox.append(Inbound(item.key, item.due_ns, msg, raw))
+        if p.waits_for:
+            needed: list[tuple[str, int, int]] = []
+            for role in p.waits_for:
+                done = dones.get((role, k))
+                if done is None:
+                    return None
+                for suffix, n in done.counts.items():
+                    if _matches(suffix, p.listens):
+                        first = consumed[suffix]
+                        if any(s not in gathered[suffix] for s in range(first, first + n)):
+                            return None
+                        needed.append((suffix, first, n))
+            for role in p.waits_for:
+                dones.pop((role, k), None)
+            for suffix, first, n in needed:
+                store = gathered[suffix]
+                inbox.extend(store.pop(s) for s in range(first, first + n))
+                consumed[suffix] = first + n
+            inbox.sort(key=lambda m: (m.due_ns, m.key, m.message.seq))
+        else:
+            inbox.sort(key=lambda m: m.due_ns)
+        return inbox
+
+    def _apply_events(self, p: Participant, events: Sequence[EventBody]) -> None:
+        for ev in events:
+            if ev.kind != "set" or not ev.set:
+                continue
+            try:
+                p.ctx.scenario = p.ctx.scenario.apply_set(ev.set)
+            except Exception as exc:  # noqa: BLE001 - a bad event must not stop the site
+                log.error("event %s not applied: %s", ev.set, exc)
+                continue
+            log.info("applied %s", ev.set)
+            p.on_set(dict(ev.set))
+
+    def _publish_timing(
+        self,
+        p: Participant,
+        t_ns: int,
+        k: int,
+        stepped_s: float,
+        waited_s: float,
+        counts: dict[str, int],
+    ) -> None:
+        values = {"step_ms": stepped_s * 1e3, "wait_ms": waited_s * 1e3, **p.ctx.timing}
+        p.ctx.timing = {}
+        p.ctx.outbox.publish(
+            keys.timing(self.role),
+            Timing,
+            t_ns=t_ns,
+            site=self.role,
+            values=values,
+            rejected=dict(sorted(self.decoder.rejected.items())),
+        )
+        self._flush(p.ctx.outbox, counts)
+
+    def _abort(self, p: Participant, reason: str) -> int:
+        log.warning("stopping in a safe state: %s", reason)
+        try:
+            p.safe_stop(reason)
+        except Exception:
+            log.exception("safe stop failed")
+        return 1
+
+    # -- realtime -------------------------------------------------------------------------------
+
+    def _realtime(self, p: Participant) -> int:
+        """Pace the participant's steps to the wall clock from the announced start epoch."""
+        scenario = p.ctx.scenario
+        h_ns = p.realtime_step_ns or scenario.step_ns
+        epoch_ns: int | None = None
+        pending: list[Inbound] = []
+        k = 0
+        counts: dict[str, int] = {}
+        while True:
+            timeout = POLL_S
+            if epoch_ns is not None:
+                timeout = max(0.0, (epoch_ns + k * h_ns - time.time_ns()) / NS_PER_S)
+            try:
+                tag, key, payload = self._queue.get(timeout=timeout)
+            except queue.Empty:
+                tag, key, payload = "tick", "", b""
+            if tag == "stop":
+                return self._abort(p, key)
+            if tag == "lost":
+                return self._abort(p, "the orchestrator disappeared")
+            if tag != "tick":
+                suffix = self.space.suffix(key) or key
+                msg = self.decoder.decode(suffix, payload)
+                if msg is None:
+                    continue
+                if isinstance(msg, Event):
+                    ev = msg.event
+                    if ev.kind == "end":
+                        p.close()
+                        return 0
+                    if ev.kind == "abort":
+                        return self._abort(p, ev.reason or "aborted by the orchestrator")
+                    if ev.kind == "phase" and ev.reason == START_PHASE:
+                        epoch_ns = int(ev.set.get("wall_epoch_ns", time.time_ns()))
+                        log.info("realtime start")
+                    elif ev.kind == "set":
+                        self._apply_events(p, [ev])
+                elif isinstance(msg, Batch):
+                    for item in msg.items:
+                        raw = item.payload.encode()
+                        inner = self.decoder.decode(item.key, raw)
+                        if inner is not None:
+                            pending.append(Inbound(item.key, item.due_ns, inner, raw))
+                elif tag == "data":
+                    pending.append(Inbound(suffix, msg.t_ns, msg, payload))
+            if epoch_ns is None:
+                continue
+            late_ns = time.time_ns() - (epoch_ns + k * h_ns)
+            if late_ns < 0:
+                continue
+            t_ns = k * h_ns
+            if t_ns >= scenario.duration_ns:
+                continue  # wait for the orchestrator's end event
+            self._set_sim_time(t_ns)
+            inbox = sorted(pending, key=lambda m: m.due_ns)
+            pending = []
+            began = time.perf_counter()
+            p.step(t_ns, h_ns, inbox)
+            stepped = time.perf_counter() - began
+            self._flush(p.ctx.outbox, counts)
+            p.ctx.timing["late_ms"] = late_ns * 1e-6
+            self._publish_timing(p, t_ns + h_ns, k, stepped, 0.0, counts)
+            counts = {}
+            k += 1
