@@ -211,12 +211,11 @@ def _cmd_site(args: argparse.Namespace) -> int:
     from sides.logs import setup_logging
     from sides.runtime import Runtime
 
-    stamp = setup_logging(args.role, args.log_level)
+    setup_logging(args.role, args.log_level)
     return Runtime(
         args.role,
-        _bus(args),
-        args.run_id,  # type: ignore[arg-type]
-        stamp=stamp,
+        _bus(args),  # type: ignore[arg-type]
+        args.run_id,
         config_timeout_s=args.config_timeout_s,
     ).run()
 

@@ -35,6 +35,7 @@ from orchestrator.scenario import Scenario
 from sides.bus import keys
 from sides.bus.messages import Decoder, Event, EventBody, Grant, Message, Timing
 from sides.bus.session import BusConfig, free_tcp_port, open_session
+from sides.logs import set_sim_time
 from sides.registry import ROLES
 from sides.runtime import START_PHASE
 
@@ -94,6 +95,7 @@ class Orchestrator:
         self._event_seq = 0
         self._sim_ns = 0
         self._interrupted: str | None = None
+        self._wall_start = time.perf_counter()
         self.rejected_by_sites: Counter[str] = Counter()
 
     # -- bus --------------------------------------------------------------------------------------
@@ -155,7 +157,7 @@ class Orchestrator:
         out.mkdir(parents=True, exist_ok=True)
         bus = self._bus_config()
         self.recorder = Recorder(out / "run.mcap", self._metadata(bus))
-        wall_start = time.perf_counter()
+        self._wall_start = time.perf_counter()
         outcome, failure = "completed", ""
         stop_serving = threading.Event()
         previous = self._install_signal_handlers()
@@ -174,7 +176,7 @@ class Orchestrator:
             try:
                 self._start_sites(bus)
                 self._wait_for_sites()
-                wall_start = time.perf_counter()
+                self._wall_start = time.perf_counter()
                 if self.scenario.mode == "lockstep":
                     self._lockstep()
                 else:
@@ -193,7 +195,7 @@ class Orchestrator:
                 queryable.undeclare()
         finally:
             self._restore_signal_handlers(previous)
-            wall_s = time.perf_counter() - wall_start
+            wall_s = time.perf_counter() - self._wall_start
             self._stop_sites()
             if self.session is not None:
                 self.session.close()
@@ -371,6 +373,7 @@ class Orchestrator:
                     self._poll(timeout_s=0.05)
                 previous = (k, own + self.collector.take(k), time.perf_counter() - granted_at)
                 self._sim_ns = t + h
+                set_sim_time(self._sim_ns)
                 progress.update(self._sim_ns / NS_PER_S)
             if previous is not None:
                 self._write_step(*previous)
@@ -412,6 +415,7 @@ class Orchestrator:
         sc = self.scenario
         assert self.recorder is not None
         epoch = time.time_ns() + int(self.opts.realtime_lead_s * NS_PER_S)
+        self._wall_start = time.perf_counter() + self.opts.realtime_lead_s
         start = self._event(
             0, EventBody(kind="phase", reason=START_PHASE, set={"wall_epoch_ns": epoch})
         )
@@ -431,6 +435,7 @@ class Orchestrator:
                     self._sim_ns = sc.duration_ns
                     break
                 self._sim_ns = sim
+                set_sim_time(sim)
                 self._poll(timeout_s=0.01)
                 progress.update(sim / NS_PER_S)
 

@@ -25,9 +25,18 @@ class SimTimeFilter(logging.Filter):
         return True
 
 
+_stamp = SimTimeFilter("-")
+
+
+def set_sim_time(t_ns: int) -> None:
+    """Set the simulated time that this process's log lines show."""
+    _stamp.sim_ns = t_ns
+
+
 def setup_logging(site: str, level: str | int = "INFO") -> SimTimeFilter:
     """Configure the root logger for a process; returns the filter that holds the sim time."""
-    stamp = SimTimeFilter(site)
+    stamp = _stamp
+    stamp.site = site
     handler = logging.StreamHandler(sys.stderr)
     handler.addFilter(stamp)
     handler.setFormatter(logging.Formatter(LOG_FORMAT, datefmt="%H:%M:%S"))

@@ -49,7 +49,7 @@ from sides.bus.messages import (
     Timing,
 )
 from sides.bus.session import BusConfig, open_session
-from sides.logs import SimTimeFilter
+from sides.logs import set_sim_time
 
 log = logging.getLogger(__name__)
 
@@ -204,13 +204,11 @@ class Runtime:
         bus: BusConfig,
         run_id: str,
         *,
-        stamp: SimTimeFilter | None = None,
         config_timeout_s: float = DEFAULT_CONFIG_TIMEOUT_S,
     ) -> None:
         self.role = role
         self.bus = bus
         self.space = keys.KeySpace(run_id)
-        self.stamp = stamp
         self.config_timeout_s = config_timeout_s
         self.decoder = Decoder()
         self._queue: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
@@ -251,9 +249,9 @@ class Runtime:
             self._publisher(suffix).put(msg.encode())
             counts[suffix] = counts.get(suffix, 0) + 1
 
-    def _set_sim_time(self, t_ns: int) -> None:
-        if self.stamp is not None:
-            self.stamp.sim_ns = t_ns
+    @staticmethod
+    def _set_sim_time(t_ns: int) -> None:
+        set_sim_time(t_ns)
 
     def request_stop(self, reason: str) -> None:
         """Ask the main loop to stop the site in a safe state (thread- and signal-safe)."""
@@ -556,7 +554,8 @@ class Runtime:
             p.step(t_ns, h_ns, inbox)
             stepped = time.perf_counter() - began
             self._flush(p.ctx.outbox, counts)
-            p.ctx.timing["late_ms"] = late_ns * 1e-6
-            self._publish_timing(p, t_ns + h_ns, k, stepped, 0.0, counts)
+            p.ctx.timing["late_ms"] = max(p.ctx.timing.get("late_ms", 0.0), late_ns * 1e-6)
+            if (t_ns + h_ns) % scenario.step_ns == 0:  # one timing record per communication step
+                self._publish_timing(p, t_ns + h_ns, k, stepped, 0.0, counts)
             counts = {}
             k += 1

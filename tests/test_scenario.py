@@ -60,7 +60,7 @@ def test_example_validates():
     assert s.name == "bilateral-1dof"
     assert s.source_text == text and text.startswith("#")
     assert s.master.device == "mass_1dof" and s.slave.robot == "mass_1dof"
-    assert s.duration_s == 10 and s.seed == 1 and s.mode == "lockstep"
+    assert s.duration_s == 12 and s.seed == 1 and s.mode == "lockstep"
     for link in (s.network.master_to_slave, s.network.slave_to_master):
         assert (link.delay_ms, link.jitter_ms, link.loss) == (140, 2, 0.005)
     path = s.master.operator.path
