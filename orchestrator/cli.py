@@ -29,6 +29,7 @@ examples:
   telewalk run scenarios/examples/bilateral-1dof.yaml --out runs/b1
   telewalk run scenarios/examples/bilateral-1dof.yaml --seed 7 --mode realtime
   telewalk report runs/b1/run.mcap
+  telewalk compare runs/b1/run.mcap runs/b2/run.mcap
 
 two machines (the slave site in Tsukuba, the rest in Munich):
   tsukuba$ telewalk site slave --run-id exp1 --listen tcp/0.0.0.0:7447 \\
@@ -149,6 +150,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", type=Path, help="a run.mcap")
     p.add_argument("--out", type=Path, help="output folder (default: beside the recording)")
 
+    p = sub.add_parser(
+        "compare",
+        help="check that two recordings hold the same messages (timing channels left out)",
+    )
+    p.add_argument("a", type=Path, help="a run.mcap")
+    p.add_argument("b", type=Path, help="another run.mcap")
+
     p = sub.add_parser("schema", help="print the JSON Schema of the scenario format")
     p.add_argument("--write", type=Path, metavar="PATH", help="write it to PATH instead")
     return parser
@@ -235,6 +243,20 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from orchestrator.compare import compare_recordings
+
+    for path in (args.a, args.b):
+        if not path.is_file():
+            print(f"{path}: no such recording", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    differences = compare_recordings(args.a, args.b)
+    for line in differences:
+        print(line)
+    print("same" if not differences else f"different: {len(differences)} channel(s)")
+    return EXIT_OK if not differences else EXIT_FAILED
+
+
 def _cmd_schema(args: argparse.Namespace) -> int:
     from orchestrator.scenario import scenario_json_schema
 
@@ -251,6 +273,7 @@ COMMANDS = {
     "site": _cmd_site,
     "validate": _cmd_validate,
     "report": _cmd_report,
+    "compare": _cmd_compare,
     "schema": _cmd_schema,
 }
 

@@ -34,6 +34,9 @@ class BusConfig(BaseModel):
     connect: list[str] = Field(default_factory=list, description="endpoints to connect to")
     multicast_scouting: bool = Field(False, description="find peers by UDP multicast on the LAN")
     config_file: Path | None = Field(None, description="a Zenoh JSON5 config applied first")
+    connect_retry_ms: int = Field(
+        100, gt=0, description="first retry period of a connection that failed (it then grows)"
+    )
     lease_ms: int = Field(
         900,
         gt=0,
@@ -55,6 +58,10 @@ class BusConfig(BaseModel):
             cfg.insert_json5("connect/endpoints", json.dumps(self.connect))
             # Keep retrying the first connection while the other side starts up.
             cfg.insert_json5("connect/exit_on_failure", "false")
+            cfg.insert_json5(
+                "connect/retry",
+                json.dumps({"period_init_ms": self.connect_retry_ms, "period_max_ms": 1000}),
+            )
         cfg.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
         cfg.insert_json5("transport/link/tx/lease", str(self.lease_ms))
         return cfg

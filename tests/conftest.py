@@ -1,0 +1,63 @@
+"""Shared helpers of the test suite.
+
+Slow checks are marked ``@pytest.mark.slow`` and left out unless ``--full``
+is given (CI runs the fast subset; ``.ci/run --full`` runs everything).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "scenarios" / "examples" / "bilateral-1dof.yaml"
+SHARED_CHECKS = ROOT.parent / "shared" / "checks"
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--full", action="store_true", help="also run the slow checks")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if config.getoption("--full"):
+        return
+    skip = pytest.mark.skip(reason="slow: run with --full")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+def set_dotted(doc: dict[str, Any], path: str, value: Any) -> None:
+    """Set ``doc[a][b][c] = value`` for ``path`` ``a.b.c`` (creating mappings on the way)."""
+    *head, last = path.split(".")
+    node = doc
+    for part in head:
+        node = node.setdefault(part, {})
+    node[last] = value
+
+
+def write_scenario(folder: Path, name: str = "scenario.yaml", **changes: Any) -> Path:
+    """The example scenario with ``changes`` (dotted paths with ``__`` for ``.``) written to a file."""
+    doc = yaml.safe_load(EXAMPLE.read_text())
+    for key, value in changes.items():
+        set_dotted(doc, key.replace("__", "."), value)
+    path = folder / name
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def telewalk(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess[str]:
+    """Run the ``telewalk`` command (the installed entry point's module) and capture it."""
+    return subprocess.run(
+        [sys.executable, "-m", "orchestrator.cli", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
