@@ -42,7 +42,7 @@ def set_dotted(doc: dict[str, Any], path: str, value: Any) -> None:
 
 
 def write_scenario(folder: Path, name: str = "scenario.yaml", **changes: Any) -> Path:
-    """The example scenario with ``changes`` (dotted paths with ``__`` for ``.``) written to a file."""
+    """The example scenario with ``changes`` (dotted paths, ``__`` for ``.``) written to a file."""
     doc = yaml.safe_load(EXAMPLE.read_text())
     for key, value in changes.items():
         set_dotted(doc, key.replace("__", "."), value)

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import threading
 import time
+import uuid
 from pathlib import Path
 
 import pytest
@@ -75,7 +76,7 @@ def test_killed_site_is_reported_and_run_fails(tmp_path: Path, victim: str) -> N
     local child of the orchestrator (its pid is in the orchestrator's log).
     """
     port = free_tcp_port()
-    run_id = f"kill-{victim}"
+    run_id = f"kill-{victim}-{uuid.uuid4().hex[:8]}"
     scenario = write_scenario(tmp_path, duration_s=120, events=[])
     out = tmp_path / "out"
     attached = None
@@ -255,7 +256,7 @@ def test_garbage_on_every_key_is_dropped_and_the_recording_is_clean(tmp_path: Pa
     clean = telewalk("run", str(scenario), "--out", str(tmp_path / "clean"), "--no-progress")
     assert clean.returncode == 0, clean.stderr[-3000:]
 
-    port, run_id = free_tcp_port(), "garbage"
+    port, run_id = free_tcp_port(), f"garbage-{uuid.uuid4().hex[:8]}"
     stop, sent = threading.Event(), [0]
     injector = threading.Thread(target=_inject, args=(port, run_id, stop, sent), daemon=True)
     injector.start()

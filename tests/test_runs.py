@@ -68,7 +68,7 @@ def _batches(mcap: Path, topic: str) -> list[Batch]:
     decoder = Decoder()
     out = []
     with mcap.open("rb") as fh:
-        for _s, channel, message in make_reader(fh).iter_messages(topics=[topic]):
+        for _s, _c, message in make_reader(fh).iter_messages(topics=[topic]):
             msg = decoder.decode(topic, message.data)
             assert isinstance(msg, Batch)
             out.append(msg)
