@@ -26,22 +26,38 @@ class StepCollector:
         self._received: dict[str, dict[int, Recorded]] = defaultdict(dict)
         self._consumed: dict[str, int] = defaultdict(int)
         self._dones: dict[int, dict[str, Recorded]] = defaultdict(dict)
+        self._taken = 0  # steps below this one have been taken
         #: Messages refused by the collector itself (duplicates, a done from the wrong key).
         self.refused: Counter[str] = Counter()
 
     def add(self, suffix: str, msg: Message, data: bytes) -> None:
         """Hold a valid message received on ``suffix``."""
         if isinstance(msg, Done):
-            if suffix != keys.done(msg.site) or msg.site not in self.sites:
-                self.refused[suffix] += 1
+            held = self._dones.get(msg.step, {})
+            if (
+                suffix != keys.done(msg.site)
+                or msg.site not in self.sites
+                or msg.site in held
+                or msg.step < self._taken
+            ):
+                self.refused[suffix] += 1  # wrong key, unknown site, repeated or late report
                 return
-            self._dones[msg.step].setdefault(msg.site, (suffix, msg, data))
+            self._dones[msg.step][msg.site] = (suffix, msg, data)
             return
         store = self._received[suffix]
         if msg.seq in store or msg.seq < self._consumed[suffix]:
             self.refused[suffix] += 1  # a repeated sequence number
             return
         store[msg.seq] = (suffix, msg, data)
+
+    def all_done(self, k: int) -> bool:
+        """Whether every site has reported step k (the condition to grant step k + 1)."""
+        return len(self._dones.get(k, {})) == len(self.sites)
+
+    def sites_done(self, k: int, sites: Sequence[str]) -> bool:
+        """Whether every one of ``sites`` has reported step k."""
+        dones = self._dones.get(k, {})
+        return all(site in dones for site in sites)
 
     def done_sites(self, k: int) -> list[str]:
         """The sites that have reported step k."""
@@ -67,6 +83,7 @@ class StepCollector:
     def take(self, k: int) -> list[Recorded]:
         """The messages of a complete step k, in canonical order (topic, sequence number)."""
         dones = self._dones.pop(k)
+        self._taken = max(self._taken, k + 1)
         out: list[Recorded] = []
         for _, done, _ in dones.values():
             assert isinstance(done, Done)

@@ -16,10 +16,12 @@ import json
 import logging
 import queue
 import signal
+import sys
 import threading
 import time
 import uuid
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +39,7 @@ from sides.bus.messages import Decoder, Event, EventBody, Grant, Message, Timing
 from sides.bus.session import BusConfig, free_tcp_port, open_session
 from sides.logs import set_sim_time
 from sides.registry import ROLES
-from sides.runtime import START_PHASE
+from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE
 
 log = logging.getLogger(__name__)
 
@@ -47,6 +49,13 @@ EXIT_BAD_INPUT = 2
 
 #: Suffixes the orchestrator publishes itself (it records them directly, not from the bus).
 OWN_KEYS = (keys.GRANT, keys.EVENTS, keys.CONFIG)
+#: How many complete-but-unrecorded lockstep steps may wait before the run waits for them.
+RECORD_LAG_STEPS = 50
+#: Poll period of the orchestrator's loop while it waits (bounds its reaction to a signal).
+POLL_S = 0.05
+DONE_PREFIX = "clock/done/"
+#: The sites whose step runs first, in parallel; the network's step follows theirs.
+SITES_BEFORE_NETWORK = ("master", "slave")
 NS_PER_S = 1_000_000_000
 
 
@@ -86,7 +95,7 @@ class Orchestrator:
         self.run_id = opts.run_id or f"{self.scenario.name}-{uuid.uuid4().hex[:8]}"
         self.space = keys.KeySpace(self.run_id)
         self.decoder = Decoder()
-        self.queue: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
+        self.queue: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
         self.sites: dict[str, SiteProcess] = {}
         self.alive: set[str] = set()
         self.recorder: Recorder | None = None
@@ -96,6 +105,11 @@ class Orchestrator:
         self._sim_ns = 0
         self._interrupted: str | None = None
         self._wall_start = time.perf_counter()
+        self._own: dict[int, list[Recorded]] = {}
+        self._step_wall_s: dict[int, float] = {}
+        self._recorded = 0  # the next lockstep step to write
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._raw: list[tuple[str, bytes]] = []  # received, not yet decoded (lockstep)
         self.rejected_by_sites: Counter[str] = Counter()
 
     # -- bus --------------------------------------------------------------------------------------
@@ -130,16 +144,19 @@ class Orchestrator:
             query.reply(self.space.key(keys.CONFIG), doc)
 
     def _publish(self, suffix: str, msg: Message) -> None:
-        assert self.session is not None
-        data = msg.encode()
-        self.session.put(
-            self.space.key(suffix),
-            data,
-            congestion_control=zenoh.CongestionControl.BLOCK,
-            priority=zenoh.Priority.REAL_TIME,
-            express=True,
-        )
-        return None
+        """Publish one of the orchestrator's own messages (grants, events) as control traffic."""
+        pub = self._publishers.get(suffix)
+        if pub is None:
+            assert self.session is not None
+            pub = self.session.declare_publisher(
+                self.space.key(suffix),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,
+                express=True,
+                allowed_destination=zenoh.Locality.REMOTE,  # it records its own messages itself
+            )
+            self._publishers[suffix] = pub
+        pub.put(msg.encode())
 
     def _record_own(self, suffix: str, msg: Message) -> tuple[str, Message, bytes]:
         return (suffix, msg, msg.encode())
@@ -161,6 +178,7 @@ class Orchestrator:
         outcome, failure = "completed", ""
         stop_serving = threading.Event()
         previous = self._install_signal_handlers()
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         try:
             self.session = session = open_session(bus)
             queryable = session.declare_queryable(self.space.key(keys.CONFIG))
@@ -169,7 +187,9 @@ class Orchestrator:
             )
             server.start()
             token = session.liveliness().declare_token(self.space.key(keys.alive("orchestrator")))
-            sub = session.declare_subscriber(self.space.everything, self._on_sample)
+            sub = session.declare_subscriber(
+                self.space.everything, self._on_sample, allowed_origin=zenoh.Locality.REMOTE
+            )
             live = session.liveliness().declare_subscriber(
                 self.space.key(keys.alive("*")), self._on_liveliness, history=True
             )
@@ -186,7 +206,10 @@ class Orchestrator:
                 outcome, failure = "failed", str(exc)
                 log.error("%s", exc)
                 self._finish("abort", failure)
+                self._record_complete_steps(upto=max(self._own, default=-1))
             finally:
+                for pub in self._publishers.values():
+                    pub.undeclare()
                 sub.undeclare()
                 live.undeclare()
                 token.undeclare()
@@ -287,7 +310,7 @@ class Orchestrator:
                     f"site(s) {', '.join(missing)} did not come up within "
                     f"{self.opts.start_timeout_s:.0f} s (run id {self.run_id})"
                 )
-            self._poll(timeout_s=0.05, started=False)
+            self._poll(timeout_s=POLL_S, started=False)
         log.info("all sites are up: %s", ", ".join(ROLES))
 
     def _check_processes(self) -> None:
@@ -322,6 +345,15 @@ class Orchestrator:
         suffix = self.space.suffix(key)
         if suffix is None or suffix in OWN_KEYS:
             return None
+        if self.scenario.mode == "lockstep" and not suffix.startswith(DONE_PREFIX):
+            # Only the done reports decide when to grant; everything else is decoded when it
+            # is recorded, behind the critical path (see _ingest).
+            self._raw.append((suffix, payload))
+            return None
+        return self._accept(suffix, payload)
+
+    def _accept(self, suffix: str, payload: bytes) -> Message | None:
+        """Decode and validate one message; hold it for its step (lockstep) or record it."""
         msg = self.decoder.decode(suffix, payload)
         if msg is None:
             return None
@@ -329,10 +361,16 @@ class Orchestrator:
             self.collector.add(suffix, msg, payload)
         elif self.recorder is not None:
             self.recorder.write(suffix, msg, payload)
-        if suffix.endswith("/timing"):
-            for k, v in msg.rejected.items():  # type: ignore[attr-defined]
+        if isinstance(msg, Timing):
+            for k, v in msg.rejected.items():
                 self.rejected_by_sites[f"{suffix.split('/')[0]}:{k}"] = v
         return msg
+
+    def _ingest(self) -> None:
+        """Decode the messages received since the last call (lockstep recording)."""
+        raw, self._raw = self._raw, []
+        for suffix, payload in raw:
+            self._accept(suffix, payload)
 
     def _stop_sites(self) -> None:
         for site in self.sites.values():
@@ -350,33 +388,62 @@ class Orchestrator:
     # -- lockstep ---------------------------------------------------------------------------------
 
     def _lockstep(self) -> None:
-        """The master algorithm of DESIGN.md §2, step by step."""
+        """The master algorithm of DESIGN.md §2, step by step.
+
+        Step k + 1 is granted as soon as every site reported *done* for step k
+        (the network's done means every message of step k is on its way to
+        the step it is due in). Recording lags behind: a step is written, in
+        order, once every message its done reports count has arrived, while
+        the sites work on the next steps; at most ``RECORD_LAG_STEPS`` steps
+        may wait, and at the end every step is written.
+        """
         sc = self.scenario
         h = sc.step_ns
-        previous: tuple[int, list[Recorded], float] | None = None
         with RunProgress(sc.duration_s, enabled=self.opts.progress) as progress:
             for k in range(sc.n_steps):
                 t = k * h
                 granted_at = time.perf_counter()
-                own = self._grant(k, t, h)
-                if previous is not None:
-                    # Step k-1 is written while the sites work on step k: off the critical path.
-                    self._write_step(*previous)
-                deadline = time.monotonic() + self.opts.step_timeout_s
-                while not self.collector.complete(k):
-                    if time.monotonic() > deadline:
-                        raise RunFailedError(
-                            f"step {k} (t = {t / NS_PER_S:.3f} s) did not complete within "
-                            f"{self.opts.step_timeout_s:.0f} s; waiting for "
-                            + "; ".join(self.collector.missing(k))
-                        )
-                    self._poll(timeout_s=0.05)
-                previous = (k, own + self.collector.take(k), time.perf_counter() - granted_at)
+                self._own[k] = self._grant(k, t, h)
+                # Record while only the network works (its step follows the sites'): on a
+                # small machine the recorder then takes no core from a site.
+                self._wait(lambda k=k: self.collector.sites_done(k, SITES_BEFORE_NETWORK), k)
+                self._record_complete_steps(upto=k - 1)
+                while k - self._recorded > RECORD_LAG_STEPS:
+                    self._wait(self._oldest_step_complete, self._recorded)
+                    self._record_complete_steps(upto=k - 1)
+                self._wait(lambda k=k: self.collector.all_done(k), k)
+                self._step_wall_s[k] = time.perf_counter() - granted_at
                 self._sim_ns = t + h
                 set_sim_time(self._sim_ns)
                 progress.update(self._sim_ns / NS_PER_S)
-            if previous is not None:
-                self._write_step(*previous)
+            last = sc.n_steps - 1
+            while self._recorded <= last:
+                self._wait(self._oldest_step_complete, self._recorded)
+                self._record_complete_steps(upto=last)
+
+    def _oldest_step_complete(self) -> bool:
+        self._ingest()
+        return self.collector.complete(self._recorded)
+
+    def _wait(self, condition: Callable[[], bool], k: int) -> None:
+        """Handle bus traffic until ``condition`` holds; fail the run after the step timeout."""
+        deadline = time.monotonic() + self.opts.step_timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                raise RunFailedError(
+                    f"step {k} (t = {k * self.scenario.step_ns / NS_PER_S:.3f} s) did not "
+                    f"complete within {self.opts.step_timeout_s:.0f} s; waiting for "
+                    + "; ".join(self.collector.missing(k))
+                )
+            self._poll(timeout_s=POLL_S)
+
+    def _record_complete_steps(self, upto: int) -> None:
+        """Write every step up to ``upto`` that is complete, in order, stopping at the first gap."""
+        self._ingest()
+        while self._recorded <= upto and self.collector.complete(self._recorded):
+            k = self._recorded
+            self._write_step(k, self._own.pop(k) + self.collector.take(k), self._step_wall_s.pop(k))
+            self._recorded += 1
 
     def _grant(self, k: int, t: int, h: int) -> list[Recorded]:
         """Publish grant k with the events of step k; returns them for the recording."""

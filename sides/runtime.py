@@ -22,10 +22,12 @@ bytes, they never block and never call back into Zenoh.
 from __future__ import annotations
 
 import fnmatch
+import functools
 import json
 import logging
 import queue
 import signal
+import sys
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -62,6 +64,10 @@ POLL_S = 0.05
 #: Phase-event reason that starts a realtime run; ``set.wall_epoch_ns`` carries the epoch.
 START_PHASE = "start"
 NS_PER_S = 1_000_000_000
+#: The GIL switch interval of site processes: a Zenoh callback that arrives while the
+#: main thread computes waits at most this long for the interpreter (Python's default, 5 ms,
+#: would add up to 5 ms to a lockstep step).
+GIL_SWITCH_INTERVAL_S = 0.0005
 
 
 class SiteError(RuntimeError):
@@ -191,7 +197,9 @@ def fetch_scenario(
     )
 
 
-def _matches(suffix: str, patterns: Sequence[str]) -> bool:
+@functools.lru_cache(maxsize=1024)
+def _matches(suffix: str, patterns: tuple[str, ...]) -> bool:
+    """Whether ``suffix`` matches one of ``patterns`` (cached: the set of keys is small)."""
     return any(fnmatch.fnmatchcase(suffix, p) for p in patterns)
 
 
@@ -211,7 +219,7 @@ class Runtime:
         self.space = keys.KeySpace(run_id)
         self.config_timeout_s = config_timeout_s
         self.decoder = Decoder()
-        self._queue: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
+        self._queue: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
         self._stop_reason: str | None = None
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._published_seq: dict[str, int] = defaultdict(int)
@@ -239,15 +247,40 @@ class Runtime:
                 self.space.key(suffix),
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 priority=zenoh.Priority.REAL_TIME if control else zenoh.Priority.DATA,
-                express=control,
+                express=True,  # a lockstep step waits for every message: never batch-delay one
             )
             self._publishers[suffix] = pub
         return pub
 
     def _flush(self, outbox: Outbox, counts: dict[str, int]) -> None:
-        for suffix, msg in outbox.take():
+        """Publish everything queued, control traffic first; add to the per-key counts."""
+        for suffix, msg in self._ordered(outbox.take()):
             self._publisher(suffix).put(msg.encode())
             counts[suffix] = counts.get(suffix, 0) + 1
+
+    @staticmethod
+    def _ordered(items: list[tuple[str, Message]]) -> list[tuple[str, Message]]:
+        control = [i for i in items if _matches(i[0], CONTROL_KEYS)]
+        return control + [i for i in items if not _matches(i[0], CONTROL_KEYS)]
+
+    def _finish_step(self, p: Participant, k: int, t_end_ns: int, counts: dict[str, int]) -> None:
+        """End of step k: control traffic, then *done* (counting everything), then the rest.
+
+        The network and the orchestrator wait for *done*; telemetry, timing and
+        statistics follow it (they are counted in it), off the critical path.
+        """
+        items = self._ordered(p.ctx.outbox.take())
+        for suffix, _ in items:
+            counts[suffix] = counts.get(suffix, 0) + 1
+        split = sum(1 for suffix, _ in items if _matches(suffix, CONTROL_KEYS))
+        for suffix, msg in items[:split]:
+            self._publisher(suffix).put(msg.encode())
+        done = Done(
+            t_ns=t_end_ns, seq=k, site=self.role, step=k, counts=dict(sorted(counts.items()))
+        )
+        self._publisher(keys.done(self.role)).put(done.encode())
+        for suffix, msg in items[split:]:
+            self._publisher(suffix).put(msg.encode())
 
     @staticmethod
     def _set_sim_time(t_ns: int) -> None:
@@ -302,6 +335,7 @@ class Runtime:
                 )
             token = session.liveliness().declare_token(self.space.key(keys.alive(self.role)))
             previous = self._install_signal_handlers()
+            sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
             try:
                 if scenario.mode == "lockstep":
                     return self._lockstep(self.participant)
@@ -353,6 +387,9 @@ class Runtime:
             if tag == "stop":
                 return self._abort(p, key)
             if tag == "lost":
+                if k >= p.ctx.scenario.n_steps:  # the run was over: the end event raced it
+                    p.close()
+                    return 0
                 return self._abort(p, "the orchestrator disappeared")
             suffix = self.space.suffix(key) or key
             msg = self.decoder.decode(suffix, payload)
@@ -393,16 +430,8 @@ class Runtime:
                 p.step(grant.t_ns, grant.h_ns, inbox)
                 stepped = time.perf_counter() - began
                 self._set_sim_time(grant.t_ns + grant.h_ns)
-                self._flush(p.ctx.outbox, counts)
-                self._publish_timing(p, grant.t_ns + grant.h_ns, k, stepped, waited, counts)
-                done = Done(
-                    t_ns=grant.t_ns + grant.h_ns,
-                    seq=k,
-                    site=self.role,
-                    step=k,
-                    counts=dict(sorted(counts.items())),
-                )
-                self._publisher(keys.done(self.role)).put(done.encode())
+                self._queue_timing(p, grant.t_ns + grant.h_ns, stepped, waited)
+                self._finish_step(p, k, grant.t_ns + grant.h_ns, counts)
                 counts = {}
                 grants.pop(k, None)
                 batches.pop(k, None)
@@ -463,15 +492,8 @@ class Runtime:
             log.info("applied %s", ev.set)
             p.on_set(dict(ev.set))
 
-    def _publish_timing(
-        self,
-        p: Participant,
-        t_ns: int,
-        k: int,
-        stepped_s: float,
-        waited_s: float,
-        counts: dict[str, int],
-    ) -> None:
+    def _queue_timing(self, p: Participant, t_ns: int, stepped_s: float, waited_s: float) -> None:
+        """Queue the step's timing record (wall-clock costs and rejected-message counts)."""
         values = {"step_ms": stepped_s * 1e3, "wait_ms": waited_s * 1e3, **p.ctx.timing}
         p.ctx.timing = {}
         p.ctx.outbox.publish(
@@ -482,7 +504,6 @@ class Runtime:
             values=values,
             rejected=dict(sorted(self.decoder.rejected.items())),
         )
-        self._flush(p.ctx.outbox, counts)
 
     def _abort(self, p: Participant, reason: str) -> int:
         log.warning("stopping in a safe state: %s", reason)
@@ -553,9 +574,9 @@ class Runtime:
             began = time.perf_counter()
             p.step(t_ns, h_ns, inbox)
             stepped = time.perf_counter() - began
-            self._flush(p.ctx.outbox, counts)
             p.ctx.timing["late_ms"] = max(p.ctx.timing.get("late_ms", 0.0), late_ns * 1e-6)
             if (t_ns + h_ns) % scenario.step_ns == 0:  # one timing record per communication step
-                self._publish_timing(p, t_ns + h_ns, k, stepped, 0.0, counts)
+                self._queue_timing(p, t_ns + h_ns, stepped, 0.0)
+            self._flush(p.ctx.outbox, counts)
             counts = {}
             k += 1

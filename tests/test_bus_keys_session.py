@@ -92,6 +92,9 @@ def test_zenoh_config_explicit_fields() -> None:
     assert _get(cfg, "connect/endpoints") == ["tcp/127.0.0.1:7002", "tcp/127.0.0.1:7003"]
     assert _get(cfg, "scouting/multicast/enabled") is False
     assert _get(cfg, "transport/link/tx/lease") == 1234
+    # a site keeps retrying its first connection while the other side starts up
+    assert _get(cfg, "connect/exit_on_failure") is False
+    assert _get(cfg, "connect/retry")["period_init_ms"] == bus.connect_retry_ms
 
 
 def test_zenoh_config_defaults() -> None:

@@ -128,9 +128,7 @@ SAMPLES: dict[type[Message], Message] = {
 
 def concrete(pattern: str, fill: str = "master") -> str:
     """A key suffix matching ``pattern`` (``*`` replaced by one concrete chunk)."""
-    return pattern.replace("to_*", "to_slave").replace("camera/*", "camera/left").replace(
-        "*", fill
-    )
+    return pattern.replace("to_*", "to_slave").replace("camera/*", "camera/left").replace("*", fill)
 
 
 # -- round trip ----------------------------------------------------------------------------------
@@ -381,11 +379,6 @@ def test_message_type(suffix: str, cls: type[Message] | None) -> None:
     assert message_type(suffix) is cls
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="message_type matches '*' with fnmatch per chunk, which also matches an EMPTY "
-    "chunk; a key chunk (Zenoh '*') is never empty",
-)
 @pytest.mark.parametrize("suffix", ["clock/done/", "/telemetry", "slave/camera/"])
 def test_message_type_star_is_not_an_empty_chunk(suffix: str) -> None:
     assert message_type(suffix) is None
@@ -426,11 +419,6 @@ def test_master_out_built_twice_encodes_the_same() -> None:
     assert master_out(fx=0.5).encode() != master_out().encode()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Message.encode follows dict insertion order: two equal messages (==) whose "
-    "dict fields were built in a different order encode to different bytes",
-)
 def test_equal_messages_encode_to_equal_bytes() -> None:
     a = Done(t_ns=0, seq=0, site="master", step=0, counts={"master/out": 1, "master/timing": 1})
     b = Done(t_ns=0, seq=0, site="master", step=0, counts={"master/timing": 1, "master/out": 1})

@@ -34,9 +34,7 @@ def master_out(seq: int, t_ns: int) -> Recorded:
 
 def slave_out(seq: int, t_ns: int) -> Recorded:
     p = Pose(position=(0.0, 0.0, float(seq)))
-    msg = SlaveOut(
-        t_ns=t_ns, seq=seq, right=p, left=p, body=p, master_seq=-1, master_t_ns=-1
-    )
+    msg = SlaveOut(t_ns=t_ns, seq=seq, right=p, left=p, body=p, master_seq=-1, master_t_ns=-1)
     return _rec(keys.SLAVE_OUT, msg)
 
 
@@ -206,11 +204,6 @@ def test_done_on_a_wrong_key_is_refused(site: str, suffix: str) -> None:
     assert "done of master" in c.missing(0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="StepCollector.add keeps a repeated Done with setdefault but neither refuses "
-    "it in `refused` nor notices it; duplicates of other messages are counted",
-)
 def test_duplicate_done_is_refused_and_counted() -> None:
     c = StepCollector(SITES)
     c.add(*done("master", 0, {}))

@@ -44,6 +44,10 @@ def _unit_quaternion(q: tuple[float, float, float, float]) -> tuple[float, float
     return q
 
 
+def _sorted(d: dict[str, Any]) -> dict[str, Any]:
+    return dict(sorted(d.items()))
+
+
 Vec3 = tuple[float, float, float]
 Wrench = tuple[float, float, float, float, float, float]
 Quaternion = Annotated[tuple[float, float, float, float], AfterValidator(_unit_quaternion)]
@@ -52,7 +56,7 @@ IDENTITY: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, strict=True)
 
 
 class Message(_Strict):
@@ -110,7 +114,9 @@ class EventBody(_Strict):
     """A scenario event or a run-phase change."""
 
     kind: Literal["set", "phase", "abort", "end"]
-    set: dict[str, Any] = Field(default_factory=dict, description="dotted scenario path -> value")
+    set: Annotated[dict[str, Any], AfterValidator(_sorted)] = Field(
+        default_factory=dict, description="dotted scenario path -> value"
+    )
     reason: str = ""
 
 
@@ -140,7 +146,9 @@ class Done(Message):
     SCHEMA_NAME: ClassVar[str] = "telewalk.Done"
     site: str
     step: NonNegativeInt
-    counts: dict[str, NonNegativeInt] = Field(default_factory=dict)
+    counts: Annotated[dict[str, NonNegativeInt], AfterValidator(_sorted)] = Field(
+        default_factory=dict
+    )
 
 
 class Event(Message):
@@ -197,7 +205,7 @@ class Telemetry(Message):
 
     SCHEMA_NAME: ClassVar[str] = "telewalk.Telemetry"
     site: str
-    values: dict[str, Signal] = Field(default_factory=dict)
+    values: Annotated[dict[str, Signal], AfterValidator(_sorted)] = Field(default_factory=dict)
 
 
 class Timing(Message):
@@ -210,8 +218,10 @@ class Timing(Message):
 
     SCHEMA_NAME: ClassVar[str] = "telewalk.Timing"
     site: str
-    values: dict[str, float] = Field(default_factory=dict)
-    rejected: dict[str, NonNegativeInt] = Field(default_factory=dict)
+    values: Annotated[dict[str, float], AfterValidator(_sorted)] = Field(default_factory=dict)
+    rejected: Annotated[dict[str, NonNegativeInt], AfterValidator(_sorted)] = Field(
+        default_factory=dict
+    )
 
 
 class LinkStatsEntry(_Strict):
@@ -265,6 +275,8 @@ ALL_MESSAGE_TYPES: tuple[type[Message], ...] = tuple(t for _, t in KEY_TYPES)
 def message_type(suffix: str) -> type[Message] | None:
     """The message class carried on ``suffix``, or None for a key no message uses."""
     chunks = suffix.split("/")
+    if not all(chunks):
+        return None  # a key chunk is never empty
     for pattern, cls in KEY_TYPES:
         parts = pattern.split("/")
         if len(parts) == len(chunks) and all(

@@ -67,8 +67,9 @@ class PathTarget:
         return x0 + v * (t_s - t0), v
 
 
-def _publish_due(t_ns: int, period_ns: int) -> bool:
-    return t_ns % period_ns == 0
+def _publish_due(t_end_ns: int, dt_ns: int, period_ns: int) -> bool:
+    """Whether the tick ending at ``t_end_ns`` crosses a publication instant n·period."""
+    return t_end_ns // period_ns > (t_end_ns - dt_ns) // period_ns
 
 
 def _period_ns(rate_hz: float) -> int:
@@ -133,7 +134,7 @@ class MasterMass1Dof(Participant):
             self.v += (u + self.f_h) / self.device.mass_kg * dt
             self.x += self.v * dt
             t_end = tick + dt_ns
-            if _publish_due(t_end, self.publish_period_ns):
+            if _publish_due(t_end, dt_ns, self.publish_period_ns):
                 self._publish(t_end, x_d)
 
     def _publish(self, t_ns: int, x_d: float) -> None:
@@ -210,7 +211,7 @@ class SlaveMass1Dof(Participant):
                 self.v += a * dt
                 self.r += self.v * dt
             t_end = tick + dt_ns
-            if _publish_due(t_end, self.publish_period_ns):
+            if _publish_due(t_end, dt_ns, self.publish_period_ns):
                 self._publish(t_end)
 
     def _publish(self, t_ns: int) -> None:

@@ -153,7 +153,8 @@ class NetworkSite(Participant):
             self._deliver_lockstep(end_ns, h_ns)
         else:
             self._deliver_now(end_ns)
-        if end_ns % self.config.stats_period_ns == 0 or end_ns >= self.ctx.scenario.duration_ns:
+        period = self.config.stats_period_ns
+        if end_ns // period > t_ns // period or end_ns >= self.ctx.scenario.duration_ns:
             self._publish_stats(end_ns)
 
     def _deliver_lockstep(self, end_ns: int, h_ns: int) -> None:
