@@ -65,14 +65,38 @@ class SiteProcess:
             self.process.wait()
 
 
+def site_listen_endpoints(orchestrator_listen: list[str]) -> list[str]:
+    """Where a local site listens: on the orchestrator's interfaces, with an OS-chosen port.
+
+    A site started elsewhere learns the local sites' endpoints by gossip and
+    connects to them directly, so they must be on an interface it can reach:
+    loopback for a local run, the orchestrator's own (or all) interfaces for a
+    run over several machines.
+    """
+    out = []
+    for endpoint in orchestrator_listen:
+        proto, sep, address = endpoint.partition("/")
+        host = address.rsplit(":", 1)[0] if ":" in address else address
+        if sep and proto in ("tcp", "udp", "tls", "quic") and host:
+            out.append(f"{proto}/{host}:0")
+    return out or [LOCAL_LISTEN]
+
+
 def launch_local(
-    role: str, run_id: str, connect: list[str], log_dir: Path, log_level: str
+    role: str,
+    run_id: str,
+    connect: list[str],
+    listen: list[str],
+    log_dir: Path,
+    log_level: str,
 ) -> SiteProcess:
     """Start ``role`` as a child process that joins run ``run_id`` through ``connect``."""
     log_dir.mkdir(parents=True, exist_ok=True)
     log_path = log_dir / f"{role}.log"
     cmd = [sys.executable, "-m", "orchestrator.cli", "--log-level", log_level]
-    cmd += ["site", role, "--run-id", run_id, "--listen", LOCAL_LISTEN]
+    cmd += ["site", role, "--run-id", run_id]
+    for endpoint in listen:
+        cmd += ["--listen", endpoint]
     for endpoint in connect:
         cmd += ["--connect", endpoint]
     with log_path.open("wb") as out:

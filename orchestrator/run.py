@@ -28,7 +28,7 @@ from typing import Any
 
 import zenoh
 
-from orchestrator.launch import SiteProcess, launch_local
+from orchestrator.launch import SiteProcess, launch_local, site_listen_endpoints
 from orchestrator.lockstep import Recorded, StepCollector
 from orchestrator.progress import RunProgress
 from orchestrator.recorder import Recorder, package_versions
@@ -298,7 +298,12 @@ class Orchestrator:
                 log.info("waiting for the %s site to attach (run id %s)", role, self.run_id)
             else:
                 self.sites[role] = launch_local(
-                    role, self.run_id, connect, self.opts.out_dir / "logs", self.opts.log_level
+                    role,
+                    self.run_id,
+                    connect,
+                    site_listen_endpoints(bus.listen),
+                    self.opts.out_dir / "logs",
+                    self.opts.log_level,
                 )
 
     def _wait_for_sites(self) -> None:

@@ -170,3 +170,51 @@ def test_realtime_run(tmp_path: Path) -> None:
     assert metrics["sim_time_s"] == pytest.approx(2.0)
     assert 0.8 < metrics["realtime_factor"] <= 1.05
     assert metrics["rtt_measured_ms"] is not None and metrics["rtt_measured_ms"] >= 280.0
+
+
+def test_attached_site_gives_the_same_recording(runs: dict[str, Path], tmp_path: Path) -> None:
+    """A site started by hand (as on another machine) and attached: same run, same recording."""
+    from sides.bus.session import free_tcp_port
+
+    port = free_tcp_port()
+    run_id = "attached-slave"
+    slave = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "orchestrator.cli",
+            "site",
+            "slave",
+            "--run-id",
+            run_id,
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+            "--listen",
+            "tcp/127.0.0.1:0",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        scenario = runs["a"].parent / "scenario.yaml"
+        result = telewalk(
+            "run",
+            str(scenario),
+            "--out",
+            str(tmp_path / "att"),
+            "--seed",
+            "1",
+            "--no-progress",
+            "--run-id",
+            run_id,
+            "--attach",
+            "slave",
+            "--listen",
+            f"tcp/127.0.0.1:{port}",
+        )
+        assert result.returncode == 0, result.stderr[-3000:]
+        assert slave.wait(timeout=30) == 0
+    finally:
+        if slave.poll() is None:
+            slave.kill()
+    assert compare_recordings(runs["a"] / "run.mcap", tmp_path / "att" / "run.mcap") == []
