@@ -39,7 +39,7 @@ from sides.bus.messages import Decoder, Event, EventBody, Grant, Message, Timing
 from sides.bus.session import BusConfig, free_tcp_port, open_session
 from sides.logs import set_sim_time
 from sides.registry import ROLES
-from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE
+from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE, direct_callback
 
 log = logging.getLogger(__name__)
 
@@ -188,10 +188,12 @@ class Orchestrator:
             server.start()
             token = session.liveliness().declare_token(self.space.key(keys.alive("orchestrator")))
             sub = session.declare_subscriber(
-                self.space.everything, self._on_sample, allowed_origin=zenoh.Locality.REMOTE
+                self.space.everything,
+                direct_callback(self._on_sample),
+                allowed_origin=zenoh.Locality.REMOTE,
             )
             live = session.liveliness().declare_subscriber(
-                self.space.key(keys.alive("*")), self._on_liveliness, history=True
+                self.space.key(keys.alive("*")), direct_callback(self._on_liveliness), history=True
             )
             try:
                 self._start_sites(bus)

@@ -32,7 +32,7 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -68,6 +68,15 @@ NS_PER_S = 1_000_000_000
 #: main thread computes waits at most this long for the interpreter (Python's default, 5 ms,
 #: would add up to 5 ms to a lockstep step).
 GIL_SWITCH_INTERVAL_S = 0.0005
+
+
+def direct_callback(fn: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
+    """A Zenoh callback run in Zenoh's own thread (it only enqueues, so it never blocks).
+
+    zenoh-python's default (``indirect=True``) runs callbacks in a Python thread of its
+    own, one more thread hand-off per message: a quarter of a lockstep step here.
+    """
+    return zenoh.handlers.Callback(fn, indirect=False)
 
 
 class SiteError(RuntimeError):
@@ -228,11 +237,11 @@ class Runtime:
 
     # -- plumbing -------------------------------------------------------------------------------
 
-    def _enqueue(self, tag: str) -> Any:
+    def _enqueue(self, tag: str) -> zenoh.handlers.Callback:
         def callback(sample: zenoh.Sample) -> None:
             self._queue.put((tag, str(sample.key_expr), sample.payload.to_bytes()))
 
-        return callback
+        return direct_callback(callback)
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE:
@@ -314,7 +323,7 @@ class Runtime:
                 session.declare_subscriber(self.space.key(keys.GRANT), self._enqueue("grant")),
                 session.declare_subscriber(self.space.key(keys.EVENTS), self._enqueue("event")),
                 session.liveliness().declare_subscriber(
-                    self.space.key(keys.alive("orchestrator")), self._on_liveliness
+                    self.space.key(keys.alive("orchestrator")), direct_callback(self._on_liveliness)
                 ),
             ]
             if cls.receives_batches:
@@ -379,6 +388,7 @@ class Runtime:
         granted = -1
         counts: dict[str, int] = {}
         wait_started = time.perf_counter()
+        cpu_mark = time.thread_time()
         while True:
             try:
                 tag, key, payload = self._queue.get(timeout=POLL_S)
@@ -430,6 +440,9 @@ class Runtime:
                 p.step(grant.t_ns, grant.h_ns, inbox)
                 stepped = time.perf_counter() - began
                 self._set_sim_time(grant.t_ns + grant.h_ns)
+                cpu_now = time.thread_time()
+                p.ctx.timing["cpu_ms"] = (cpu_now - cpu_mark) * 1e3  # main thread, whole step
+                cpu_mark = cpu_now
                 self._queue_timing(p, grant.t_ns + grant.h_ns, stepped, waited)
                 self._finish_step(p, k, grant.t_ns + grant.h_ns, counts)
                 counts = {}

@@ -20,6 +20,17 @@ from typing import Literal
 import zenoh
 from pydantic import BaseModel, ConfigDict, Field
 
+#: Zenoh's transmit priority queues.
+TX_PRIORITIES: tuple[str, ...] = (
+    "control",
+    "real_time",
+    "interactive_high",
+    "interactive_low",
+    "data_high",
+    "data",
+    "data_low",
+    "background",
+)
 #: Loopback endpoint with an OS-chosen port, for sites of a local run.
 LOCAL_LISTEN = "tcp/127.0.0.1:0"
 
@@ -36,6 +47,9 @@ class BusConfig(BaseModel):
     config_file: Path | None = Field(None, description="a Zenoh JSON5 config applied first")
     connect_retry_ms: int = Field(
         100, gt=0, description="first retry period of a connection that failed (it then grows)"
+    )
+    tx_queue_batches: int = Field(
+        16, ge=1, le=16, description="batches each transmit priority queue holds (Zenoh: 1..16)"
     )
     lease_ms: int = Field(
         900,
@@ -64,6 +78,10 @@ class BusConfig(BaseModel):
             )
         cfg.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
         cfg.insert_json5("transport/link/tx/lease", str(self.lease_ms))
+        # Room for a whole lockstep step's messages in each priority queue, so that a
+        # burst of puts at the end of a step never waits for the transmit thread.
+        sizes = dict.fromkeys(TX_PRIORITIES, self.tx_queue_batches)
+        cfg.insert_json5("transport/link/tx/queue/size", json.dumps(sizes))
         return cfg
 
 
