@@ -75,6 +75,25 @@ FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = {
             },
         },
     },
+    "foxglove.FrameTransforms": {
+        "title": "foxglove.FrameTransforms",
+        "type": "object",
+        "properties": {
+            "transforms": {
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "properties": {
+                        "timestamp": _TIME,
+                        "parent_frame_id": {"type": "string"},
+                        "child_frame_id": {"type": "string"},
+                        "translation": _VEC3,
+                        "rotation": _QUAT,
+                    },
+                },
+            }
+        },
+    },
     "foxglove.CompressedImage": {
         "title": "foxglove.CompressedImage",
         "type": "object",
@@ -121,13 +140,33 @@ def _pose_view(t_ns: int, frame: str, pose: Pose) -> dict[str, Any]:
     }
 
 
+def _transform(t_ns: int, parent: str, child: str, pose: Pose) -> dict[str, Any]:
+    w, x, y, z = pose.orientation
+    px, py, pz = pose.position
+    return {
+        "timestamp": _stamp(t_ns),
+        "parent_frame_id": parent,
+        "child_frame_id": child,
+        "translation": {"x": px, "y": py, "z": pz},
+        "rotation": {"x": x, "y": y, "z": z, "w": w},
+    }
+
+
+#: The robot's frames shown in Foxglove, and the world frame they hang from.
+SLAVE_WORLD = "slave_world"
+
+
 def foxglove_views(topic: str, msg: Message) -> list[tuple[str, str, dict[str, Any]]]:
     """Foxglove-typed views of a message: (topic, schema name, JSON object) each."""
     if isinstance(msg, SlaveOut):
-        return [
-            (f"viz/{topic}/{name}", "foxglove.PoseInFrame", _pose_view(msg.t_ns, "slave_world", p))
-            for name, p in (("right_hand", msg.right), ("left_hand", msg.left), ("body", msg.body))
+        frames = (("right_hand", msg.right), ("left_hand", msg.left), ("body", msg.body))
+        views = [
+            (f"viz/{topic}/{name}", "foxglove.PoseInFrame", _pose_view(msg.t_ns, SLAVE_WORLD, p))
+            for name, p in frames
         ]
+        transforms = [_transform(msg.t_ns, SLAVE_WORLD, name, p) for name, p in frames]
+        views.append(("viz/tf", "foxglove.FrameTransforms", {"transforms": transforms}))
+        return views
     if isinstance(msg, CameraFrame):
         view = {
             "timestamp": _stamp(msg.t_ns),

@@ -209,6 +209,10 @@ class Orchestrator:
                 log.error("%s", exc)
                 self._finish("abort", failure)
                 self._record_complete_steps(upto=max(self._own, default=-1))
+            except Exception as exc:  # noqa: BLE001 - a bug must still stop the sites safely
+                outcome, failure = "failed", f"internal error: {exc!r}"
+                log.exception("the orchestrator failed")
+                self._finish("abort", failure)
             finally:
                 for pub in self._publishers.values():
                     pub.undeclare()

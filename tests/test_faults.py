@@ -286,3 +286,37 @@ def test_garbage_on_every_key_is_dropped_and_the_recording_is_clean(tmp_path: Pa
     assert (
         compare_recordings(tmp_path / "clean" / "run.mcap", tmp_path / "dirty" / "run.mcap") == []
     )
+
+
+def test_sigterm_to_the_orchestrator_stops_everything_and_keeps_the_recording(
+    tmp_path: Path,
+) -> None:
+    scenario = write_scenario(tmp_path, duration_s=120, events=[])
+    out = tmp_path / "out"
+    orch = subprocess.Popen(
+        _cli("run", str(scenario), "--out", str(out), "--no-progress"),
+        cwd=ROOT, stderr=subprocess.PIPE, text=True,
+    )
+    lines = Lines(orch.stderr)
+    try:
+        lines.wait_for("all sites are up", timeout_s=60)
+        pids = [int(m.group(1)) for _, line in lines.lines
+                if (m := re.search(r"started \w+ site \(pid (\d+)\)", line))]
+        assert len(pids) == 3
+        time.sleep(1.0)
+        orch.send_signal(signal.SIGTERM)
+        assert orch.wait(timeout=60) == 1
+    finally:
+        if orch.poll() is None:
+            orch.kill()
+    lines.wait_for("interrupted by SIGTERM", timeout_s=1)
+    for pid in pids:  # every site exited (safely: they got the abort event)
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["outcome"] == "failed" and "SIGTERM" in metrics["failure"]
+    with (out / "run.mcap").open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.statistics.message_count > 100
+    for role in ("master", "slave", "network"):
+        assert "safe state" in (out / "logs" / f"{role}.log").read_text()

@@ -206,7 +206,7 @@ def test_an_empty_recording_opens(tmp_path: Path) -> None:
     assert not summary.channels
 
 
-def test_slave_out_has_three_foxglove_pose_channels(tmp_path: Path) -> None:
+def test_slave_out_has_foxglove_pose_channels_and_transforms(tmp_path: Path) -> None:
     msg = slave_out(2)
     path = record(tmp_path / "run.mcap", [(keys.SLAVE_OUT, msg)])
     summary, messages, _ = read(path)
@@ -216,7 +216,16 @@ def test_slave_out_has_three_foxglove_pose_channels(tmp_path: Path) -> None:
         "viz/slave/out/left_hand": msg.left,
         "viz/slave/out/body": msg.body,
     }
-    assert set(views) == {keys.SLAVE_OUT, *expected}
+    assert set(views) == {keys.SLAVE_OUT, "viz/tf", *expected}
+    schema, m = views["viz/tf"]
+    assert schema.name == "foxglove.FrameTransforms"
+    tf = {t["child_frame_id"]: t for t in json.loads(m.data)["transforms"]}
+    assert set(tf) == {"right_hand", "left_hand", "body"}
+    for name, pose in (("right_hand", msg.right), ("body", msg.body)):
+        w, x, y, z = pose.orientation
+        assert tf[name]["parent_frame_id"] == "slave_world"
+        assert tuple(tf[name]["translation"].values()) == pose.position
+        assert tf[name]["rotation"] == {"x": x, "y": y, "z": z, "w": w}
     for topic, pose in expected.items():
         schema, m = views[topic]
         assert schema.name == "foxglove.PoseInFrame"

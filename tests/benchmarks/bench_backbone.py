@@ -10,7 +10,8 @@
    between two processes with the control-traffic settings (real-time
    priority, express); one-way = round trip / 2.
 3. **Realtime pacing jitter**: the example in realtime mode; how late each
-   site's step started against its schedule.
+   site's step started against its schedule, next to a bare sleep loop on the
+   same machine (what the operating system alone gives).
 """
 
 from __future__ import annotations
@@ -146,6 +147,18 @@ def realtime_pacing(folder: Path, duration_s: float) -> dict[str, np.ndarray]:
     }
 
 
+def sleep_loop_lateness(duration_s: float, period_s: float = 0.02) -> np.ndarray:
+    """How late a bare ``time.sleep`` loop wakes on this machine: the floor for pacing."""
+    late = []
+    start = time.perf_counter()
+    for k in range(1, int(duration_s / period_s)):
+        target = start + k * period_s
+        while (remaining := target - time.perf_counter()) > 0:
+            time.sleep(remaining)
+        late.append((time.perf_counter() - target) * 1e3)
+    return np.asarray(late)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration-s", type=float, default=20.0, help="simulated time per run")
@@ -160,6 +173,9 @@ def main() -> None:
             **lockstep_overhead(folder, args.duration_s),
             "message latency one-way (loopback)": loopback_latency(args.pings),
             **realtime_pacing(folder, min(args.duration_s, 10.0)),
+            "bare sleep loop lateness (machine floor)": sleep_loop_lateness(
+                min(args.duration_s, 10.0)
+            ),
         }
     for name, values in rows.items():
         table.add_row(
