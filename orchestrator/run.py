@@ -209,7 +209,7 @@ class Orchestrator:
                 log.error("%s", exc)
                 self._finish("abort", failure)
                 self._record_complete_steps(upto=max(self._own, default=-1))
-            except Exception as exc:  # noqa: BLE001 - a bug must still stop the sites safely
+            except Exception as exc:  # a bug must still stop the sites safely (logged in full)
                 outcome, failure = "failed", f"internal error: {exc!r}"
                 log.exception("the orchestrator failed")
                 self._finish("abort", failure)
