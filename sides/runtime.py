@@ -256,7 +256,9 @@ class Runtime:
                 self.space.key(suffix),
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 priority=zenoh.Priority.REAL_TIME if control else zenoh.Priority.DATA,
-                express=True,  # a lockstep step waits for every message: never batch-delay one
+                # Control traffic leaves at once; the rest (telemetry, timing) is batched by
+                # Zenoh: the orchestrator records it behind the critical path.
+                express=control,
             )
             self._publishers[suffix] = pub
         return pub

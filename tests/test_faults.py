@@ -295,13 +295,18 @@ def test_sigterm_to_the_orchestrator_stops_everything_and_keeps_the_recording(
     out = tmp_path / "out"
     orch = subprocess.Popen(
         _cli("run", str(scenario), "--out", str(out), "--no-progress"),
-        cwd=ROOT, stderr=subprocess.PIPE, text=True,
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     lines = Lines(orch.stderr)
     try:
         lines.wait_for("all sites are up", timeout_s=60)
-        pids = [int(m.group(1)) for _, line in lines.lines
-                if (m := re.search(r"started \w+ site \(pid (\d+)\)", line))]
+        pids = [
+            int(m.group(1))
+            for _, line in lines.lines
+            if (m := re.search(r"started \w+ site \(pid (\d+)\)", line))
+        ]
         assert len(pids) == 3
         time.sleep(1.0)
         orch.send_signal(signal.SIGTERM)
