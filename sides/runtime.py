@@ -32,7 +32,7 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from collections import defaultdict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -176,6 +176,24 @@ class Participant(ABC):
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """The run ended normally."""
+
+
+def ticks(
+    t_ns: int, h_ns: int, dt_ns: int, inbox: Sequence[Inbound]
+) -> Iterator[tuple[int, list[Message]]]:
+    """The internal ticks of a step with the messages that take effect at each.
+
+    Yields ``(tick_ns, messages)`` for tick = t, t + dt, … < t + h; a message
+    takes effect at the first tick at or after its due time (``inbox`` is in
+    order of due time), so each is applied at its due time to the tick.
+    """
+    i = 0
+    for tick in range(t_ns, t_ns + h_ns, dt_ns):
+        due = []
+        while i < len(inbox) and inbox[i].due_ns <= tick:
+            due.append(inbox[i].message)
+            i += 1
+        yield tick, due
 
 
 def fetch_scenario(

@@ -31,7 +31,7 @@ from typing import ClassVar
 
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Pose, SlaveOut
-from sides.runtime import Inbound, Participant, SiteContext
+from sides.runtime import Inbound, Participant, SiteContext, ticks
 
 NS_PER_S = 1_000_000_000
 
@@ -106,10 +106,8 @@ class MasterMass1Dof(Participant):
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         dt_ns = CONFIG.dt_ns
         dt = dt_ns / NS_PER_S
-        pending = list(inbox)
-        for tick in range(t_ns, t_ns + h_ns, dt_ns):
-            while pending and pending[0].due_ns <= tick:
-                msg = pending.pop(0).message
+        for tick, arrived in ticks(t_ns, h_ns, dt_ns, inbox):
+            for msg in arrived:
                 if isinstance(msg, SlaveOut):
                     self.x_slave = msg.right.position[0]
             x_h, v_h = self.target(tick / NS_PER_S)
@@ -197,10 +195,8 @@ class SlaveMass1Dof(Participant):
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         dt_ns = CONFIG.dt_ns
         dt = dt_ns / NS_PER_S
-        pending = list(inbox)
-        for tick in range(t_ns, t_ns + h_ns, dt_ns):
-            while pending and pending[0].due_ns <= tick:
-                msg = pending.pop(0).message
+        for tick, arrived in ticks(t_ns, h_ns, dt_ns, inbox):
+            for msg in arrived:
                 if isinstance(msg, MasterOut):
                     self.f_master = msg.right.wrench[0]
                     self.last_master = (msg.seq, msg.t_ns)

@@ -199,25 +199,16 @@ class NetworkSite(Participant):
     def _publish_stats(self, t_ns: int) -> None:
         entries = []
         for (direction, suffix), link in sorted(self.links.items()):
-            s = link.stats()
+            fields = link.stats().to_dict()
+            hist = fields.pop("delay_histogram")
             entries.append(
                 LinkStatsEntry(
                     direction=direction,  # type: ignore[arg-type]
                     key=suffix,
-                    offered=s.offered,
-                    sent=s.sent,
-                    thinned=s.thinned,
-                    late=s.late,
-                    lost=s.lost,
-                    delivered=s.delivered,
-                    stale=s.stale,
-                    loss_bursts=s.loss_bursts,
-                    mean_burst_length=s.mean_burst_length,
-                    delay_mean_ms=s.delay_mean_ms,
-                    delay_std_ms=s.delay_std_ms,
-                    histogram_lo_ms=s.delay_histogram.lo_ms,
-                    histogram_bin_ms=s.delay_histogram.bin_ms,
-                    histogram=list(s.delay_histogram.counts),
+                    histogram_lo_ms=hist["lo_ms"],
+                    histogram_bin_ms=hist["bin_ms"],
+                    histogram=list(hist["counts"]),
+                    **fields,
                 )
             )
         self.ctx.publish(

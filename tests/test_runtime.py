@@ -1,0 +1,49 @@
+"""The participant runtime's pieces that need no bus: ticks, the outbox, publication order."""
+
+from __future__ import annotations
+
+from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Telemetry
+from sides.runtime import Inbound, Outbox, Runtime, ticks
+
+MS = 1_000_000
+
+
+def _inbound(due_ns: int, seq: int) -> Inbound:
+    arm = ArmReference(wrench=(float(seq), 0.0, 0.0, 0.0, 0.0, 0.0), gripper=1.0)
+    msg = MasterOut(t_ns=0, seq=seq, right=arm, left=arm, head=IDENTITY)
+    return Inbound("master/out", due_ns, msg, msg.encode())
+
+
+def test_ticks_apply_each_message_at_the_first_tick_at_or_after_its_due_time() -> None:
+    inbox = [_inbound(100 * MS, 0), _inbound(int(100.5 * MS), 1), _inbound(103 * MS, 2)]
+    out = list(ticks(100 * MS, 5 * MS, MS, inbox))
+    assert [t for t, _ in out] == [100 * MS, 101 * MS, 102 * MS, 103 * MS, 104 * MS]
+    assert [[m.seq for m in msgs] for _, msgs in out] == [[0], [1], [], [2], []]
+
+
+def test_ticks_deliver_everything_of_the_step() -> None:
+    inbox = [_inbound(119 * MS + 999_999, 0)]  # due just before the step ends
+    delivered = [m for _, msgs in ticks(100 * MS, 20 * MS, MS, inbox) for m in msgs]
+    assert [m.seq for m in delivered] == []  # the last tick starts at 119 ms: not yet due
+    inbox = [_inbound(119 * MS, 0)]
+    delivered = [m for _, msgs in ticks(100 * MS, 20 * MS, MS, inbox) for m in msgs]
+    assert [m.seq for m in delivered] == [0]
+
+
+def test_outbox_numbers_each_key_from_zero() -> None:
+    box = Outbox()
+    a = box.publish("master/telemetry", Telemetry, t_ns=0, site="master", values={})
+    b = box.publish("master/telemetry", Telemetry, t_ns=1, site="master", values={})
+    c = box.publish("slave/telemetry", Telemetry, t_ns=1, site="slave", values={})
+    assert (a.seq, b.seq, c.seq) == (0, 1, 0)
+    assert [s for s, _ in box.take()] == ["master/telemetry", "master/telemetry", "slave/telemetry"]
+    assert box.take() == []
+
+
+def test_control_traffic_is_published_first() -> None:
+    box = Outbox()
+    box.publish("master/telemetry", Telemetry, t_ns=0, site="master", values={})
+    arm = ArmReference(wrench=(0.0,) * 6, gripper=1.0)
+    box.publish("master/out", MasterOut, t_ns=0, right=arm, left=arm)
+    ordered = Runtime._ordered(box.take())
+    assert [s for s, _ in ordered] == ["master/out", "master/telemetry"]
