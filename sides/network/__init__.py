@@ -1,0 +1,1 @@
+"""The network site: the link model (rate, delay, jitter, loss, order) and its process."""
