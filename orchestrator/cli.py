@@ -250,7 +250,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         if not path.is_file():
             print(f"{path}: no such recording", file=sys.stderr)
             return EXIT_BAD_INPUT
-    differences = compare_recordings(args.a, args.b)
+    try:
+        differences = compare_recordings(args.a, args.b)
+    except Exception as exc:  # noqa: BLE001 - a broken file is bad input, not a crash
+        print(f"cannot compare {args.a} and {args.b}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     for line in differences:
         print(line)
     print("same" if not differences else f"different: {len(differences)} channel(s)")

@@ -36,7 +36,7 @@ from orchestrator.report import write_outputs
 from orchestrator.scenario import Scenario
 from sides.bus import keys
 from sides.bus.messages import Decoder, Event, EventBody, Grant, Message, Timing
-from sides.bus.session import BusConfig, free_tcp_port, open_session
+from sides.bus.session import BusConfig, BusError, free_tcp_port, open_session
 from sides.logs import set_sim_time
 from sides.registry import ROLES
 from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE, direct_callback
@@ -171,8 +171,13 @@ class Orchestrator:
     def run(self) -> int:
         """Run the scenario; returns the exit code."""
         out = self.opts.out_dir
-        out.mkdir(parents=True, exist_ok=True)
         bus = self._bus_config()
+        try:
+            self.session = session = open_session(bus)
+        except BusError as exc:
+            log.error("%s", exc)
+            return EXIT_BAD_INPUT
+        out.mkdir(parents=True, exist_ok=True)
         self.recorder = Recorder(out / "run.mcap", self._metadata(bus))
         self._wall_start = time.perf_counter()
         outcome, failure = "completed", ""
@@ -180,7 +185,6 @@ class Orchestrator:
         previous = self._install_signal_handlers()
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         try:
-            self.session = session = open_session(bus)
             queryable = session.declare_queryable(self.space.key(keys.CONFIG))
             server = threading.Thread(
                 target=self._serve_config, args=(queryable, stop_serving), daemon=True

@@ -50,7 +50,7 @@ from sides.bus.messages import (
     Telemetry,
     Timing,
 )
-from sides.bus.session import BusConfig, open_session
+from sides.bus.session import BusConfig, BusError, open_session
 from sides.logs import set_sim_time
 
 log = logging.getLogger(__name__)
@@ -64,6 +64,8 @@ POLL_S = 0.05
 #: Phase-event reason that starts a realtime run; ``set.wall_epoch_ns`` carries the epoch.
 START_PHASE = "start"
 NS_PER_S = 1_000_000_000
+#: Exit code of a site whose command line or bus configuration is wrong (DESIGN.md §4).
+EXIT_BAD_INPUT = 2
 #: The GIL switch interval of site processes: a Zenoh callback that arrives while the
 #: main thread computes waits at most this long for the interpreter (Python's default, 5 ms,
 #: would add up to 5 ms to a lockstep step).
@@ -326,7 +328,11 @@ class Runtime:
         from orchestrator.scenario import Scenario  # the schema is shared by every process
         from sides.registry import site_class, variant_for
 
-        self._session = session = open_session(self.bus)
+        try:
+            self._session = session = open_session(self.bus)
+        except BusError as exc:
+            log.error("%s", exc)
+            return EXIT_BAD_INPUT
         try:
             doc = fetch_scenario(session, self.space, self.config_timeout_s)
             scenario = Scenario.model_validate_json(json.dumps(doc["scenario"]))

@@ -325,3 +325,29 @@ def test_sigterm_to_the_orchestrator_stops_everything_and_keeps_the_recording(
     assert summary is not None and summary.statistics.message_count > 100
     for role in ("master", "slave", "network"):
         assert "safe state" in (out / "logs" / f"{role}.log").read_text()
+
+
+@pytest.mark.parametrize(
+    ("flags", "words"),
+    [
+        (["--listen", "garbage"], "garbage"),
+        (["--bus-config", "/no/such/zenoh.json5"], "/no/such/zenoh.json5"),
+    ],
+)
+def test_bad_bus_settings_exit_2_naming_them(tmp_path: Path, flags: list[str], words: str) -> None:
+    scenario = write_scenario(tmp_path)
+    out = tmp_path / "out"
+    result = telewalk("run", str(scenario), "--out", str(out), "--no-progress", *flags)
+    assert result.returncode == 2 and words in result.stderr
+    assert not out.exists()
+    site = telewalk("site", "slave", "--run-id", "x", *flags)
+    assert site.returncode == 2 and words in site.stderr
+
+
+def test_report_and_compare_refuse_a_file_that_is_not_a_recording(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    report = telewalk("report", str(junk))
+    assert report.returncode == 2 and "junk.mcap" in report.stderr
+    compare = telewalk("compare", str(junk), str(junk))
+    assert compare.returncode == 2 and "junk.mcap" in compare.stderr

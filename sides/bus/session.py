@@ -85,9 +85,26 @@ class BusConfig(BaseModel):
         return cfg
 
 
+class BusError(RuntimeError):
+    """The bus cannot be joined as configured (bad endpoint, config file, address in use)."""
+
+
 def open_session(config: BusConfig) -> zenoh.Session:
-    """Open a Zenoh session as ``config`` says."""
-    return zenoh.open(config.zenoh_config())
+    """Open a Zenoh session as ``config`` says.
+
+    Raises:
+        BusError: naming what is wrong with the endpoints or the config file.
+    """
+    try:
+        return zenoh.open(config.zenoh_config())
+    except FileNotFoundError as exc:
+        raise BusError(str(exc)) from exc
+    except zenoh.ZError as exc:
+        detail = str(exc).split(" at /", 1)[0]  # Zenoh appends its source location
+        raise BusError(
+            f"cannot join the bus (listen {config.listen or 'default'}, connect "
+            f"{config.connect or 'none'}, config file {config.config_file or 'none'}): {detail}"
+        ) from exc
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:
