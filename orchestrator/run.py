@@ -190,7 +190,6 @@ class Orchestrator:
                 target=self._serve_config, args=(queryable, stop_serving), daemon=True
             )
             server.start()
-            token = session.liveliness().declare_token(self.space.key(keys.alive("orchestrator")))
             sub = session.declare_subscriber(
                 self.space.everything,
                 direct_callback(self._on_sample),
@@ -199,6 +198,8 @@ class Orchestrator:
             live = session.liveliness().declare_subscriber(
                 self.space.key(keys.alive("*")), direct_callback(self._on_liveliness), history=True
             )
+            # The token last: a peer that sees it already knows the subscriptions above.
+            token = session.liveliness().declare_token(self.space.key(keys.alive("orchestrator")))
             try:
                 self._start_sites(bus)
                 self._wait_for_sites()

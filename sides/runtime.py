@@ -76,7 +76,7 @@ def direct_callback(fn: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callba
     """A Zenoh callback run in Zenoh's own thread (it only enqueues, so it never blocks).
 
     zenoh-python's default (``indirect=True``) runs callbacks in a Python thread of its
-    own, one more thread hand-off per message: a quarter of a lockstep step here.
+    own: one more thread hand-off per message, on every hop of a lockstep step.
     """
     return zenoh.handlers.Callback(fn, indirect=False)
 
@@ -152,6 +152,8 @@ class Participant(ABC):
     waits_for: ClassVar[tuple[str, ...]] = ()
     #: Whether step k waits for the network's delivery batch k.
     receives_batches: ClassVar[bool] = True
+    #: Roles this participant exchanges messages with directly (besides the orchestrator).
+    peers: ClassVar[tuple[str, ...]] = ("network",)
     #: The step of realtime mode; None means the scenario's communication step.
     realtime_step_ns: ClassVar[int | None] = None
 
@@ -254,6 +256,7 @@ class Runtime:
         self._published_seq: dict[str, int] = defaultdict(int)
         self._session: zenoh.Session | None = None
         self.participant: Participant | None = None
+        self._up: set[str] = set()  # roles whose liveliness token is visible
 
     # -- plumbing -------------------------------------------------------------------------------
 
@@ -264,8 +267,31 @@ class Runtime:
         return direct_callback(callback)
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.DELETE:
-            self._queue.put(("lost", str(sample.key_expr), b""))
+        role = str(sample.key_expr).rsplit("/", 1)[-1]
+        tag = "up" if sample.kind == zenoh.SampleKind.PUT else "down"
+        self._queue.put((tag, role, b""))
+
+    def _presence(self, p: Participant, tag: str, role: str, *, run_over: bool) -> int | None:
+        """A liveliness token came or went; returns an exit code when the site must stop."""
+        if tag == "up":
+            self._up.add(role)
+            return None
+        self._up.discard(role)
+        if role != "orchestrator":
+            return None  # the orchestrator reports a lost site and aborts the run
+        if run_over:  # the run was over: the orchestrator's end event raced its token
+            p.close()
+            return 0
+        return self._abort(p, "the orchestrator disappeared")
+
+    def _peers_ready(self, p: Participant) -> bool:
+        """Whether every peer this site exchanges with directly is visibly up.
+
+        Peers do not forward for each other, so seeing a peer's token means a
+        direct link, and every subscription the peer declared before its token
+        is known here: nothing this site publishes can miss its subscriber.
+        """
+        return all(role in self._up for role in ("orchestrator", *p.peers))
 
     def _publisher(self, suffix: str) -> zenoh.Publisher:
         pub = self._publishers.get(suffix)
@@ -349,7 +375,9 @@ class Runtime:
                 session.declare_subscriber(self.space.key(keys.GRANT), self._enqueue("grant")),
                 session.declare_subscriber(self.space.key(keys.EVENTS), self._enqueue("event")),
                 session.liveliness().declare_subscriber(
-                    self.space.key(keys.alive("orchestrator")), direct_callback(self._on_liveliness)
+                    self.space.key(keys.alive("*")),
+                    direct_callback(self._on_liveliness),
+                    history=True,
                 ),
             ]
             if cls.receives_batches:
@@ -375,6 +403,9 @@ class Runtime:
                 if scenario.mode == "lockstep":
                     return self._lockstep(self.participant)
                 return self._realtime(self.participant)
+            except Exception as exc:  # a bug in a participant: stop safely, say why, exit 1
+                log.exception("the %s site failed", self.role)
+                return self._abort(self.participant, f"internal error: {exc!r}")
             finally:
                 self._restore_signal_handlers(previous)
                 token.undeclare()
@@ -422,14 +453,14 @@ class Runtime:
                 continue
             if tag == "stop":
                 return self._abort(p, key)
-            if tag == "lost":
-                if k >= p.ctx.scenario.n_steps:  # the run was over: the end event raced it
-                    p.close()
-                    return 0
-                return self._abort(p, "the orchestrator disappeared")
+            if tag in ("up", "down"):
+                code = self._presence(p, tag, key, run_over=k >= p.ctx.scenario.n_steps)
+                if code is not None:
+                    return code
+                tag = "tick"
             suffix = self.space.suffix(key) or key
-            msg = self.decoder.decode(suffix, payload)
-            if msg is None:
+            msg = self.decoder.decode(suffix, payload) if tag != "tick" else None
+            if tag != "tick" and msg is None:
                 continue
             if tag == "grant" and isinstance(msg, Grant):
                 grants.setdefault(msg.step, msg)
@@ -449,7 +480,7 @@ class Runtime:
             # Run every step whose inputs are complete.
             while True:
                 grant = grants.get(k)
-                if grant is None:
+                if grant is None or not self._peers_ready(p):
                     break
                 if granted < k:
                     granted = k
@@ -572,8 +603,12 @@ class Runtime:
                 tag, key, payload = "tick", "", b""
             if tag == "stop":
                 return self._abort(p, key)
-            if tag == "lost":
-                return self._abort(p, "the orchestrator disappeared")
+            if tag in ("up", "down"):
+                over = epoch_ns is not None and k * h_ns >= scenario.duration_ns
+                code = self._presence(p, tag, key, run_over=over)
+                if code is not None:
+                    return code
+                tag = "tick"
             if tag != "tick":
                 suffix = self.space.suffix(key) or key
                 msg = self.decoder.decode(suffix, payload)
@@ -599,7 +634,7 @@ class Runtime:
                             pending.append(Inbound(item.key, item.due_ns, inner, raw))
                 elif tag == "data":
                     pending.append(Inbound(suffix, msg.t_ns, msg, payload))
-            if epoch_ns is None:
+            if epoch_ns is None or not self._peers_ready(p):
                 continue
             late_ns = time.time_ns() - (epoch_ns + k * h_ns)
             if late_ns < 0:

@@ -94,6 +94,7 @@ class NetworkSite(Participant):
     listens: ClassVar[tuple[str, ...]] = tuple(r.pattern for r in ROUTES)
     waits_for: ClassVar[tuple[str, ...]] = RECIPIENTS
     receives_batches: ClassVar[bool] = False
+    peers: ClassVar[tuple[str, ...]] = RECIPIENTS
     config: ClassVar[NetworkSiteConfig] = NetworkSiteConfig()
     realtime_step_ns: ClassVar[int | None] = config.realtime_step_ns
 
