@@ -110,6 +110,7 @@ class Orchestrator:
         self._recorded = 0  # the next lockstep step to write
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._raw: list[tuple[str, bytes]] = []  # received, not yet decoded (lockstep)
+        self._cpu_mark = time.thread_time()
         self.rejected_by_sites: Counter[str] = Counter()
 
     # -- bus --------------------------------------------------------------------------------------
@@ -480,6 +481,7 @@ class Orchestrator:
         assert self.recorder is not None
         began = time.perf_counter()
         self.recorder.write_all(records)
+        cpu_now = time.thread_time()
         timing = Timing(
             t_ns=(k + 1) * self.scenario.step_ns,
             seq=k,
@@ -487,8 +489,10 @@ class Orchestrator:
             values={
                 "step_wall_ms": step_wall_s * 1e3,
                 "record_ms": (time.perf_counter() - began) * 1e3,
+                "cpu_ms": (cpu_now - self._cpu_mark) * 1e3,  # main thread since the last record
             },
         )
+        self._cpu_mark = cpu_now
         self.recorder.write(keys.timing("orchestrator"), timing, timing.encode())
 
     # -- realtime ---------------------------------------------------------------------------------
