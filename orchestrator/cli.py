@@ -117,6 +117,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
+        "--start-timeout-s",
+        type=float,
+        default=60.0,
+        help="fail the run if a site (local or attached) is not up within this wall time",
+    )
+    p.add_argument(
         "--step-timeout-s",
         type=float,
         default=30.0,
@@ -210,6 +216,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         log_level=args.log_level,
         step_timeout_s=args.step_timeout_s,
+        start_timeout_s=args.start_timeout_s,
         extra_metadata={"overrides": overrides} if overrides else {},
     )
     return run_scenario(opts)

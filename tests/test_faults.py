@@ -351,3 +351,42 @@ def test_report_and_compare_refuse_a_file_that_is_not_a_recording(tmp_path: Path
     assert report.returncode == 2 and "junk.mcap" in report.stderr
     compare = telewalk("compare", str(junk), str(junk))
     assert compare.returncode == 2 and "junk.mcap" in compare.stderr
+
+
+def test_an_attached_site_that_never_comes_fails_the_run_naming_it(tmp_path: Path) -> None:
+    scenario = write_scenario(tmp_path, duration_s=2, events=[])
+    out = tmp_path / "out"
+    began = time.monotonic()
+    result = telewalk(
+        "run",
+        str(scenario),
+        "--out",
+        str(out),
+        "--no-progress",
+        "--attach",
+        "slave",
+        "--start-timeout-s",
+        "3",
+    )
+    assert result.returncode == 1
+    assert "slave" in result.stderr and "did not come up" in result.stderr
+    assert time.monotonic() - began < 30
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["outcome"] == "failed" and "slave" in metrics["failure"]
+
+
+def test_a_site_without_its_orchestrator_gives_up_naming_the_run(tmp_path: Path) -> None:
+    result = telewalk(
+        "site",
+        "master",
+        "--run-id",
+        "nobody-here",
+        "--config-timeout-s",
+        "1",
+        "--connect",
+        "tcp/127.0.0.1:9",
+        "--listen",
+        "tcp/127.0.0.1:0",
+    )
+    assert result.returncode == 1
+    assert "nobody-here" in result.stderr
