@@ -594,8 +594,8 @@ class Runtime:
         k = 0
         counts: dict[str, int] = {}
         while True:
-            timeout = POLL_S
-            if epoch_ns is not None:
+            timeout = POLL_S  # before the start, and after the last step until the end event
+            if epoch_ns is not None and k * h_ns < scenario.duration_ns:
                 timeout = max(0.0, (epoch_ns + k * h_ns - time.time_ns()) / NS_PER_S)
             try:
                 tag, key, payload = self._queue.get(timeout=timeout)
