@@ -5,7 +5,8 @@
 1. **Lockstep overhead per communication step**: the 1-DOF example over the
    real network site; per step, the orchestrator's wall time from grant to
    complete step minus the sites' own compute (the slower of master and slave,
-   plus the network's step), i.e. what orchestrator + bus + network add.
+   plus the network's step), i.e. what orchestrator + bus + network add; and
+   each process's main-thread CPU per step (where the time goes on 2 cores).
 2. **Message latency on loopback**: a MasterOut-sized message bounced
    between two processes with the control-traffic settings (real-time
    priority, express); one-way = round trip / 2.
@@ -89,11 +90,14 @@ def lockstep_overhead(folder: Path, duration_s: float) -> dict[str, np.ndarray]:
     sites = np.maximum(np.asarray(t["master"]["step_ms"]), np.asarray(t["slave"]["step_ms"]))
     network = np.asarray(t["network"]["step_ms"])
     n = min(len(wall), len(sites), len(network))
-    return {
+    rows = {
         "step wall time": wall[:n],
         "site compute (slower site + network)": sites[:n] + network[:n],
         "lockstep overhead": wall[:n] - sites[:n] - network[:n],
     }
+    for process in ("master", "slave", "network", "orchestrator"):
+        rows[f"main-thread CPU per step: {process}"] = np.asarray(t[process]["cpu_ms"])
+    return rows
 
 
 def loopback_latency(pings: int) -> np.ndarray:
