@@ -6,6 +6,7 @@ is given (CI runs the fast subset; ``.ci/run --full`` runs everything).
 
 from __future__ import annotations
 
+import logging
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +14,9 @@ from typing import Any
 
 import pytest
 import yaml
+
+from orchestrator.scenario import Scenario, parse_scenario
+from sides.runtime import Outbox, SiteContext
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "scenarios" / "examples" / "bilateral-1dof.yaml"
@@ -39,6 +43,22 @@ def set_dotted(doc: dict[str, Any], path: str, value: Any) -> None:
     for part in head:
         node = node.setdefault(part, {})
     node[last] = value
+
+
+def example_scenario(changes: dict[str, Any] | None = None, **top: Any) -> Scenario:
+    """The example scenario, parsed, with dotted-path ``changes`` and top-level fields ``top``."""
+    doc = yaml.safe_load(EXAMPLE.read_text())
+    doc.update(top)
+    for path, value in (changes or {}).items():
+        set_dotted(doc, path, value)
+    return parse_scenario(yaml.safe_dump(doc, sort_keys=False))
+
+
+def site_context(role: str, scenario: Scenario) -> SiteContext:
+    """A participant's context without a bus: what the runtime hands to a site."""
+    return SiteContext(
+        role=role, scenario=scenario, outbox=Outbox(), log=logging.getLogger(f"test.{role}")
+    )
 
 
 def write_scenario(folder: Path, name: str = "scenario.yaml", **changes: Any) -> Path:

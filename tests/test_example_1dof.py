@@ -3,47 +3,34 @@ driven directly and connected by an ideal loopback inside the test."""
 
 from __future__ import annotations
 
-import logging
 from collections import defaultdict
 from collections.abc import Callable
-from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
 import pytest
-import yaml
 
 from orchestrator.scenario import Scenario, parse_scenario
 from sides.bus import keys
 from sides.bus.messages import ArmReference, MasterOut, Message, SlaveOut, Telemetry
 from sides.examples.bilateral_1dof import MasterMass1Dof, PathTarget, SlaveMass1Dof
-from sides.runtime import Inbound, Outbox, SiteContext
+from sides.runtime import Inbound
 
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "scenarios" / "examples" / "bilateral-1dof.yaml"
+from .conftest import EXAMPLE, example_scenario, site_context
+
 MS = 1_000_000
 NS_PER_S = 1_000_000_000
 
 
 def make_scenario(changes: dict[str, Any] | None = None) -> Scenario:
     """The 1-DOF example without its events, the operator pushing to 0.25 m and holding."""
-    data = yaml.safe_load(EXAMPLE.read_text(encoding="utf-8"))
-    data["events"] = []
-    data["duration_s"] = 60
-    data["master"]["operator"]["path"] = [{"t": 0, "x": 0.0}, {"t": 3, "x": 0.25}]
-    for path, value in (changes or {}).items():
-        node = data
-        *parents, last = path.split(".")
-        for part in parents:
-            node = node[part]
-        node[last] = value
-    return parse_scenario(yaml.safe_dump(data, sort_keys=False))
-
-
-def context(role: str, scenario: Scenario) -> SiteContext:
-    return SiteContext(
-        role=role, scenario=scenario, outbox=Outbox(), log=logging.getLogger(f"test.{role}")
+    path = [{"t": 0, "x": 0.0}, {"t": 3, "x": 0.25}]
+    return example_scenario(
+        {"master.operator.path": path, **(changes or {})}, events=[], duration_s=60
     )
+
+
+context = site_context
 
 
 class Loopback:

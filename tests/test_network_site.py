@@ -7,12 +7,9 @@ import base64
 import logging
 from collections import Counter
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
-import yaml
-
-from orchestrator.scenario import Scenario, parse_scenario
+from orchestrator.scenario import Scenario
 from sides.bus import keys
 from sides.bus.messages import (
     ArmReference,
@@ -30,24 +27,15 @@ from sides.bus.messages import (
 from sides.network.site import NetworkSite
 from sides.runtime import Inbound, Outbox, SiteContext
 
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "scenarios" / "examples" / "bilateral-1dof.yaml"
+from .conftest import example_scenario
+
 MS = 1_000_000
 S = 1_000_000_000
 
 
 def make_scenario(changes: dict[str, Any] | None = None) -> Scenario:
     """The 1-DOF example with dotted-path ``changes``, without its events, 60 s long."""
-    data = yaml.safe_load(EXAMPLE.read_text(encoding="utf-8"))
-    data["events"] = []
-    data["duration_s"] = 60
-    for path, value in (changes or {}).items():
-        node = data
-        *parents, last = path.split(".")
-        for part in parents:
-            node = node[part]
-        node[last] = value
-    return parse_scenario(yaml.safe_dump(data, sort_keys=False))
+    return example_scenario(changes, events=[], duration_s=60)
 
 
 def link(delay: float = 140, jitter: float = 2, loss: float = 0.0) -> dict[str, float]:
