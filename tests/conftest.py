@@ -71,10 +71,22 @@ def write_scenario(folder: Path, name: str = "scenario.yaml", **changes: Any) ->
     return path
 
 
+def telewalk_command(*args: str) -> list[str]:
+    """The command line of ``telewalk ARGS`` with this interpreter."""
+    return [sys.executable, "-m", "orchestrator.cli", *args]
+
+
+def site_command(role: str, run_id: str, *, connect: str, listen: str) -> list[str]:
+    """The command line of a site started by hand, as on another machine."""
+    return telewalk_command(
+        "site", role, "--run-id", run_id, "--connect", connect, "--listen", listen
+    )
+
+
 def telewalk(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess[str]:
     """Run the ``telewalk`` command (the installed entry point's module) and capture it."""
     return subprocess.run(
-        [sys.executable, "-m", "orchestrator.cli", *args],
+        telewalk_command(*args),
         cwd=ROOT,
         capture_output=True,
         text=True,

@@ -8,7 +8,6 @@ import random
 import re
 import signal
 import subprocess
-import sys
 import threading
 import time
 import uuid
@@ -35,7 +34,7 @@ from sides.bus.messages import (
 )
 from sides.bus.session import BusConfig, free_tcp_port, open_session
 
-from .conftest import ROOT, telewalk, write_scenario
+from .conftest import ROOT, site_command, telewalk, telewalk_command, write_scenario
 
 #: A lost site must be reported within this wall time (the issue's bound).
 REPORT_BOUND_S = 1.0
@@ -64,10 +63,6 @@ class Lines:
         raise AssertionError(f"no line matching {pattern!r} within {timeout_s} s:\n{text[-3000:]}")
 
 
-def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "orchestrator.cli", *args]
-
-
 @pytest.mark.parametrize("victim", ["slave", "network"])
 def test_killed_site_is_reported_and_run_fails(tmp_path: Path, victim: str) -> None:
     """SIGKILL one site mid-run: reported within 1 s, exit 1 naming it, the MCAP still opens.
@@ -93,22 +88,15 @@ def test_killed_site_is_reported_and_run_fails(tmp_path: Path, victim: str) -> N
     ]
     if victim == "slave":
         attached = subprocess.Popen(
-            _cli(
-                "site",
-                "slave",
-                "--run-id",
-                run_id,
-                "--connect",
-                f"tcp/127.0.0.1:{port}",
-                "--listen",
-                "tcp/127.0.0.1:0",
+            site_command(
+                "slave", run_id, connect=f"tcp/127.0.0.1:{port}", listen="tcp/127.0.0.1:0"
             ),
             cwd=ROOT,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
         args += ["--attach", "slave"]
-    orch = subprocess.Popen(_cli(*args), cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    orch = subprocess.Popen(telewalk_command(*args), cwd=ROOT, stderr=subprocess.PIPE, text=True)
     lines = Lines(orch.stderr)
     try:
         lines.wait_for("all sites are up", timeout_s=60)
@@ -294,7 +282,7 @@ def test_sigterm_to_the_orchestrator_stops_everything_and_keeps_the_recording(
     scenario = write_scenario(tmp_path, duration_s=120, events=[])
     out = tmp_path / "out"
     orch = subprocess.Popen(
-        _cli("run", str(scenario), "--out", str(out), "--no-progress"),
+        telewalk_command("run", str(scenario), "--out", str(out), "--no-progress"),
         cwd=ROOT,
         stderr=subprocess.PIPE,
         text=True,

@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from orchestrator.compare import compare_recordings, recording_digest
 from sides.bus.messages import Batch, Decoder, LinkStats
 
-from .conftest import SHARED_CHECKS, telewalk, write_scenario
+from .conftest import SHARED_CHECKS, site_command, telewalk, write_scenario
 
 STEP_NS = 20_000_000
 
@@ -179,19 +179,7 @@ def test_attached_site_gives_the_same_recording(runs: dict[str, Path], tmp_path:
     port = free_tcp_port()
     run_id = "attached-slave"
     slave = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "orchestrator.cli",
-            "site",
-            "slave",
-            "--run-id",
-            run_id,
-            "--connect",
-            f"tcp/127.0.0.1:{port}",
-            "--listen",
-            "tcp/127.0.0.1:0",
-        ],
+        site_command("slave", run_id, connect=f"tcp/127.0.0.1:{port}", listen="tcp/127.0.0.1:0"),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

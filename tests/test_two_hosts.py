@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,7 +19,7 @@ import pytest
 
 from orchestrator.compare import compare_recordings
 
-from .conftest import ROOT, telewalk, write_scenario
+from .conftest import ROOT, site_command, telewalk, telewalk_command, write_scenario
 
 SUBNET = "10.231.77"
 PORT = 7447
@@ -77,17 +76,12 @@ def test_run_over_two_hosts_records_what_a_local_run_records(
     slave = subprocess.Popen(
         _in(
             host_b,
-            sys.executable,
-            "-m",
-            "orchestrator.cli",
-            "site",
-            "slave",
-            "--run-id",
-            run_id,
-            "--listen",
-            f"tcp/{SUBNET}.2:{PORT}",
-            "--connect",
-            f"tcp/{SUBNET}.1:{PORT}",
+            *site_command(
+                "slave",
+                run_id,
+                connect=f"tcp/{SUBNET}.1:{PORT}",
+                listen=f"tcp/{SUBNET}.2:{PORT}",
+            ),
         ),
         cwd=ROOT,
         stdout=subprocess.PIPE,
@@ -98,20 +92,19 @@ def test_run_over_two_hosts_records_what_a_local_run_records(
         remote = subprocess.run(
             _in(
                 host_a,
-                sys.executable,
-                "-m",
-                "orchestrator.cli",
-                "run",
-                str(scenario),
-                "--out",
-                str(tmp_path / "remote"),
-                "--no-progress",
-                "--run-id",
-                run_id,
-                "--attach",
-                "slave",
-                "--listen",
-                f"tcp/{SUBNET}.1:{PORT}",
+                *telewalk_command(
+                    "run",
+                    str(scenario),
+                    "--out",
+                    str(tmp_path / "remote"),
+                    "--no-progress",
+                    "--run-id",
+                    run_id,
+                    "--attach",
+                    "slave",
+                    "--listen",
+                    f"tcp/{SUBNET}.1:{PORT}",
+                ),
             ),
             cwd=ROOT,
             capture_output=True,

@@ -101,6 +101,7 @@ class NetworkSite(Participant):
     def __init__(self, ctx: SiteContext) -> None:
         super().__init__(ctx)
         self.links: dict[tuple[str, str], PacketLink] = {}
+        self._recipients: dict[tuple[str, str], str] = {}  # who receives each link's packets
         self._payloads: dict[tuple[str, str], dict[int, str]] = defaultdict(dict)
         self._pending: dict[str, list[_Pending]] = {r: [] for r in RECIPIENTS}
         self._batch_seq = 0
@@ -117,6 +118,7 @@ class NetworkSite(Participant):
                 link_seed(scenario.seed, direction, suffix),
             )
             self.links[(direction, suffix)] = link
+            self._recipients[(direction, suffix)] = route_of(suffix).recipient  # type: ignore[union-attr]
         return link
 
     def on_set(self, changes: dict[str, object]) -> None:
@@ -141,7 +143,7 @@ class NetworkSite(Participant):
             self._payloads[link_id][item.message.seq] = item.payload.decode()
         for link_id, link in self.links.items():
             payloads = self._payloads[link_id]
-            recipient = route_of(link_id[1]).recipient  # type: ignore[union-attr]
+            recipient = self._recipients[link_id]
             for tx in link.advance(end_ns):
                 payload = payloads.pop(tx.seq, None)
                 for old in [s for s in payloads if s < tx.seq]:
