@@ -53,6 +53,14 @@ OWN_KEYS = (keys.GRANT, keys.EVENTS, keys.CONFIG)
 RECORD_LAG_STEPS = 50
 #: Poll period of the orchestrator's loop while it waits (bounds its reaction to a signal).
 POLL_S = 0.05
+#: Poll period while the recorder waits for messages of a step it is about to write (they
+#: arrive without waking the orchestrator, see ``Orchestrator._ingest``).
+DRAIN_POLL_S = 0.001
+#: Messages the bus may hold for the recorder before Zenoh's receiving thread waits: far
+#: more than ``RECORD_LAG_STEPS`` steps of traffic.
+RECEIVE_QUEUE_CAPACITY = 1 << 16
+#: Poll period of the realtime loop (events fire and messages are recorded this often).
+REALTIME_POLL_S = 0.01
 DONE_PREFIX = "clock/done/"
 #: The sites whose step runs first, in parallel; the network's step follows theirs.
 SITES_BEFORE_NETWORK = ("master", "slave")
@@ -109,7 +117,7 @@ class Orchestrator:
         self._step_wall_s: dict[int, float] = {}
         self._recorded = 0  # the next lockstep step to write
         self._publishers: dict[str, zenoh.Publisher] = {}
-        self._raw: list[tuple[str, bytes]] = []  # received, not yet decoded (lockstep)
+        self._data: zenoh.Subscriber[zenoh.Sample] | None = None  # every key, for recording
         self._cpu_mark = time.thread_time()
         self.rejected_by_sites: Counter[str] = Counter()
 
@@ -191,8 +199,16 @@ class Orchestrator:
                 target=self._serve_config, args=(queryable, stop_serving), daemon=True
             )
             server.start()
-            sub = session.declare_subscriber(
+            # Two subscriptions: the done reports wake the orchestrator (a Python callback
+            # hands them over); everything else waits in a Zenoh-side queue until the
+            # recorder takes it, so receiving it costs no Python work in Zenoh's threads.
+            self._data = sub = session.declare_subscriber(
                 self.space.everything,
+                zenoh.handlers.FifoChannel(RECEIVE_QUEUE_CAPACITY),
+                allowed_origin=zenoh.Locality.REMOTE,
+            )
+            done_sub = session.declare_subscriber(
+                self.space.key(keys.done("*")),
                 direct_callback(self._on_sample),
                 allowed_origin=zenoh.Locality.REMOTE,
             )
@@ -223,6 +239,7 @@ class Orchestrator:
                 for pub in self._publishers.values():
                     pub.undeclare()
                 sub.undeclare()
+                done_sub.undeclare()
                 live.undeclare()
                 token.undeclare()
                 stop_serving.set()
@@ -360,14 +377,9 @@ class Orchestrator:
                     )
             return None
         suffix = self.space.suffix(key)
-        if suffix is None or suffix in OWN_KEYS:
+        if suffix is None:
             return None
-        if self.scenario.mode == "lockstep" and not suffix.startswith(DONE_PREFIX):
-            # Only the done reports decide when to grant; everything else is decoded when it
-            # is recorded, behind the critical path (see _ingest).
-            self._raw.append((suffix, payload))
-            return None
-        return self._accept(suffix, payload)
+        return self._accept(suffix, payload)  # a done report
 
     def _accept(self, suffix: str, payload: bytes) -> Message | None:
         """Decode and validate one message; hold it for its step (lockstep) or record it."""
@@ -384,10 +396,19 @@ class Orchestrator:
         return msg
 
     def _ingest(self) -> None:
-        """Decode the messages received since the last call (lockstep recording)."""
-        raw, self._raw = self._raw, []
-        for suffix, payload in raw:
-            self._accept(suffix, payload)
+        """Decode and hold (lockstep) or record (realtime) what arrived since the last call.
+
+        Only the done reports decide when to grant, so everything else is taken from
+        Zenoh's queue here, when the recorder is about to need it, behind the critical
+        path. (Done reports come through :meth:`_poll`; their copies here are skipped.)
+        """
+        if self._data is None:
+            return
+        while (sample := self._data.try_recv()) is not None:
+            suffix = self.space.suffix(str(sample.key_expr))
+            if suffix is None or suffix in OWN_KEYS or suffix.startswith(DONE_PREFIX):
+                continue
+            self._accept(suffix, sample.payload.to_bytes())
 
     def _stop_sites(self) -> None:
         for site in self.sites.values():
@@ -426,7 +447,7 @@ class Orchestrator:
                 self._wait(lambda k=k: self.collector.sites_done(k, SITES_BEFORE_NETWORK), k)
                 self._record_complete_steps(upto=k - 1)
                 while k - self._recorded > RECORD_LAG_STEPS:
-                    self._wait(self._oldest_step_complete, self._recorded)
+                    self._wait(self._oldest_step_complete, self._recorded, DRAIN_POLL_S)
                     self._record_complete_steps(upto=k - 1)
                 self._wait(lambda k=k: self.collector.all_done(k), k)
                 self._step_wall_s[k] = time.perf_counter() - granted_at
@@ -435,14 +456,14 @@ class Orchestrator:
                 progress.update(self._sim_ns / NS_PER_S)
             last = sc.n_steps - 1
             while self._recorded <= last:
-                self._wait(self._oldest_step_complete, self._recorded)
+                self._wait(self._oldest_step_complete, self._recorded, DRAIN_POLL_S)
                 self._record_complete_steps(upto=last)
 
     def _oldest_step_complete(self) -> bool:
         self._ingest()
         return self.collector.complete(self._recorded)
 
-    def _wait(self, condition: Callable[[], bool], k: int) -> None:
+    def _wait(self, condition: Callable[[], bool], k: int, poll_s: float = POLL_S) -> None:
         """Handle bus traffic until ``condition`` holds; fail the run after the step timeout."""
         deadline = time.monotonic() + self.opts.step_timeout_s
         while not condition():
@@ -452,7 +473,7 @@ class Orchestrator:
                     f"complete within {self.opts.step_timeout_s:.0f} s; waiting for "
                     + "; ".join(self.collector.missing(k))
                 )
-            self._poll(timeout_s=POLL_S)
+            self._poll(timeout_s=poll_s)
 
     def _record_complete_steps(self, upto: int) -> None:
         """Write every step up to ``upto`` that is complete, in order, stopping at the first gap."""
@@ -523,8 +544,10 @@ class Orchestrator:
                     break
                 self._sim_ns = sim
                 set_sim_time(sim)
-                self._poll(timeout_s=0.01)
+                self._poll(timeout_s=REALTIME_POLL_S)
+                self._ingest()
                 progress.update(sim / NS_PER_S)
+        self._ingest()  # what arrived up to the end
 
 
 def _summary(metrics: dict[str, Any]) -> str:
