@@ -10,6 +10,9 @@
 2. **Message latency on loopback**: a MasterOut-sized message bounced
    between two processes with the control-traffic settings (real-time
    priority, express); one-way = round trip / 2.
+   Next to it, the floor: the same messages over the same bus between four
+   bare processes (``bare_lockstep.py``: no runtime, no link model, no
+   recording), i.e. what Python and Zenoh alone cost per step here.
 3. **Realtime pacing jitter**: the example in realtime mode; how late each
    site's step started against its schedule, next to a bare sleep loop on the
    same machine (what the operating system alone gives).
@@ -37,6 +40,7 @@ sys.path.insert(0, str(ROOT))
 
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut  # noqa: E402
 from sides.bus.session import BusConfig, free_tcp_port, open_session  # noqa: E402
+from tests.benchmarks.bare_lockstep import run_orchestrator as bare_lockstep  # noqa: E402
 from tests.conftest import write_scenario  # noqa: E402
 
 ECHO = """
@@ -175,6 +179,7 @@ def main() -> None:
         folder = Path(tmp)
         rows = {
             **lockstep_overhead(folder, args.duration_s),
+            "bare protocol step (Python + Zenoh floor)": bare_lockstep(int(args.duration_s * 50)),
             "message latency one-way (loopback)": loopback_latency(args.pings),
             **realtime_pacing(folder, min(args.duration_s, 10.0)),
             "bare sleep loop lateness (machine floor)": sleep_loop_lateness(
