@@ -23,6 +23,7 @@ digest of everything that goes into them; nothing binary is committed.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -69,10 +70,21 @@ ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 BUILD_DIR_ENV = "TELEWALK_BUILD_DIR"
 
 
-def _generate_dynamics(out_dir: Path) -> list[Path]:
+@functools.cache
+def _dynamics_code() -> dict[str, bytes]:
+    """The CasADi-generated C of every model's dynamics, generated once per process."""
     from fmus.dynamics.codegen import generate_c
 
-    return generate_c(out_dir)
+    with tempfile.TemporaryDirectory() as tmp:
+        return {p.name: p.read_bytes() for p in generate_c(Path(tmp))}
+
+
+def _generate_dynamics(out_dir: Path) -> list[Path]:
+    paths = []
+    for name, data in _dynamics_code().items():
+        (out_dir / name).write_bytes(data)
+        paths.append(out_dir / name)
+    return paths
 
 
 #: Code generators a ModelSpec can name in ``generated``.

@@ -165,6 +165,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("schema", help="print the JSON Schema of the scenario format")
     p.add_argument("--write", type=Path, metavar="PATH", help="write it to PATH instead")
+
+    p = sub.add_parser(
+        "fmu",
+        help="build the FMUs (admittances, person) for other tools",
+        description=(
+            "Build telewalk's models as FMI 2.0 and FMI 3.0 Co-Simulation FMUs, with their "
+            "C sources inside (fmpy compile rebuilds them), into OUT/fmi2 and OUT/fmi3."
+        ),
+    )
+    fmu_sub = p.add_subparsers(dest="fmu_command", required=True, metavar="ACTION")
+    b = fmu_sub.add_parser("build", help="build every FMU from source")
+    b.add_argument("--out", type=Path, default=Path("fmus-built"), help="output folder")
+    b.add_argument(
+        "--fmi", choices=("2", "3", "both"), default="both", help="FMI version(s) to build"
+    )
+    b.add_argument("--model", action="append", help="only this model (repeatable)")
     return parser
 
 
@@ -279,6 +295,27 @@ def _cmd_schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_fmu(args: argparse.Namespace) -> int:
+    from fmus.build import build_all
+    from fmus.exceptions import FmuError
+    from fmus.models import MODELS
+
+    names = args.model or list(MODELS)
+    unknown = [n for n in names if n not in MODELS]
+    if unknown:
+        print(f"unknown model(s) {unknown}; known: {sorted(MODELS)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    versions = (2, 3) if args.fmi == "both" else (int(args.fmi),)
+    try:
+        built = build_all(args.out, [MODELS[n] for n in names], versions)  # type: ignore[arg-type]
+    except FmuError as exc:
+        print(f"building the FMUs failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    for path in built:
+        print(path)
+    return EXIT_OK
+
+
 COMMANDS = {
     "run": _cmd_run,
     "site": _cmd_site,
@@ -286,6 +323,7 @@ COMMANDS = {
     "report": _cmd_report,
     "compare": _cmd_compare,
     "schema": _cmd_schema,
+    "fmu": _cmd_fmu,
 }
 
 

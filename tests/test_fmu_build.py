@@ -1,0 +1,275 @@
+"""The admittance and person FMUs: valid, exact, refusing bad parameters, rebuildable.
+
+Every FMU is built once per session (FMI 2.0 and 3.0) by :func:`fmus.build.build_fmu`;
+the admittances are checked against the exact solution of their linear ODE with the
+input held over each step, computed independently here with ``scipy.linalg.expm``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from fmus.build import build_fmu
+from fmus.exceptions import FmuError
+from fmus.models import MODELS
+from fmus.models.master_admittance import SPEC as MASTER
+from fmus.models.slave_admittance import SPEC as SLAVE
+from fmus.stepper import FmuStepper
+
+VERSIONS = (2, 3)
+#: Relative accuracy required against the exact solution (of the response's peak).
+EXACT_RTOL = 1e-6
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Path]:
+    out = tmp_path_factory.mktemp("fmus")
+    return {
+        (name, v): build_fmu(spec, v, out / f"fmi{v}")  # type: ignore[arg-type]
+        for name, spec in MODELS.items()
+        for v in VERSIONS
+    }
+
+
+def _zoh_step(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretization of x' = A x + B u with u held over h: (Φ, Γ)."""
+    n, m = b.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = a
+    aug[:n, n:] = b
+    e = scipy.linalg.expm(aug * h)
+    return e[:n, :n], e[:n, n:]
+
+
+def _exact(a: np.ndarray, b: np.ndarray, h: float, forces: np.ndarray) -> np.ndarray:
+    phi, gamma = _zoh_step(a, b, h)
+    x = np.zeros(a.shape[0])
+    out = []
+    for u in forces:
+        x = phi @ x + gamma @ np.atleast_1d(u)
+        out.append(x.copy())
+    return np.asarray(out)
+
+
+def _forces(kind: str, h: float, duration_s: float, amplitude: float) -> np.ndarray:
+    t = np.arange(round(duration_s / h)) * h
+    return np.full_like(t, amplitude) if kind == "step" else amplitude * np.sin(2 * np.pi * t)
+
+
+# -- validity ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_fmpy_validate_finds_no_problem(built: dict, name: str, version: int) -> None:
+    assert validate_fmu(str(built[name, version])) == []
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_model_description_units_and_sources(built: dict, version: int) -> None:
+    md = read_model_description(str(built["SlaveAdmittance", version]))
+    units = {u.name for u in md.unitDefinitions}
+    assert {"kg", "kg.m", "kg.m2", "N", "N.m", "N.s/m"} <= units
+    lam = next(v for v in md.modelVariables if v.name == "Lambda_14")
+    assert lam.unit == "kg.m" and "eq. (7)" in lam.description
+    with zipfile.ZipFile(built["SlaveAdmittance", version]) as zf:
+        names = set(zf.namelist())
+    assert {"sources/tw_fmu.c", "sources/slave_admittance.c", "sources/tw_dynamics.c"} <= names
+    if version == 3:
+        assert "sources/buildDescription.xml" in names
+
+
+def test_build_is_deterministic(built: dict, tmp_path: Path) -> None:
+    again = build_fmu(MASTER, 2, tmp_path)
+    assert again.read_bytes() == built["MasterAdmittance", 2].read_bytes()
+
+
+# -- exactness --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("kind", ["step", "sine"])
+@pytest.mark.parametrize("h", [MASTER.default_step_s, MASTER.default_step_s / 10])
+@pytest.mark.parametrize(("m", "b", "k"), [(5.0, 80.0, 150.0), (1.0, 2.0, 400.0), (2.0, 80.0, 0.0)])
+def test_master_admittance_is_exact(
+    built: dict, version: int, kind: str, h: float, m: float, b: float, k: float
+) -> None:
+    """Eq. (8) on axis x: under-damped, lightly damped, and K = 0 (velocity → f/B)."""
+    forces = _forces(kind, h, duration_s=1.0, amplitude=10.0)
+    a = np.array([[0.0, 1.0], [-k / m, -b / m]])
+    exact = _exact(a, np.array([[0.0], [1.0 / m]]), h, forces)
+    params = {"M_x": m, "B_x": b, "K_x": k}
+    with FmuStepper(
+        MASTER, step_s=h, parameters=params, fmi=version, fmu=built["MasterAdmittance", version]
+    ) as fmu:
+        outs = [fmu.step({"f_x": f}) for f in forces]
+    got = np.array([[o["x_delta_x"], o["v_delta_x"]] for o in outs])
+    peak = np.max(np.abs(exact), axis=0)
+    assert np.all(np.abs(got - exact) <= EXACT_RTOL * peak)
+    if k == 0.0 and kind == "step":
+        assert got[-1, 1] == pytest.approx(10.0 / b, rel=1e-3)
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("kind", ["step", "sine"])
+@pytest.mark.parametrize("h", [SLAVE.default_step_s, SLAVE.default_step_s / 10])
+def test_slave_admittance_with_full_inertia_is_exact(
+    built: dict, version: int, kind: str, h: float
+) -> None:
+    """Eq. (4) with a full SPD apparent inertia Λ (eq. 7) as input, on all six axes."""
+    rng = np.random.default_rng(7)
+    g = rng.normal(size=(6, 6))
+    lam = g @ g.T + 2.0 * np.eye(6)
+    b = np.array([80.0, 70.0, 60.0, 4.0, 3.0, 2.0])
+    direction = rng.normal(size=6)
+    forces = _forces(kind, h, duration_s=0.5, amplitude=5.0)
+    a = np.zeros((12, 12))
+    a[:6, 6:] = np.eye(6)
+    a[6:, 6:] = -np.linalg.solve(lam, np.diag(b))
+    bu = np.zeros((12, 6))
+    bu[6:, :] = np.linalg.inv(lam)
+    exact = _exact(a, bu, h, np.outer(forces, direction))
+    inputs = {f"Lambda_{i + 1}{j + 1}": lam[i, j] for i in range(6) for j in range(i, 6)}
+    params = {"inertia_from_input": True, **{f"B_{ax}": v for ax, v in zip(AX, b, strict=True)}}
+    with FmuStepper(
+        SLAVE, step_s=h, parameters=params, fmi=version, fmu=built["SlaveAdmittance", version]
+    ) as fmu:
+        rows = []
+        for f in forces:
+            # f = f_meas + f_ref (eq. 4): split the wrench between the two inputs
+            wrench = f * direction
+            step = {
+                **inputs,
+                **{f"f_meas_{ax}": 0.25 * w for ax, w in zip(AX, wrench, strict=True)},
+            }
+            step |= {f"f_ref_{ax}": 0.75 * w for ax, w in zip(AX, wrench, strict=True)}
+            out = fmu.step(step)
+            rows.append([out[f"r_{ax}"] for ax in AX] + [out[f"rdot_{ax}"] for ax in AX])
+    got = np.asarray(rows)
+    peak = np.max(np.abs(exact), axis=0)
+    assert np.all(np.abs(got - exact) <= EXACT_RTOL * peak)
+
+
+AX = ("x", "y", "z", "rx", "ry", "rz")
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_fmpy_simulate_reaches_the_static_offset(built: dict, version: int) -> None:
+    """fmpy's own simulation loop: constant force, K > 0, the offset settles at f/K."""
+    result = simulate_fmu(
+        str(built["MasterAdmittance", version]),
+        stop_time=10.0,
+        step_size=MASTER.default_step_s,
+        start_values={"K_x": 150.0, "f_x": 15.0},
+        output=["x_delta_x"],
+    )
+    assert result["x_delta_x"][-1] == pytest.approx(15.0 / 150.0, rel=1e-4)
+
+
+def test_person_force_follows_its_path(built: dict) -> None:
+    from fmus.models.person import SPEC as PERSON
+
+    params = {"K_x": 100.0, "D_x": 10.0, "v_path_x": 0.5, "a_y": 0.1, "freq_hz": 1.0}
+    with FmuStepper(PERSON, step_s=0.01, parameters=params, fmu=built["Person", 2]) as fmu:
+        out = fmu.step({"p_x": 0.2, "v_x": 0.1})
+    t = 0.01
+    assert out["f_x"] == pytest.approx(100.0 * (0.5 * t - 0.2) + 10.0 * (0.5 - 0.1))
+    assert out["f_y"] == pytest.approx(
+        200.0 * 0.1 * np.sin(2 * np.pi * t) + 20.0 * 0.1 * 2 * np.pi * np.cos(2 * np.pi * t)
+    )
+
+
+# -- bad parameters ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize(
+    ("spec", "params", "named"),
+    [
+        (MASTER, {"M_x": -1.0}, "M_x"),
+        (MASTER, {"M_rz": 0.0}, "M_rz"),
+        (MASTER, {"B_y": 0.0, "K_y": 0.0}, "B_y and K_y"),
+        (MASTER, {"K_z": -3.0}, "K_z"),
+        (SLAVE, {"M_x": 0.0}, "M_x"),
+        (SLAVE, {"B_ry": 0.0}, "B_ry"),
+    ],
+)
+def test_bad_parameters_refused_at_initialization(
+    built: dict, version: int, spec: object, params: dict, named: str
+) -> None:
+    fmu = built[spec.identifier, version]  # type: ignore[attr-defined]
+    with pytest.raises(FmuError, match=named):
+        FmuStepper(spec, step_s=0.001, parameters=params, fmi=version, fmu=fmu)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_bad_parameter_refused_when_set_and_old_value_kept(built: dict, version: int) -> None:
+    with FmuStepper(
+        MASTER, step_s=0.001, fmi=version, fmu=built["MasterAdmittance", version]
+    ) as fmu:
+        fmu.step({"f_x": 1.0})
+        with pytest.raises(FmuError, match="M_x must be > 0"):
+            fmu.set_parameters({"M_x": 0.0})
+        before = fmu.step({"f_x": 1.0})["v_delta_x"]
+        assert 0.0 < before < 1.0  # still the default inertia: the step went on
+        with pytest.raises(FmuError, match="not finite"):
+            fmu.step({"f_x": float("nan")})
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_inertia_not_positive_definite_fails_the_step(built: dict, version: int) -> None:
+    with (
+        FmuStepper(
+            SLAVE,
+            step_s=0.005,
+            parameters={"inertia_from_input": True},
+            fmi=version,
+            fmu=built["SlaveAdmittance", version],
+        ) as fmu,
+        pytest.raises(FmuError, match="not positive definite"),
+    ):
+        fmu.step({"Lambda_12": 100.0})
+
+
+# -- rebuilding from the FMU's own sources ----------------------------------------------------
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_rebuilt_from_its_sources_simulates_identically(
+    built: dict, version: int, tmp_path: Path
+) -> None:
+    if shutil.which("cmake") is None:
+        pytest.fail("cmake is needed by fmpy to rebuild an FMU from its sources")
+    from fmpy.build import build_platform_binary
+
+    original = built["SlaveAdmittance", version]
+    unzipped = tmp_path / "unzipped"
+    with zipfile.ZipFile(original) as zf:
+        zf.extractall(unzipped)
+    shutil.rmtree(unzipped / "binaries")
+    build_platform_binary(unzipped)
+    rebuilt = tmp_path / "rebuilt.fmu"
+    shutil.make_archive(str(rebuilt.with_suffix("")), "zip", unzipped)
+    rebuilt.with_suffix(".zip").rename(rebuilt)
+    runs = []
+    for fmu in (original, rebuilt):
+        runs.append(
+            simulate_fmu(
+                str(fmu),
+                stop_time=1.0,
+                step_size=SLAVE.default_step_s,
+                start_values={"f_ref_x": 3.0, "f_meas_rz": 0.2},
+                output=["r_x", "rdot_x", "r_rz"],
+            )
+        )
+    for name in ("r_x", "rdot_x", "r_rz"):
+        assert np.array_equal(runs[0][name], runs[1][name])
+    assert np.abs(runs[0]["r_x"]).max() > 0.0
