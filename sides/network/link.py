@@ -8,26 +8,30 @@ For every sample a site publishes, a :class:`PacketLink` decides
 3. at delivery, **whether it is stale** (order policy: older than the newest
    sample already delivered).
 
-Everything random comes from two numpy ``PCG64`` streams derived from one
-:class:`numpy.random.SeedSequence` (one stream for the delay draws, one for
-the loss draws), each consumed exactly once per *sent* packet whatever the
-parameters and the loss pattern, so a run repeats exactly for a given seed
-and a parameter change (scenario event) does not shift the streams.
+The model is the plain-C link model ``fmus/c/link/tw_link.c`` (its packet face, bound by
+:mod:`fmus.link_model`); the FMUs' vector channel is the same C code, so the network site
+and the FMU are the same model (DESIGN.md §5). This module keeps the network site's small
+interface around it: :class:`LinkParams`, :class:`Transmission`, :class:`LinkStats`,
+:class:`DelayHistogram`, :class:`PacketLink` and :func:`link_seed`.
 
-This module is pure Python + numpy. A C implementation of the same model
-(the FMU's packet face) is meant to replace it behind this same small
-interface: :class:`LinkParams`, :class:`Transmission`, :class:`LinkStats`,
-:class:`PacketLink` and :func:`link_seed`.
+Everything random comes from two xoshiro256** streams of the C model (one for the delay
+draws, one for the loss draws) seeded from one uint64, itself derived from a
+:class:`numpy.random.SeedSequence` (:func:`c_seed`); each stream is consumed exactly once
+per *sent* packet whatever the parameters and the loss pattern, so a run repeats exactly
+for a given seed and a parameter change (scenario event) does not shift the streams.
 """
 
 from __future__ import annotations
 
 import math
 import zlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
+
+from fmus.exceptions import ParameterError
+from fmus.link_model import ModelParams, ModelStats, PacketModel, check_params
 
 NS_PER_S: int = 1_000_000_000
 """Nanoseconds per second (simulated time is an integer count of ns)."""
@@ -36,16 +40,17 @@ NS_PER_MS: int = 1_000_000
 """Nanoseconds per millisecond."""
 
 TRUNCATION_SIGMAS: float = 3.0
-"""The jitter's normal distribution is truncated at ±this many standard deviations."""
+"""The jitter's normal distribution is truncated at ±this many standard deviations
+(TW_LINK_TRUNCATION_SIGMAS of the C model)."""
 
 HISTOGRAM_BIN_MS: float = 1.0
-"""Width of one bin of the delay histogram in :class:`LinkStats`."""
-
-DRAW_BLOCK: int = 256
-"""Number of random variates drawn from a generator at once (pre-drawn blocks)."""
+"""Width of one bin of the delay histogram in :class:`LinkStats` (TW_LINK_HISTOGRAM_BIN_MS)."""
 
 MIN_BURST_LENGTH: float = 1.0
 """Smallest allowed mean loss-burst length (1 means independent losses)."""
+
+C_SEED_WORDS: int = 1
+"""uint64 words drawn from a SeedSequence to seed the C model (:func:`c_seed`)."""
 
 
 def _check_number(name: str, value: object) -> float:
@@ -72,6 +77,9 @@ class LinkParams:
             lost packets). L <= 1/(1 − p), the scenario's 1 among them, means
             independent losses (see :class:`PacketLink`).
 
+    The C model also bounds the ranges so that integer-ns arithmetic cannot overflow:
+    P <= 1e18 ns (rate_hz >= 1e-9) and d + 3σ <= 1e12 ms.
+
     Raises:
         ValueError: naming the field and its value when a constraint is broken.
     """
@@ -83,32 +91,29 @@ class LinkParams:
     burst_length: float = MIN_BURST_LENGTH
 
     def __post_init__(self) -> None:
-        """Validate every field; raise ValueError naming the field and value."""
-        rate = _check_number("rate_hz", self.rate_hz)
-        delay = _check_number("delay_ms", self.delay_ms)
-        jitter = _check_number("jitter_ms", self.jitter_ms)
-        loss = _check_number("loss", self.loss)
-        burst = _check_number("burst_length", self.burst_length)
-        if rate <= 0.0:
-            raise ValueError(f"LinkParams.rate_hz: expected > 0, got {self.rate_hz!r}")
-        if round(NS_PER_S / rate) < 1:
-            raise ValueError(
-                f"LinkParams.rate_hz: the tick period round(1e9/rate_hz) must be >= 1 ns, "
-                f"got {self.rate_hz!r}"
-            )
-        if delay < 0.0:
-            raise ValueError(f"LinkParams.delay_ms: expected >= 0, got {self.delay_ms!r}")
-        if jitter < 0.0:
-            raise ValueError(f"LinkParams.jitter_ms: expected >= 0, got {self.jitter_ms!r}")
-        if delay - TRUNCATION_SIGMAS * jitter < 0.0:
-            raise ValueError(
-                f"LinkParams.jitter_ms: delay_ms - 3*jitter_ms must be >= 0, got "
-                f"jitter_ms={self.jitter_ms!r} with delay_ms={self.delay_ms!r}"
-            )
-        if not 0.0 <= loss < 1.0:
-            raise ValueError(f"LinkParams.loss: expected in [0, 1), got {self.loss!r}")
-        if burst < MIN_BURST_LENGTH:
-            raise ValueError(f"LinkParams.burst_length: expected >= 1, got {self.burst_length!r}")
+        """Validate every field; raise ValueError naming the field and value.
+
+        The types are checked here (a real, finite number); the constraints of the model
+        are the C model's own (``tw_link_check_params``), so the site and the FMU refuse
+        the same parameters.
+        """
+        for f in fields(self):
+            _check_number(f.name, getattr(self, f.name))
+        try:
+            check_params(self.model_params())
+        except ParameterError as exc:
+            value = getattr(self, exc.field)
+            raise ValueError(f"LinkParams.{exc} ({exc.field}={value!r})") from None
+
+    def model_params(self) -> ModelParams:
+        """These parameters for the C model (packet face: width 0)."""
+        return ModelParams(
+            rate_hz=float(self.rate_hz),
+            delay_ms=float(self.delay_ms),
+            jitter_ms=float(self.jitter_ms),
+            loss=float(self.loss),
+            burst_length=float(self.burst_length),
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,31 +190,6 @@ class LinkStats:
         return out
 
 
-def _period_ns(params: LinkParams) -> int:
-    """Sender tick period P = round(1e9 / rate_hz) in ns."""
-    return round(NS_PER_S / params.rate_hz)
-
-
-def _independent_losses(params: LinkParams) -> bool:
-    """True when losses are drawn as independent Bernoulli(p).
-
-    That is the case for p = 0 and whenever L <= 1/(1 − p), the mean run length of
-    lost packets under independent losses: a Gilbert chain with such a short mean
-    burst would need ρ = 1 − q − r <= 0 (at equality it is Bernoulli(p) itself).
-    """
-    return params.loss == 0.0 or params.burst_length <= 1.0 / (1.0 - params.loss)
-
-
-def _leave_bad(params: LinkParams) -> float:
-    """Gilbert chain: r = P(bad → good) = 1 / L."""
-    return 1.0 / params.burst_length
-
-
-def _enter_bad(params: LinkParams) -> float:
-    """Gilbert chain: q = P(good → bad) = p·r / (1 − p), so that P(bad) = q/(q + r) = p."""
-    return params.loss * _leave_bad(params) / (1.0 - params.loss)
-
-
 def link_seed(seed: int, direction: str, key: str) -> np.random.SeedSequence:
     """Stable per-link seed from the scenario seed and the link's names.
 
@@ -226,32 +206,36 @@ def link_seed(seed: int, direction: str, key: str) -> np.random.SeedSequence:
     return np.random.SeedSequence(entropy=seed, spawn_key=spawn_key)
 
 
-def _child(seq: np.random.SeedSequence, index: int) -> np.random.SeedSequence:
-    """The ``index``-th child of ``seq``, without mutating ``seq`` (unlike ``spawn``)."""
-    return np.random.SeedSequence(
-        entropy=seq.entropy, spawn_key=(*seq.spawn_key, index), pool_size=seq.pool_size
-    )
+def c_seed(seed: np.random.SeedSequence | int) -> int:
+    """The uint64 seed of the C model: the first word of ``seed.generate_state``.
+
+    An int seed is taken as ``SeedSequence(seed)``; the result is the same in every process.
+    """
+    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return int(seq.generate_state(C_SEED_WORDS, dtype=np.uint64)[0])
 
 
 class PacketLink:
-    """One direction of one key of the emulated link.
+    """One direction of one key of the emulated link (the C model's packet face).
 
     **Rate.** The sender ticks at T_n = n·P, P = round(1e9 / rate_hz) ns, n = 0, 1, 2, …
     (tick 0 at t = 0). At tick T_n the newest sample offered with t_sample in
     (T_{n−1}, T_n] (for n = 0: t_sample <= 0) is sent with t_send = T_n; the older
-    samples of that period are dropped as *thinned*. A tick with no new sample sends
-    nothing. A sample offered late (t_sample <= a tick already run) joins the
-    selection of the next tick to run and is counted as *late*; it is sent there
-    unless a newer sample is also waiting for that tick (then it is thinned). Among
-    samples with equal t_sample the one offered last counts as newest. After
-    :meth:`set_params` changes the rate, the ticks continue from the last tick run
-    T_last: T_last + P', T_last + 2P', … (before any tick ran: 0, P', 2P', …).
+    samples of that period are dropped as *thinned* (counted when the newer one is
+    offered). A tick with no new sample sends nothing. A sample offered late
+    (t_sample <= a tick already run) joins the selection of the next tick to run and is
+    counted as *late*; it is sent there unless a newer sample is also waiting for that
+    tick (then it is thinned). Among samples with equal t_sample the one offered last
+    counts as newest. After :meth:`set_params` changes the rate, the ticks continue from
+    the last tick run T_last: T_last + P', T_last + 2P', … (before any tick ran: 0, P',
+    2P', …), and samples still waiting are re-assigned to the new ticks.
 
-    **Delay.** due = t_send + round(1e6·(d + σ·z)) ns, with d = delay_ms, σ = jitter_ms,
-    z ~ N(0, 1) truncated to [−3, 3] by rejection (draws with |z| > 3 are discarded
-    and the next one taken). One z is drawn for every sent packet, lost or not, so
-    the delay stream does not depend on the loss pattern. The truncated normal has
-    mean d and standard deviation σ·sqrt(1 − 2·3·φ(3) / (2Φ(3) − 1)) ≈ 0.9866·σ.
+    **Delay.** due = t_send + max(0, round(1e6·(d + σ·z))) ns, with d = delay_ms,
+    σ = jitter_ms, z ~ N(0, 1) truncated to [−3, 3] by the inverse CDF
+    (z = Φ⁻¹(Φ(−3) + v·(Φ(3) − Φ(−3))), v uniform in (0, 1)). One z is drawn for every
+    sent packet, lost or not, so the delay stream does not depend on the loss pattern.
+    The truncated normal has mean d and standard deviation
+    σ·sqrt(1 − 2·3·φ(3) / (2Φ(3) − 1)) ≈ 0.9866·σ.
 
     **Loss.** One uniform u in [0, 1) is drawn for every sent packet (also when
     p = 0). With long-run loss p and mean burst length L:
@@ -277,50 +261,14 @@ class PacketLink:
 
     def __init__(self, params: LinkParams, seed: np.random.SeedSequence | int) -> None:
         """Create a link with ``params``, seeded by ``seed`` (see :func:`link_seed`)."""
-        seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        self._delay_rng = np.random.Generator(np.random.PCG64(_child(seq, 0)))
-        self._loss_rng = np.random.Generator(np.random.PCG64(_child(seq, 1)))
-        self._normals: list[float] = []
-        self._normal_pos = 0
-        self._uniforms: list[float] = []
-        self._uniform_pos = 0
-
-        self._set(params)
-        self._next_tick_ns = 0
-        self._last_tick_ns: int | None = None
-        self._pending: list[tuple[int, int]] = []  # (seq, t_sample_ns) in offer order
-        self._bad = False  # loss-chain state after the last sent packet
-        self._newest_accepted_ns: int | None = None
-
-        # delay histogram, fixed at construction
-        lo = math.floor(params.delay_ms - TRUNCATION_SIGMAS * params.jitter_ms)
-        hi = math.ceil(params.delay_ms + TRUNCATION_SIGMAS * params.jitter_ms)
-        self._hist_lo_ms = float(lo)
-        self._hist = [0] * max(1, round((hi - lo) / HISTOGRAM_BIN_MS))
-
-        self._offered = 0
-        self._sent = 0
-        self._thinned = 0
-        self._late = 0
-        self._lost = 0
-        self._delivered = 0
-        self._stale = 0
-        self._bursts = 0
-        self._delay_mean_ms = 0.0  # Welford running mean and sum of squared deviations
-        self._delay_m2 = 0.0
-
-    def _set(self, params: LinkParams) -> None:
-        """Cache the derived quantities of ``params``."""
-        if not isinstance(params, LinkParams):
-            raise TypeError(f"expected LinkParams, got {type(params).__name__}")
+        _check_params_type(params)
         self._params = params
-        self._period_ns = _period_ns(params)
-        self._delay_ns = params.delay_ms * NS_PER_MS
-        self._jitter_ns = params.jitter_ms * NS_PER_MS
-        self._independent = _independent_losses(params)
-        self._p = params.loss
-        self._q = _enter_bad(params)
-        self._r = _leave_bad(params)
+        self._model = PacketModel(params.model_params(), c_seed(seed))
+
+    @property
+    def params(self) -> LinkParams:
+        """The current parameters."""
+        return self._params
 
     def set_params(self, params: LinkParams) -> None:
         """Change the parameters at run time (a scenario event).
@@ -329,16 +277,13 @@ class PacketLink:
         tick is T_last + P' with the new period P' (tick 0 if no tick ran yet). The
         delay histogram keeps its original bins.
         """
-        self._set(params)
-        if self._last_tick_ns is not None:
-            self._next_tick_ns = self._last_tick_ns + self._period_ns
+        _check_params_type(params)
+        self._model.set_params(params.model_params())
+        self._params = params
 
     def offer(self, seq: int, t_sample_ns: int) -> None:
         """A sample ``seq`` taken at ``t_sample_ns`` became available at the sender."""
-        self._offered += 1
-        if self._last_tick_ns is not None and t_sample_ns <= self._last_tick_ns:
-            self._late += 1
-        self._pending.append((seq, t_sample_ns))
+        self._model.offer(seq, t_sample_ns)
 
     def advance(self, t_ns: int) -> list[Transmission]:
         """Run every sender tick T_n <= ``t_ns`` not yet run; return what they sent.
@@ -346,95 +291,7 @@ class PacketLink:
         Lost transmissions are included (``due_ns`` None), in tick order. Runs of
         empty ticks are skipped arithmetically, so a long idle time costs nothing.
         """
-        out: list[Transmission] = []
-        period = self._period_ns
-        while self._next_tick_ns <= t_ns:
-            if not self._pending:
-                self._skip_to(t_ns)
-                break
-            tick = self._next_tick_ns
-            earliest = min(t for _, t in self._pending)
-            if earliest > tick:  # empty ticks until the first one at or after `earliest`
-                tick += -(-(earliest - tick) // period) * period
-                if tick > t_ns:
-                    self._skip_to(t_ns)
-                    break
-            out.append(self._run_tick(tick))
-            self._last_tick_ns = tick
-            self._next_tick_ns = tick + period
-        return out
-
-    def _skip_to(self, t_ns: int) -> None:
-        """Run the (empty) ticks from the next one up to the last one <= ``t_ns``."""
-        period = self._period_ns
-        last = self._next_tick_ns + ((t_ns - self._next_tick_ns) // period) * period
-        self._last_tick_ns = last
-        self._next_tick_ns = last + period
-
-    def _run_tick(self, tick_ns: int) -> Transmission:
-        """Send the newest pending sample with t_sample <= ``tick_ns`` (one exists)."""
-        best_seq, best_t = 0, 0
-        found = False
-        keep: list[tuple[int, int]] = []
-        for seq, t_sample in self._pending:
-            if t_sample > tick_ns:
-                keep.append((seq, t_sample))
-                continue
-            if found:
-                self._thinned += 1  # either this sample or the previous best
-                if t_sample < best_t:
-                    continue
-            best_seq, best_t, found = seq, t_sample, True
-        self._pending = keep
-        return self._send(best_seq, best_t, tick_ns)
-
-    def _send(self, seq: int, t_sample_ns: int, t_send_ns: int) -> Transmission:
-        """Draw the delay and the loss of one sent packet and update the statistics."""
-        z = self._next_normal()
-        u = self._next_uniform()
-        delay_ns = max(0, round(self._delay_ns + self._jitter_ns * z))
-
-        if self._independent:
-            lost = u < self._p
-        elif self._bad:
-            lost = u >= self._r  # stays bad with probability 1 − r
-        else:
-            lost = u < self._q  # enters bad with probability q
-
-        self._sent += 1
-        delay_ms = delay_ns / NS_PER_MS
-        dev = delay_ms - self._delay_mean_ms
-        self._delay_mean_ms += dev / self._sent
-        self._delay_m2 += dev * (delay_ms - self._delay_mean_ms)
-        index = math.floor((delay_ms - self._hist_lo_ms) / HISTOGRAM_BIN_MS)
-        self._hist[min(max(index, 0), len(self._hist) - 1)] += 1
-
-        if lost:
-            self._lost += 1
-            if not self._bad:
-                self._bursts += 1
-        self._bad = lost
-        return Transmission(seq, t_sample_ns, t_send_ns, None if lost else t_send_ns + delay_ns)
-
-    def _next_normal(self) -> float:
-        """Next standard normal from the delay stream, truncated to [−3, 3] by rejection."""
-        while True:
-            if self._normal_pos >= len(self._normals):
-                self._normals = self._delay_rng.standard_normal(DRAW_BLOCK).tolist()
-                self._normal_pos = 0
-            z = self._normals[self._normal_pos]
-            self._normal_pos += 1
-            if -TRUNCATION_SIGMAS <= z <= TRUNCATION_SIGMAS:
-                return z
-
-    def _next_uniform(self) -> float:
-        """Next uniform in [0, 1) from the loss stream."""
-        if self._uniform_pos >= len(self._uniforms):
-            self._uniforms = self._loss_rng.random(DRAW_BLOCK).tolist()
-            self._uniform_pos = 0
-        u = self._uniforms[self._uniform_pos]
-        self._uniform_pos += 1
-        return u
+        return [Transmission(*fields) for fields in self._model.advance_tuples(t_ns)]
 
     def accept(self, tx: Transmission) -> bool:
         """Order policy at delivery: True (delivered) iff tx is newer than all accepted so far.
@@ -445,30 +302,32 @@ class PacketLink:
         Raises:
             ValueError: when ``tx`` was lost (``due_ns`` is None).
         """
-        if tx.due_ns is None:
-            raise ValueError(f"accept: transmission seq={tx.seq} was lost, it cannot be delivered")
-        newest = self._newest_accepted_ns
-        if newest is not None and tx.t_sample_ns <= newest:
-            self._stale += 1
-            return False
-        self._newest_accepted_ns = tx.t_sample_ns
-        self._delivered += 1
-        return True
+        return self._model.accept(tx.seq, tx.t_sample_ns, tx.t_send_ns, tx.due_ns)
 
     def stats(self) -> LinkStats:
         """A snapshot of the statistics (see :class:`LinkStats`)."""
-        sent = self._sent
-        return LinkStats(
-            offered=self._offered,
-            sent=sent,
-            thinned=self._thinned,
-            late=self._late,
-            lost=self._lost,
-            delivered=self._delivered,
-            stale=self._stale,
-            loss_bursts=self._bursts,
-            mean_burst_length=self._lost / self._bursts if self._bursts else None,
-            delay_mean_ms=self._delay_mean_ms if sent else None,
-            delay_std_ms=math.sqrt(self._delay_m2 / sent) if sent else None,
-            delay_histogram=DelayHistogram(self._hist_lo_ms, HISTOGRAM_BIN_MS, tuple(self._hist)),
-        )
+        return _link_stats(self._model.stats())
+
+
+def _check_params_type(params: object) -> None:
+    """TypeError unless ``params`` is a :class:`LinkParams`."""
+    if not isinstance(params, LinkParams):
+        raise TypeError(f"expected LinkParams, got {type(params).__name__}")
+
+
+def _link_stats(s: ModelStats) -> LinkStats:
+    """The C model's statistics as :class:`LinkStats`."""
+    return LinkStats(
+        offered=s.offered,
+        sent=s.sent,
+        thinned=s.thinned,
+        late=s.late,
+        lost=s.lost,
+        delivered=s.delivered,
+        stale=s.stale,
+        loss_bursts=s.loss_bursts,
+        mean_burst_length=s.mean_burst_length,
+        delay_mean_ms=s.delay_mean_ms,
+        delay_std_ms=s.delay_std_ms,
+        delay_histogram=DelayHistogram(s.hist_lo_ms, s.hist_bin_ms, s.histogram),
+    )
