@@ -33,8 +33,9 @@ Causality = Literal["parameter", "input", "output", "local", "independent"]
 Variability = Literal["fixed", "tunable", "continuous", "discrete"]
 
 #: SI base-unit exponents of every unit a telewalk FMU uses (FMI ``BaseUnit`` attributes).
-UNITS: dict[str, dict[str, int]] = {
+UNITS: dict[str, dict[str, float]] = {
     "s": {"s": 1},
+    "ms": {"s": 1, "factor": 0.001},
     "Hz": {"s": -1},
     "m": {"m": 1},
     "rad": {"rad": 1},
@@ -191,7 +192,7 @@ def _units(spec: ModelSpec, parent: ET.Element) -> None:
     defs = ET.SubElement(parent, "UnitDefinitions")
     for name in used:
         unit = ET.SubElement(defs, "Unit", name=name)
-        ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in sorted(UNITS[name].items())})
+        ET.SubElement(unit, "BaseUnit", {k: f"{e:g}" for k, e in sorted(UNITS[name].items())})
 
 
 def _log_categories(parent: ET.Element) -> None:

@@ -102,7 +102,14 @@ class FmuStepper:
         self.fmi = fmi
         self.messages: list[str] = []
         self.inputs: tuple[str, ...] = tuple(v.name for v in spec.by_causality("input"))
-        self.outputs: tuple[str, ...] = tuple(v.name for v in spec.by_causality("output"))
+        #: The Float64 outputs (what :meth:`step_vector` returns, in this order).
+        self.outputs: tuple[str, ...] = tuple(
+            v.name for v in spec.by_causality("output") if v.type == "Float64"
+        )
+        #: Boolean outputs (flags such as a channel's ``valid``), read by :meth:`flag`.
+        self.flags: tuple[str, ...] = tuple(
+            v.name for v in spec.by_causality("output") if v.type == "Boolean"
+        )
         path = fmu if fmu is not None else ensure_fmu(spec, fmi)
         folder = _unzipped(path)
         md = read_model_description(str(folder))
@@ -258,7 +265,19 @@ class FmuStepper:
             except KeyError:
                 raise FmuError(f"{self.spec.identifier} has no input {name!r}") from None
         out = self.step_vector(values)
-        return dict(zip(self.outputs, out.tolist(), strict=True))
+        result: dict[str, float] = dict(zip(self.outputs, out.tolist(), strict=True))
+        for name in self.flags:
+            result[name] = float(self.flag(name))
+        return result
+
+    def flag(self, name: str) -> bool:
+        """The latest value of Boolean output ``name``."""
+        if name not in self.flags:
+            raise FmuError(f"{self.spec.identifier} has no Boolean output {name!r}")
+        try:
+            return bool(self._fmu.getBoolean([self.spec.vr(name)])[0])
+        except FMICallException as exc:
+            raise self._error(exc) from None
 
     def output(self, name: str) -> float:
         """The latest value of output ``name``."""

@@ -273,3 +273,93 @@ def test_rebuilt_from_its_sources_simulates_identically(
     for name in ("r_x", "rdot_x", "r_rz"):
         assert np.array_equal(runs[0][name], runs[1][name])
     assert np.abs(runs[0]["r_x"]).max() > 0.0
+
+
+# -- the Channel (the link model's vector face) -----------------------------------------------
+
+
+def _run_channel_fmu(fmu: Path, version: int, params: dict, n: int, h: float) -> np.ndarray:
+    from fmus.models.channel import SPEC as CHANNEL
+
+    rows = []
+    with FmuStepper(CHANNEL, step_s=h, parameters=params, fmi=version, fmu=fmu) as ch:
+        for k in range(n):
+            out = ch.step({"u_1": float(k), "u_6": -float(k)})
+            rows.append((out["y_1"], out["y_6"], out["valid"], out["age_s"]))
+    return np.asarray(rows)
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_channel_fmu_is_the_link_model_the_network_runs(built: dict, version: int) -> None:
+    """Same seed, same samples: the FMU's outputs equal the C model's channel face exactly."""
+    from fmus.link_model import Channel, ModelParams
+
+    params = {"delay_ms": 140.0, "jitter_ms": 5.0, "loss": 0.05, "burst_length": 4.0, "seed": 11}
+    h = 0.005
+    got = _run_channel_fmu(built["Channel", version], version, params, 4000, h)
+    model = Channel(
+        ModelParams(
+            rate_hz=50.0, delay_ms=140.0, jitter_ms=5.0, loss=0.05, burst_length=4.0, width=6
+        ),
+        seed=11,
+    )
+    want = []
+    h_ns = round(h * 1e9)
+    for k in range(4000):
+        out = model.step(k * h_ns, h_ns, [float(k), 0, 0, 0, 0, -float(k)])
+        want.append((out.y[0], out.y[5], float(out.valid), out.age_s))
+    assert np.array_equal(got, np.asarray(want))
+    assert got[:, 2].min() == 0.0 and got[-1, 2] == 1.0  # invalid before the first delivery
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_channel_fmu_delivers_the_configured_delay_and_repeats(built: dict, version: int) -> None:
+    """10,000 samples at 50 Hz, stepped at 1 ms: delay and jitter within 4σ; bit-for-bit repeat.
+
+    Each tick sends the input of its step, which carries its send time; when it arrives,
+    the age is its delay rounded up to the 1 ms step (a bias in [0, 1) ms).
+    """
+    from fmus.models.channel import SPEC as CHANNEL
+
+    delay_ms, jitter_ms, h, n_samples = 140.0, 5.0, 0.001, 10_000
+    params = {"rate_hz": 50.0, "delay_ms": delay_ms, "jitter_ms": jitter_ms, "seed": 5}
+    n_steps = int(n_samples / 50.0 / h) + 200
+
+    def run() -> np.ndarray:
+        with FmuStepper(
+            CHANNEL, step_s=h, parameters=params, fmi=version, fmu=built["Channel", version]
+        ) as ch:
+            return np.array([ch.step_vector([k * h, 0, 0, 0, 0, 0]) for k in range(n_steps)])
+
+    first, second = run(), run()
+    assert np.array_equal(first, second)
+    floats = [v.name for v in CHANNEL.by_causality("output") if v.type == "Float64"]
+    y, age_s = first[:, floats.index("y_1")], first[:, floats.index("age_s")]
+    fresh = np.flatnonzero(np.diff(y) > 0) + 1
+    ages_ms = age_s[fresh] * 1e3 - 0.5  # centre of the rounding to the step
+    assert len(fresh) >= 0.99 * n_samples  # a few are stale behind a faster successor
+    sigma_mean = jitter_ms / np.sqrt(len(fresh))
+    assert abs(ages_ms.mean() - delay_ms) < 4 * sigma_mean + 0.5
+    assert abs(ages_ms.std() - jitter_ms) < 0.1 * jitter_ms
+    assert ages_ms.max() <= delay_ms + 3 * jitter_ms + 0.5
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize(
+    ("params", "named"),
+    [
+        ({"delay_ms": -1.0}, "delay_ms"),
+        ({"loss": 1.0}, "loss"),
+        ({"burst_length": 0.5}, "burst_length"),
+        ({"rate_hz": 5000.0, "delay_ms": 400.0}, "beyond the buffer"),
+    ],
+)
+def test_channel_fmu_refuses_bad_link_parameters(
+    built: dict, version: int, params: dict, named: str
+) -> None:
+    from fmus.models.channel import SPEC as CHANNEL
+
+    with pytest.raises(FmuError, match=named):
+        FmuStepper(
+            CHANNEL, step_s=0.001, parameters=params, fmi=version, fmu=built["Channel", version]
+        )

@@ -7,8 +7,8 @@ Each module defines ``SPEC``, the model's :class:`~fmus.description.ModelSpec`;
 from __future__ import annotations
 
 from fmus.description import ModelSpec
-from fmus.models import master_admittance, person, slave_admittance
+from fmus.models import channel, master_admittance, person, slave_admittance
 
 MODELS: dict[str, ModelSpec] = {
-    m.SPEC.identifier: m.SPEC for m in (master_admittance, slave_admittance, person)
+    m.SPEC.identifier: m.SPEC for m in (master_admittance, slave_admittance, channel, person)
 }
