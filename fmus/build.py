@@ -7,7 +7,7 @@ An FMU is assembled in a temporary directory and zipped:
         fmi2_cs.c | fmi3_cs.c          the FMI glue (fmus/c/fmi)
         tw_fmu.c, tw_fmu.h             the common instance logic
         <model>.c                      the model (fmus/c/models)
-        tw_dynamics.c/.h               CasADi-generated dynamics (fmus/dynamics), or
+        tw_<model>_dynamics.c/.h       CasADi-generated dynamics (fmus/dynamics), or
         tw_link.c/.h                   the link model (fmus/c/link)
         tw_vars.c/.h                   the variable table, generated from the ModelSpec
         fmi2*.h | fmi3*.h              the standard's headers (BSD-2, fmus/c/include)
@@ -71,24 +71,32 @@ BUILD_DIR_ENV = "TELEWALK_BUILD_DIR"
 
 
 @functools.cache
-def _dynamics_code() -> dict[str, bytes]:
-    """The CasADi-generated C of every model's dynamics, generated once per process."""
+def _dynamics_code(model: str) -> dict[str, bytes]:
+    """The CasADi-generated C of one model's dynamics, generated once per process."""
     from fmus.dynamics.codegen import generate_c
 
     with tempfile.TemporaryDirectory() as tmp:
-        return {p.name: p.read_bytes() for p in generate_c(Path(tmp))}
+        return {p.name: p.read_bytes() for p in generate_c(Path(tmp), model)}
 
 
-def _generate_dynamics(out_dir: Path) -> list[Path]:
-    paths = []
-    for name, data in _dynamics_code().items():
-        (out_dir / name).write_bytes(data)
-        paths.append(out_dir / name)
-    return paths
+def _dynamics_generator(model: str) -> Callable[[Path], list[Path]]:
+    """A generator writing ``tw_<model>_dynamics.c/.h`` (:mod:`fmus.dynamics.codegen`)."""
+
+    def generate(out_dir: Path) -> list[Path]:
+        paths = []
+        for name, data in _dynamics_code(model).items():
+            (out_dir / name).write_bytes(data)
+            paths.append(out_dir / name)
+        return paths
+
+    return generate
 
 
-#: Code generators a ModelSpec can name in ``generated``.
-GENERATORS: dict[str, Callable[[Path], list[Path]]] = {"dynamics": _generate_dynamics}
+#: Code generators a ModelSpec can name in ``generated``: each model's own dynamics only,
+#: so that an FMU compiles just the CasADi code it calls.
+GENERATORS: dict[str, Callable[[Path], list[Path]]] = {
+    f"{model}_dynamics": _dynamics_generator(model) for model in ("master", "slave", "person")
+}
 
 
 def build_dir() -> Path:

@@ -82,7 +82,11 @@ def test_model_description_units_and_sources(built: dict, version: int) -> None:
     assert lam.unit == "kg.m" and "eq. (7)" in lam.description
     with zipfile.ZipFile(built["SlaveAdmittance", version]) as zf:
         names = set(zf.namelist())
-    assert {"sources/tw_fmu.c", "sources/slave_admittance.c", "sources/tw_dynamics.c"} <= names
+    assert {
+        "sources/tw_fmu.c",
+        "sources/slave_admittance.c",
+        "sources/tw_slave_dynamics.c",
+    } <= names
     if version == 3:
         assert "sources/buildDescription.xml" in names
 

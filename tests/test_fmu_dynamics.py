@@ -32,8 +32,8 @@ from fmus.dynamics import (
     person_force,
     slave_admittance_step,
 )
-from fmus.dynamics.admittance import TAYLOR_DEGREE, THETA_TAYLOR, expm1_sx
-from fmus.dynamics.codegen import generate_c
+from fmus.dynamics.admittance import TAYLOR_DEGREE, THETA_TAYLOR, expm1_sx, phi_functions
+from fmus.dynamics.codegen import MODELS, generate_all, generate_c
 from fmus.dynamics.person import person_reference
 
 #: The step sizes [s] of the brief: 1 ms and 0.1 ms.
@@ -386,6 +386,56 @@ def test_slave_single_step_matches_scipy_up_to_large_norm(norm_ah: float, dampin
         assert_step_matches(as_array(step(x, f, upper_row_major(m), b, h)), phi, gamma, x, f)
 
 
+def phi_by_scipy(y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(e^Y − I, φ₁(Y), φ₂(Y))`` from scipy's expm of ``[[Y, I, 0], [0, 0, I], [0, 0, 0]]``."""
+    n = len(y)
+    z = np.zeros((3 * n, 3 * n))
+    z[:n, :n], z[:n, n : 2 * n], z[n : 2 * n, 2 * n :] = y, np.eye(n), np.eye(n)
+    e = scipy.linalg.expm(z)
+    return e[:n, :n] - np.eye(n), e[:n, n : 2 * n], e[:n, 2 * n :]
+
+
+@pytest.mark.parametrize("norm", [1e-8, 0.5, 10.0, 50.0, 0.99 * MAX_NORM_AH])
+def test_phi_functions_match_scipy(norm: float) -> None:
+    """``e^Y − I, φ₁, φ₂`` of a symmetric negative-definite ``Y`` up to ``MAX_NORM_AH``."""
+    rng = np.random.default_rng(SEED + 3)
+    y = -random_spd(rng, np.array([1e-3, 0.1, 0.5, 1.0, 3.0, 10.0]))
+    y *= norm / np.linalg.norm(y, 1)
+    got = [np.array(v, dtype=float) for v in phi_functions()(y)]
+    for g, ref, exact_size in zip(got, phi_by_scipy(y), (np.eye(N_AXES), 0, 0), strict=True):
+        scale = np.linalg.norm(ref + exact_size, 1)
+        assert np.linalg.norm(g - ref, 1) <= EXPM_TOL * scale, np.linalg.norm(g - ref, 1) / scale
+        assert np.array_equal(g, g.T)
+
+
+def test_phi_of_tiny_y_keeps_full_relative_precision() -> None:
+    rng = np.random.default_rng(SEED)
+    y = -1e-10 * random_spd(rng, np.arange(1.0, N_AXES + 1))
+    e, phi1, phi2 = (np.array(v, dtype=float) for v in phi_functions()(y))
+    assert np.linalg.norm(e - (y + y @ y / 2)) <= 1e-14 * np.linalg.norm(y)
+    assert np.linalg.norm(phi1 - (np.eye(N_AXES) + y / 2)) <= 1e-15
+    assert np.linalg.norm(phi2 - (np.eye(N_AXES) / 2 + y / 6)) <= 1e-15
+
+
+def test_slave_with_inertia_changing_every_step_matches_scipy() -> None:
+    """The Stack-of-Tasks case: a new SPD ``M = Λ`` (eq. (7)) at every step, nothing cached."""
+    m0, b = slave_parameters()
+    step = slave_admittance_step()
+    h, x = 5e-3, np.zeros(N_STATE)
+    got, ref = [], []
+    x_ref = x.copy()
+    for i in range(200):
+        m = m0 + (0.5 + 0.4 * math.sin(0.1 * i)) * np.eye(N_AXES)
+        f = np.sin(0.05 * i + np.arange(N_AXES))
+        x = as_array(step(x, f, upper_row_major(m), b, h))
+        phi, gamma = zoh_by_scipy(*slave_matrices(m, b), h)
+        x_ref = phi @ x_ref + gamma @ f
+        got.append(x)
+        ref.append(x_ref)
+        assert not np.array_equal(m, m0)
+    assert_peak_relative(np.array(got), np.array(ref))
+
+
 def test_slave_upper_triangle_is_row_major() -> None:
     m, b = slave_parameters()
     h, x, f = 1e-2, np.zeros(N_STATE), np.ones(N_AXES)
@@ -577,28 +627,65 @@ class CompiledDynamics:
         return buffers_out
 
 
+#: The generated files of each model, and the one function each exports.
+GENERATED_FILES = {
+    "master": ("tw_master_dynamics", "tw_master_admittance_step"),
+    "slave": ("tw_slave_dynamics", "tw_slave_admittance_step"),
+    "person": ("tw_person_dynamics", "tw_person_force"),
+}
+
+
 @pytest.fixture(scope="module")
 def compiled(tmp_path_factory: pytest.TempPathFactory) -> CompiledDynamics:
+    """All three generated sources compiled separately and linked into one library."""
     gcc = shutil.which("gcc")
     assert gcc is not None, "gcc is needed to build the FMUs from source"
     out = tmp_path_factory.mktemp("tw_dynamics")
-    source, header = generate_c(out)
-    assert source.name == "tw_dynamics.c" and header.name == "tw_dynamics.h"
-    obj = out / "tw_dynamics.o"
-    build = subprocess.run(
-        [gcc, *GCC_FLAGS, "-fPIC", "-c", str(source), "-o", str(obj)],
-        capture_output=True,
-        text=True,
-        check=False,
-        cwd=out,
-    )
-    assert build.returncode == 0, build.stderr
+    paths = generate_all(out)
+    assert [p.name for p in paths] == [
+        f"{base}{ext}" for base, _ in GENERATED_FILES.values() for ext in (".c", ".h")
+    ]
+    objects, warnings = [], []
+    for source in paths[::2]:
+        obj = source.with_suffix(".o")
+        build = subprocess.run(
+            [gcc, *GCC_FLAGS, "-fPIC", "-c", str(source), "-o", str(obj)],
+            capture_output=True,
+            text=True,
+            check=False,
+            cwd=out,
+        )
+        assert build.returncode == 0, build.stderr
+        objects.append(str(obj))
+        warnings.append(build.stderr)
     library = out / "libtw_dynamics.so"
     link = subprocess.run(
-        [gcc, "-shared", str(obj), "-o", str(library)], capture_output=True, text=True, check=False
+        [gcc, "-shared", *objects, "-o", str(library)], capture_output=True, text=True, check=False
     )
     assert link.returncode == 0, link.stderr
-    return CompiledDynamics(library, build.stderr)
+    return CompiledDynamics(library, "".join(warnings))
+
+
+@pytest.mark.parametrize("model", list(GENERATED_FILES))
+def test_generate_c_writes_one_pair_per_model_with_only_its_function(
+    model: str, tmp_path: Path
+) -> None:
+    base, name = GENERATED_FILES[model]
+    source, header = generate_c(tmp_path, model)
+    assert (source.name, header.name) == (f"{base}.c", f"{base}.h")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([source.name, header.name])
+    exported = set(
+        re.findall(r"CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real", source.read_text())
+    )
+    assert exported == {name}
+    others = {n for b, n in GENERATED_FILES.values() if n != name}
+    assert not any(other in source.read_text() for other in others)
+
+
+def test_generate_c_refuses_an_unknown_model(tmp_path: Path) -> None:
+    assert set(MODELS) == set(GENERATED_FILES)
+    with pytest.raises(ValueError, match="no generated dynamics"):
+        generate_c(tmp_path, "robot")
 
 
 def test_generated_c_compiles_with_only_casadis_unused_parameter_warnings(
@@ -610,10 +697,10 @@ def test_generated_c_compiles_with_only_casadis_unused_parameter_warnings(
 
 
 def test_generated_c_types_and_contract(compiled: CompiledDynamics) -> None:
-    assert compiled.symbol("tw_dynamics_casadi_real_size", ctypes.c_int)() == ctypes.sizeof(
-        ctypes.c_double
-    )
-    assert compiled.symbol("tw_dynamics_casadi_int_size", ctypes.c_int)() == ctypes.sizeof(C_INT)
+    for base, _ in GENERATED_FILES.values():
+        real_size = compiled.symbol(f"{base}_casadi_real_size", ctypes.c_int)()
+        assert real_size == ctypes.sizeof(ctypes.c_double)
+        assert compiled.symbol(f"{base}_casadi_int_size", ctypes.c_int)() == ctypes.sizeof(C_INT)
     for name, (inputs, outputs) in CONTRACT.items():
         assert compiled.symbol(f"{name}_n_in", C_INT)() == len(inputs)
         assert compiled.symbol(f"{name}_n_out", C_INT)() == len(outputs)

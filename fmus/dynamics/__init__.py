@@ -3,7 +3,8 @@
 - :mod:`~fmus.dynamics.admittance`: the master admittance, eq. (8), and the slave
   admittance, eq. (4) with the apparent inertia of eq. (7), as exact zero-order-hold steps;
 - :mod:`~fmus.dynamics.person`: a person as a spring–damper toward an intended path;
-- :mod:`~fmus.dynamics.codegen`: ``tw_dynamics.c``/``.h`` for the FMI packaging.
+- :mod:`~fmus.dynamics.codegen`: ``tw_<model>_dynamics.c``/``.h`` (one pair per model) for the
+  FMI packaging.
 """
 
 from fmus.dynamics.admittance import (

@@ -82,5 +82,5 @@ SPEC = ModelSpec(
     default_step_s=DEFAULT_STEP_S,
     default_stop_s=10.0,
     sources=("models/master_admittance.c",),
-    generated=("dynamics",),
+    generated=("master_dynamics",),
 )

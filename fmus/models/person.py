@@ -120,5 +120,5 @@ SPEC = ModelSpec(
     default_step_s=DEFAULT_STEP_S,
     default_stop_s=10.0,
     sources=("models/person.c",),
-    generated=("dynamics",),
+    generated=("person_dynamics",),
 )

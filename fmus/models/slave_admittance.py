@@ -119,5 +119,5 @@ SPEC = ModelSpec(
     default_step_s=DEFAULT_STEP_S,
     default_stop_s=10.0,
     sources=("models/slave_admittance.c",),
-    generated=("dynamics",),
+    generated=("slave_dynamics",),
 )

@@ -3,10 +3,15 @@
     .venv/bin/python tests/benchmarks/bench_fmus.py [--steps 200000]
 
 "C alone" is ``fmu_dostep.c``: the FMU's shared library loaded with dlopen,
-one fmi2SetReal + fmi2DoStep per step, timed in C. "fmpy" is
-:class:`fmus.stepper.FmuStepper` (what the sites use): FMI 2.0 through
-fmpy's ctypes bindings, inputs set and outputs read every step. Target:
-≤ 5 µs per doStep in C.
+one fmi2SetReal (of the case's changing inputs) + fmi2DoStep per step, timed
+in C. "fmpy" is :class:`fmus.stepper.FmuStepper` (what the sites use): FMI 2.0
+through fmpy's ctypes bindings, all inputs set and outputs read every step.
+Target: ≤ 5 µs per doStep in C.
+
+Each model is timed with its first input changing every step; SlaveAdmittance
+also in the Stack-of-Tasks case of eq. (7): ``inertia_from_input`` true and the
+apparent inertia Λ changing every step (``Lambda_11`` and ``Lambda_12`` with
+the first input), so the step's 6×6 inertia is new each time.
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ from rich.table import Table
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from dataclasses import dataclass, field  # noqa: E402
+
 from fmus.build import C_DIR, ensure_fmu  # noqa: E402
 from fmus.models import MODELS  # noqa: E402
 from fmus.stepper import FmuStepper  # noqa: E402
@@ -40,27 +47,65 @@ def _harness(folder: Path) -> Path:
     return exe
 
 
-def c_cost_us(exe: Path, name: str, steps: int, folder: Path) -> float:
-    spec = MODELS[name]
+@dataclass(frozen=True)
+class Case:
+    """One benchmarked configuration of a model.
+
+    ``varied`` maps the real inputs changed every step (besides the model's first input)
+    to their base values (input = base + (k % 100) * 0.01 at step k); ``switch`` names a
+    Boolean parameter set true before initialization.
+    """
+
+    label: str
+    model: str
+    varied: dict[str, float] = field(default_factory=dict)
+    switch: str | None = None
+
+
+#: Diagonal entries of Λ around SlaveAdmittance's default inertia keep Λ positive definite.
+SOT_LAMBDA = {"Lambda_11": 8.0, "Lambda_12": 0.5}
+CASES = [Case(name, name) for name in sorted(MODELS)] + [
+    Case(
+        "SlaveAdmittance (Λ per step)",
+        "SlaveAdmittance",
+        varied=SOT_LAMBDA,
+        switch="inertia_from_input",
+    )
+]
+
+
+def c_cost_us(exe: Path, case: Case, steps: int, folder: Path) -> float:
+    spec = MODELS[case.model]
     fmu = ensure_fmu(spec, 2)
+    unzipped = folder / case.model
     with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(folder / name)
+        zf.extractall(unzipped)
         xml = zf.read("modelDescription.xml").decode()
     guid = xml.split('guid="', 1)[1].split('"', 1)[0]
-    lib = folder / name / "binaries" / "linux64" / f"{name}.so"
-    first_input = spec.vr(spec.by_causality("input")[0].name)
-    args = [str(lib), guid, repr(spec.default_step_s), str(steps), str(first_input)]
+    lib = unzipped / "binaries" / "linux64" / f"{case.model}.so"
+    first_input = spec.by_causality("input")[0].name
+    varied = {first_input: 0.0, **case.varied}
+    inputs = ",".join(f"{spec.vr(name)}={base!r}" for name, base in varied.items())
+    args = [str(lib), guid, repr(spec.default_step_s), str(steps), inputs]
+    if case.switch is not None:
+        args.append(str(spec.vr(case.switch)))
     done = subprocess.run([str(exe), *args], capture_output=True, text=True, check=True)
     return float(done.stdout.strip())
 
 
-def fmpy_cost_us(name: str, steps: int) -> float:
-    spec = MODELS[name]
-    with FmuStepper(spec, step_s=spec.default_step_s) as fmu:
-        inputs = [0.0] * len(fmu.inputs)
+def fmpy_cost_us(case: Case, steps: int) -> float:
+    spec = MODELS[case.model]
+    parameters = {case.switch: True} if case.switch is not None else {}
+    with FmuStepper(spec, step_s=spec.default_step_s, parameters=parameters) as fmu:
+        starts = {v.name: v.start for v in spec.by_causality("input")}
+        inputs = [float(starts[name] or 0.0) for name in fmu.inputs]
+        varied = {fmu.inputs[0]: 0.0, **case.varied}
+        index = {name: fmu.inputs.index(name) for name in varied}
         began = time.perf_counter()
         for k in range(steps):
-            inputs[0] = (k % 100) * 0.01
+            u = (k % 100) * 0.01
+            for name, base in varied.items():
+                inputs[index[name]] = base + u
             fmu.step_vector(inputs)
         return (time.perf_counter() - began) / steps * 1e6
 
@@ -75,11 +120,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         exe = _harness(folder)
-        for name in sorted(MODELS):
-            n_inputs = len(MODELS[name].by_causality("input"))
-            c_us = c_cost_us(exe, name, args.steps, folder)
-            py_us = fmpy_cost_us(name, max(1, args.steps // 20))
-            table.add_row(name, str(n_inputs), f"{c_us:.3f}", f"{py_us:.2f}")
+        for case in CASES:
+            n_inputs = len(MODELS[case.model].by_causality("input"))
+            c_us = c_cost_us(exe, case, args.steps, folder)
+            py_us = fmpy_cost_us(case, max(1, args.steps // 20))
+            table.add_row(case.label, str(n_inputs), f"{c_us:.3f}", f"{py_us:.2f}")
     Console().print(table)
 
 

@@ -10,6 +10,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include "tw_master_dynamics.h" /* before tw_casadi_call.h: casadi_real, casadi_int */
 #include "tw_casadi_call.h"
 #include "tw_fmu.h"
 

@@ -4,13 +4,19 @@
  * A CasADi function f is called as f(arg, res, iw, w, mem) with work arrays
  * whose sizes f_work() reports; tw_casadi_work allocates them once per
  * instance so that a step never allocates.
+ *
+ * Include the model's generated header (tw_<model>_dynamics.h) first: it
+ * defines casadi_real and casadi_int. This header includes no generated code,
+ * so each FMU compiles only its own model's dynamics.
  */
 #ifndef TW_CASADI_CALL_H
 #define TW_CASADI_CALL_H
 
 #include <stdlib.h>
 
-#include "tw_dynamics.h"
+#ifndef casadi_real
+#error "include the model's generated tw_<model>_dynamics.h before tw_casadi_call.h"
+#endif
 
 typedef int (*tw_casadi_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
                             casadi_real *w, int mem);
