@@ -224,6 +224,17 @@ def _to_text(root: ET.Element) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
+def _fmi2_variables(spec: ModelSpec) -> list[tuple[int, Variable]]:
+    """(value reference, variable) of the FMI 2.0 description: all but ``time``.
+
+    FMI 2.0 makes the independent variable optional, and some importers (the FMI
+    Library under libcosim) refuse one without a start value, which the standard
+    forbids it to have; so FMI 2.0 descriptions leave it out (value reference 0 stays
+    reserved for it, as in FMI 3.0).
+    """
+    return [(vr, v) for vr, v in enumerate(spec.variables) if v.causality != "independent"]
+
+
 def fmi2_model_description(
     spec: ModelSpec, token: str, source_files: Sequence[str], generation_tool: str
 ) -> str:
@@ -257,7 +268,8 @@ def fmi2_model_description(
     _log_categories(root)
     _experiment(spec, root)
     mv = ET.SubElement(root, "ModelVariables")
-    for vr, v in enumerate(spec.variables):
+    listed = _fmi2_variables(spec)
+    for vr, v in listed:
         attrs = {
             "name": v.name,
             "valueReference": str(vr),
@@ -276,7 +288,8 @@ def fmi2_model_description(
             type_attrs["unit"] = v.unit
         ET.SubElement(sv, FMI2_TYPES[v.type], type_attrs)
     ms = ET.SubElement(root, "ModelStructure")
-    outputs = [i + 1 for i, v in enumerate(spec.variables) if v.causality == "output"]
+    # ModelStructure indices are 1-based positions in ModelVariables.
+    outputs = [i + 1 for i, (_, v) in enumerate(listed) if v.causality == "output"]
     if outputs:
         out = ET.SubElement(ms, "Outputs")
         for index in outputs:

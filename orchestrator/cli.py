@@ -181,6 +181,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--fmi", choices=("2", "3", "both"), default="both", help="FMI version(s) to build"
     )
     b.add_argument("--model", action="append", help="only this model (repeatable)")
+    e = fmu_sub.add_parser(
+        "export",
+        help="a scenario's loop as FMUs with its start values, and an SSP wiring them",
+        description=(
+            "Write OUT/fmi2/*.fmu and OUT/fmi3/*.fmu (operator and collaborator persons, "
+            "master and slave admittances, the two link channels; start values from the "
+            "scenario) and OUT/bilateral.ssp, the paper's force-position loop along one "
+            "axis, which any SSP tool (e.g. libcosim) runs without telewalk."
+        ),
+    )
+    e.add_argument("--scenario", type=Path, required=True, help="a scenario file")
+    e.add_argument("--out", type=Path, required=True, help="output folder")
     return parser
 
 
@@ -300,6 +312,9 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     from fmus.exceptions import FmuError
     from fmus.models import MODELS
 
+    if args.fmu_command == "export":
+        return _fmu_export(args)
+
     names = args.model or list(MODELS)
     unknown = [n for n in names if n not in MODELS]
     if unknown:
@@ -313,6 +328,27 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     for path in built:
         print(path)
+    return EXIT_OK
+
+
+def _fmu_export(args: argparse.Namespace) -> int:
+    from fmus.exceptions import FmuError
+    from fmus.export import export
+    from orchestrator.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        done = export(scenario, args.out)
+    except FmuError as exc:
+        print(f"exporting {args.scenario} failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    for path in sorted(done.fmus.values()):
+        print(path)
+    print(done.ssp)
     return EXIT_OK
 
 

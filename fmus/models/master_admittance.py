@@ -15,7 +15,7 @@ M = 0.05 kg·m², B = 1 N·m·s/rad, K = 0 (a free, damped handle).
 from __future__ import annotations
 
 from fmus.description import TIME, ModelSpec
-from fmus.models.axes import family
+from fmus.models.axes import TRANSLATIONS, family
 
 #: Default per-axis (translation, rotation) parameters of eq. (8).
 DEFAULT_M = (5.0, 5.0, 5.0, 0.05, 0.05, 0.05)
@@ -65,6 +65,18 @@ SPEC = ModelSpec(
             start=0.0,
         ),
         *family(
+            "x_s",
+            causality="input",
+            variability="continuous",
+            units=("m", "m"),
+            what=(
+                "Received slave hand position xS, for eq. (9) along one frame (translations "
+                "only; the master site composes full poses itself and leaves it at 0)"
+            ),
+            start=0.0,
+            axes=TRANSLATIONS,
+        ),
+        *family(
             "x_delta",
             causality="output",
             variability="continuous",
@@ -77,6 +89,14 @@ SPEC = ModelSpec(
             variability="continuous",
             units=("m/s", "rad/s"),
             what="Rate of the admittance offset, d(xDelta)/dt",
+        ),
+        *family(
+            "x_d",
+            causality="output",
+            variability="continuous",
+            units=("m", "m"),
+            what="Desired handle position xd = xDelta + xS of eq. (9) (no mobile base)",
+            axes=TRANSLATIONS,
         ),
     ),
     default_step_s=DEFAULT_STEP_S,

@@ -26,6 +26,11 @@ static const uint32_t VR_X[N_AXES] = {VR_x_delta_x,  VR_x_delta_y,  VR_x_delta_z
 static const uint32_t VR_V[N_AXES] = {VR_v_delta_x,  VR_v_delta_y,  VR_v_delta_z,
                                       VR_v_delta_rx, VR_v_delta_ry, VR_v_delta_rz};
 
+/* Eq. (9) along one frame, translations only: xd = xDelta + xS. */
+#define N_TRANSLATIONS 3
+static const uint32_t VR_XS[N_TRANSLATIONS] = {VR_x_s_x, VR_x_s_y, VR_x_s_z};
+static const uint32_t VR_XD[N_TRANSLATIONS] = {VR_x_d_x, VR_x_d_y, VR_x_d_z};
+
 typedef struct {
     double x[N_STATE]; /* (xDelta, dxDelta) */
     tw_casadi_work work;
@@ -82,6 +87,7 @@ static void write_outputs(tw_instance *c, const double x[N_STATE]) {
         c->real[VR_X[i]] = x[i];
         c->real[VR_V[i]] = x[N_AXES + i];
     }
+    for (int i = 0; i < N_TRANSLATIONS; ++i) c->real[VR_XD[i]] = x[i] + c->real[VR_XS[i]];
 }
 
 int tw_model_initialize(tw_instance *c, char *msg, size_t msg_len) {
