@@ -7,7 +7,9 @@ input held over each step, computed independently here with ``scipy.linalg.expm`
 
 from __future__ import annotations
 
+import os
 import shutil
+import sys
 import zipfile
 from pathlib import Path
 
@@ -248,8 +250,10 @@ def test_inertia_not_positive_definite_fails_the_step(built: dict, version: int)
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_rebuilt_from_its_sources_simulates_identically(
-    built: dict, version: int, tmp_path: Path
+    built: dict, version: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    # fmpy runs `cmake` from PATH; the dev extras install one next to this interpreter.
+    monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
     if shutil.which("cmake") is None:
         pytest.fail("cmake is needed by fmpy to rebuild an FMU from its sources")
     from fmpy.build import build_platform_binary
@@ -367,3 +371,33 @@ def test_channel_fmu_refuses_bad_link_parameters(
         FmuStepper(
             CHANNEL, step_s=0.001, parameters=params, fmi=version, fmu=built["Channel", version]
         )
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_channel_fmu_loses_the_configured_share(built: dict, version: int) -> None:
+    """10,000 samples, 5 % loss in bursts of mean length 4: the share that never arrives.
+
+    Bursts make the losses correlated: the variance of the measured share is about
+    (2L − 1) times the independent one (a Gilbert–Elliott chain with mean burst L).
+    """
+    from fmus.models.channel import SPEC as CHANNEL
+
+    loss, burst, n_samples, h = 0.05, 4.0, 10_000, 0.001
+    params = {
+        "rate_hz": 50.0,
+        "delay_ms": 140.0,
+        "jitter_ms": 0.0,
+        "loss": loss,
+        "burst_length": burst,
+        "seed": 9,
+    }
+    n_steps = int(n_samples / 50.0 / h)
+    with FmuStepper(
+        CHANNEL, step_s=h, parameters=params, fmi=version, fmu=built["Channel", version]
+    ) as ch:
+        y = np.array([ch.step_vector([k + 1.0, 0, 0, 0, 0, 0])[0] for k in range(n_steps)])
+    arrived = len(np.unique(y[y > 0]))  # each sent sample carries its own step number
+    sent = n_samples - round(0.140 * 50)  # the last 7 are still in flight at the end
+    measured = 1.0 - arrived / sent
+    sigma = np.sqrt(loss * (1 - loss) * (2 * burst - 1) / sent)
+    assert abs(measured - loss) < 4 * sigma
