@@ -219,6 +219,31 @@ def _initial(v: Variable) -> str | None:
     return None
 
 
+def _variable_attrs(vr: int, v: Variable) -> dict[str, str]:
+    """Attributes every FMI version gives a variable element."""
+    attrs = {
+        "name": v.name,
+        "valueReference": str(vr),
+        "description": v.description,
+        "causality": v.causality,
+        "variability": v.variability,
+    }
+    initial = _initial(v)
+    if initial is not None:
+        attrs["initial"] = initial
+    return attrs
+
+
+def _value_attrs(v: Variable) -> dict[str, str]:
+    """Start value and unit (on the type element in FMI 2.0, the variable in FMI 3.0)."""
+    attrs: dict[str, str] = {}
+    if v.start is not None:
+        attrs["start"] = _fmt(v.start)
+    if v.unit is not None:
+        attrs["unit"] = v.unit
+    return attrs
+
+
 def _to_text(root: ET.Element) -> str:
     ET.indent(root, space="  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
@@ -270,23 +295,8 @@ def fmi2_model_description(
     mv = ET.SubElement(root, "ModelVariables")
     listed = _fmi2_variables(spec)
     for vr, v in listed:
-        attrs = {
-            "name": v.name,
-            "valueReference": str(vr),
-            "description": v.description,
-            "causality": v.causality,
-            "variability": v.variability,
-        }
-        initial = _initial(v)
-        if initial is not None:
-            attrs["initial"] = initial
-        sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        type_attrs: dict[str, str] = {}
-        if v.start is not None:
-            type_attrs["start"] = _fmt(v.start)
-        if v.unit is not None:
-            type_attrs["unit"] = v.unit
-        ET.SubElement(sv, FMI2_TYPES[v.type], type_attrs)
+        sv = ET.SubElement(mv, "ScalarVariable", _variable_attrs(vr, v))
+        ET.SubElement(sv, FMI2_TYPES[v.type], _value_attrs(v))
     ms = ET.SubElement(root, "ModelStructure")
     # ModelStructure indices are 1-based positions in ModelVariables.
     outputs = [i + 1 for i, (_, v) in enumerate(listed) if v.causality == "output"]
@@ -327,21 +337,7 @@ def fmi3_model_description(spec: ModelSpec, token: str, generation_tool: str) ->
     _experiment(spec, root)
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(spec.variables):
-        attrs = {
-            "name": v.name,
-            "valueReference": str(vr),
-            "description": v.description,
-            "causality": v.causality,
-            "variability": v.variability,
-        }
-        initial = _initial(v)
-        if initial is not None:
-            attrs["initial"] = initial
-        if v.start is not None:
-            attrs["start"] = _fmt(v.start)
-        if v.unit is not None:
-            attrs["unit"] = v.unit
-        ET.SubElement(mv, v.type, attrs)
+        ET.SubElement(mv, v.type, _variable_attrs(vr, v) | _value_attrs(v))
     ms = ET.SubElement(root, "ModelStructure")
     outputs = [vr for vr, v in enumerate(spec.variables) if v.causality == "output"]
     for vr in outputs:

@@ -31,28 +31,15 @@ static const uint32_t VR_V[N_AXES] = {VR_v_delta_x,  VR_v_delta_y,  VR_v_delta_z
 static const uint32_t VR_XS[N_TRANSLATIONS] = {VR_x_s_x, VR_x_s_y, VR_x_s_z};
 static const uint32_t VR_XD[N_TRANSLATIONS] = {VR_x_d_x, VR_x_d_y, VR_x_d_z};
 
-typedef struct {
-    double x[N_STATE]; /* (xDelta, dxDelta) */
-    tw_casadi_work work;
-} master_state;
+typedef tw_admittance_state master_state;
 
 int tw_model_create(tw_instance *c) {
-    master_state *s = calloc(1, sizeof *s);
-    if (s == NULL) return 1;
-    if (tw_casadi_work_new(&s->work, tw_master_admittance_step_work) != 0) {
-        tw_casadi_work_free(&s->work);
-        free(s);
-        return 1;
-    }
-    c->model = s;
-    return 0;
+    c->model = tw_admittance_new(tw_master_admittance_step_work);
+    return c->model == NULL;
 }
 
 void tw_model_destroy(tw_instance *c) {
-    master_state *s = c->model;
-    if (s == NULL) return;
-    tw_casadi_work_free(&s->work);
-    free(s);
+    tw_admittance_free(c->model);
     c->model = NULL;
 }
 

@@ -36,28 +36,15 @@ static const uint32_t VR_R[N_AXES] = {VR_r_x, VR_r_y, VR_r_z, VR_r_rx, VR_r_ry, 
 static const uint32_t VR_RD[N_AXES] = {VR_rdot_x,  VR_rdot_y,  VR_rdot_z,
                                        VR_rdot_rx, VR_rdot_ry, VR_rdot_rz};
 
-typedef struct {
-    double x[N_STATE]; /* (r, dr) */
-    tw_casadi_work work;
-} slave_state;
+typedef tw_admittance_state slave_state;
 
 int tw_model_create(tw_instance *c) {
-    slave_state *s = calloc(1, sizeof *s);
-    if (s == NULL) return 1;
-    if (tw_casadi_work_new(&s->work, tw_slave_admittance_step_work) != 0) {
-        tw_casadi_work_free(&s->work);
-        free(s);
-        return 1;
-    }
-    c->model = s;
-    return 0;
+    c->model = tw_admittance_new(tw_slave_admittance_step_work);
+    return c->model == NULL;
 }
 
 void tw_model_destroy(tw_instance *c) {
-    slave_state *s = c->model;
-    if (s == NULL) return;
-    tw_casadi_work_free(&s->work);
-    free(s);
+    tw_admittance_free(c->model);
     c->model = NULL;
 }
 

@@ -48,4 +48,31 @@ static inline void tw_casadi_work_free(tw_casadi_work *k) {
     free(k->w);
 }
 
+/* State of a six-axis admittance (eq. 4 or eq. 8): the 12 states and the step's work. */
+#define TW_ADMITTANCE_STATES 12
+
+typedef struct {
+    double x[TW_ADMITTANCE_STATES]; /* (position offset, its rate) per axis */
+    tw_casadi_work work;
+} tw_admittance_state;
+
+/* Allocate an admittance state for the generated step whose work sizes `work` reports;
+ * NULL when out of memory. */
+static inline tw_admittance_state *tw_admittance_new(tw_casadi_work_fn work) {
+    tw_admittance_state *s = calloc(1, sizeof *s);
+    if (s == NULL) return NULL;
+    if (tw_casadi_work_new(&s->work, work) != 0) {
+        tw_casadi_work_free(&s->work);
+        free(s);
+        return NULL;
+    }
+    return s;
+}
+
+static inline void tw_admittance_free(tw_admittance_state *s) {
+    if (s == NULL) return;
+    tw_casadi_work_free(&s->work);
+    free(s);
+}
+
 #endif /* TW_CASADI_CALL_H */
