@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.stats
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
@@ -346,9 +347,13 @@ def test_channel_fmu_delivers_the_configured_delay_and_repeats(built: dict, vers
     fresh = np.flatnonzero(np.diff(y) > 0) + 1
     ages_ms = age_s[fresh] * 1e3 - 0.5  # centre of the rounding to the step
     assert len(fresh) >= 0.99 * n_samples  # a few are stale behind a faster successor
-    sigma_mean = jitter_ms / np.sqrt(len(fresh))
-    assert abs(ages_ms.mean() - delay_ms) < 4 * sigma_mean + 0.5
-    assert abs(ages_ms.std() - jitter_ms) < 0.1 * jitter_ms
+    # The rounding up to the step adds a uniform [0, 1) ms: mean 0.5, variance 1/12 ms².
+    # The jitter is a normal truncated at ±3σ: its std is 0.987 σ.
+    jitter_std_ms = jitter_ms * scipy.stats.truncnorm(-3.0, 3.0).std()
+    spread_ms = np.sqrt(jitter_std_ms**2 + (h * 1e3) ** 2 / 12)
+    n = len(fresh)
+    assert abs(ages_ms.mean() - delay_ms) < 4 * spread_ms / np.sqrt(n)
+    assert abs(ages_ms.std() - spread_ms) < 4 * spread_ms / np.sqrt(2 * n)
     assert ages_ms.max() <= delay_ms + 3 * jitter_ms + 0.5
 
 
