@@ -1,0 +1,201 @@
+"""Where the mobile base should stand: the geometric solution of Fig. 4 (paper Sec. IV).
+
+The base is placed so that the smaller manipulability of the two arms is as large
+as it can be. For the arms' kinematics that is when both handles lie on circles of
+radius r_opt around their shoulders (the first, vertical joints), with the first
+joints at equal angles (the furthest from their limits). The configuration is then
+symmetric, and in the horizontal plane (handles projected on it):
+
+    d   = x_R − x_L                 the line between the handles, |d| its length,
+    ê   = d / |d|                   the platform's lateral axis (parallel to d),
+    n̂   ⊥ ê                         the platform's forward axis (toward the handles),
+    m   = (x_L + x_R) / 2           the midpoint; the platform centre lies on the
+                                    perpendicular bisector of the handles: c = m − s n̂.
+
+The shoulders sit at ± d_P/2 along ê on the line that is n_P in front of the
+centre (n_P: distance of the platform centre from the line between the first
+joints; d_P: distance between the first joints). The right shoulder is then at
+m + (d_P/2) ê − (s − n_P) n̂, and the right handle at m + (|d|/2) ê, so the handle
+is on its circle when
+
+    ((|d| − d_P)/2)² + (s − n_P)² = r_opt²,
+    s = n_P + h,   h = √(r_opt² − ((|d| − d_P)/2)²),
+
+and the left side follows by symmetry. The base pose is (c, yaw of n̂).
+
+Special cases (each reported in :class:`BasePlacement.case`):
+
+- ``coincident``: |d| below ``min_separation_m``: ê is undefined; the current
+  lateral axis of the base is kept.
+- ``too_far``: (|d| − d_P)/2 > r_opt — the handles are further apart than both
+  circles allow; h = 0 puts the shoulders on the handles' line, as near as they get.
+- ``too_close``: (d_P − |d|)/2 > r_opt — handles closer than the shoulders allow
+  (crossed in front of the operator); h = 0 as well.
+- ``nominal`` otherwise (handles closer than d_P but within reach are nominal).
+
+The normal is n̂ = ê rotated by +90° about z (z up): the right handle must be on the
+base's right, so the handles alone fix the heading; the current heading only gives the
+lateral axis when the handles coincide.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+PlacementCase = Literal["nominal", "coincident", "too_far", "too_close"]
+
+
+@dataclass(frozen=True)
+class PlacementGeometry:
+    """The quantities of Fig. 4 for one device (from the device model).
+
+    Attributes:
+        d_p_m: distance d_P between the two first (shoulder) joints.
+        n_p_m: distance n_P of the platform centre behind the line through the first
+            joints (positive: the shoulders are in front of the centre).
+        r_opt_m: radius r_opt of the circle of best manipulability around a shoulder.
+        min_separation_m: below this handle distance the line between them has no
+            direction.
+    """
+
+    d_p_m: float
+    n_p_m: float
+    r_opt_m: float
+    min_separation_m: float = 1e-3
+
+
+@dataclass(frozen=True)
+class BasePlacement:
+    """A base pose (x, y, yaw) in the world frame and which case of Fig. 4 produced it."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    case: PlacementCase
+
+    def as_array(self) -> np.ndarray:
+        """(x, y, yaw)."""
+        return np.array([self.x_m, self.y_m, self.yaw_rad])
+
+
+def optimal_base_pose(
+    x_left: np.ndarray, x_right: np.ndarray, geometry: PlacementGeometry, current_yaw_rad: float
+) -> BasePlacement:
+    """The geometric solution of Fig. 4 for handles at ``x_left`` and ``x_right`` (world).
+
+    Args:
+        x_left: left handle position (x, y[, z]); only x and y are used.
+        x_right: right handle position.
+        geometry: d_P, n_P, r_opt of the device.
+        current_yaw_rad: the base's heading now (chooses the normal, and the lateral axis
+            when the handles coincide).
+    """
+    xl = np.asarray(x_left, dtype=float)[:2]
+    xr = np.asarray(x_right, dtype=float)[:2]
+    d = xr - xl
+    dist = float(np.hypot(*d))
+    case: PlacementCase
+    if dist < geometry.min_separation_m:
+        case = "coincident"
+        e = np.array([math.sin(current_yaw_rad), -math.cos(current_yaw_rad)])  # base's right
+    else:
+        e = d / dist
+        case = "nominal"
+    # ê points from the left handle to the right one, i.e. to the base's right; the
+    # forward axis is ê turned by +90° about z.
+    n = np.array([-e[1], e[0]])
+    half_gap = (dist - geometry.d_p_m) / 2.0
+    if case == "nominal" and abs(half_gap) > geometry.r_opt_m:
+        case = "too_far" if half_gap > 0 else "too_close"
+    h = math.sqrt(max(geometry.r_opt_m**2 - half_gap**2, 0.0)) if case == "nominal" else 0.0
+    midpoint = (xl + xr) / 2.0
+    centre = midpoint - (geometry.n_p_m + h) * n
+    return BasePlacement(
+        x_m=float(centre[0]),
+        y_m=float(centre[1]),
+        yaw_rad=math.atan2(n[1], n[0]),
+        case=case,
+    )
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """The angle in (−π, π]."""
+    wrapped = math.remainder(angle_rad, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+@dataclass(frozen=True)
+class BaseLimits:
+    """Limits of the omnidirectional base (from the device model / its config).
+
+    Attributes:
+        max_speed_m_s: translational speed limit.
+        max_accel_m_s2: translational acceleration limit.
+        max_yaw_rate_rad_s: rotational speed limit.
+        max_yaw_accel_rad_s2: rotational acceleration limit.
+    """
+
+    max_speed_m_s: float
+    max_accel_m_s2: float
+    max_yaw_rate_rad_s: float
+    max_yaw_accel_rad_s2: float
+
+
+@dataclass(frozen=True)
+class BaseGains:
+    """PD gains of the base controller: v_cmd = kp·e − kd·v (per planar axis and yaw)."""
+
+    kp_per_s: float
+    kd: float
+    kp_yaw_per_s: float
+    kd_yaw: float
+
+
+class BaseController:
+    """PD control of the base toward the placement, within speed and acceleration limits.
+
+    It outputs a velocity command (the base joints are velocity-servoed): with the
+    pose error e = target − pose (yaw wrapped to (−π, π]),
+
+        v* = kp e − kd v,    then |v*| ≤ v_max (the translation as a vector),
+        v_cmd = v + clip(v* − v, ±a_max h)   (the acceleration limit over the step h).
+    """
+
+    def __init__(self, gains: BaseGains, limits: BaseLimits) -> None:
+        self.gains = gains
+        self.limits = limits
+        self._v = np.zeros(3)  # the last command (x, y, yaw rates)
+
+    def reset(self) -> None:
+        """Forget the last command (standing still)."""
+        self._v = np.zeros(3)
+
+    def command(
+        self, pose: np.ndarray, velocity: np.ndarray, target: np.ndarray, h_s: float
+    ) -> np.ndarray:
+        """Velocity command (vx, vy, yaw rate) for the next step of length ``h_s``."""
+        g, lim = self.gains, self.limits
+        err = np.asarray(target, dtype=float) - np.asarray(pose, dtype=float)
+        err[2] = wrap_angle(float(err[2]))
+        vel = np.asarray(velocity, dtype=float)
+        want = np.empty(3)
+        want[:2] = g.kp_per_s * err[:2] - g.kd * vel[:2]
+        want[2] = g.kp_yaw_per_s * err[2] - g.kd_yaw * vel[2]
+        speed = float(np.hypot(*want[:2]))
+        if speed > lim.max_speed_m_s:
+            want[:2] *= lim.max_speed_m_s / speed
+        want[2] = float(np.clip(want[2], -lim.max_yaw_rate_rad_s, lim.max_yaw_rate_rad_s))
+        dv = want - self._v
+        step = float(np.hypot(*dv[:2]))
+        max_dv = lim.max_accel_m_s2 * h_s
+        if step > max_dv:
+            dv[:2] *= max_dv / step
+        dv[2] = float(
+            np.clip(dv[2], -lim.max_yaw_accel_rad_s2 * h_s, lim.max_yaw_accel_rad_s2 * h_s)
+        )
+        self._v = self._v + dv
+        return self._v.copy()

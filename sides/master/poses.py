@@ -1,0 +1,428 @@
+"""Rigid-body pose arithmetic (SE(3)) for the master site, numpy only.
+
+Conventions (DESIGN.md §2): SI units; right-handed frames, z up; quaternions are
+``(w, x, y, z)`` as in MuJoCo and in :mod:`sides.bus.messages`, unit norm, and a
+rotation vector ``r = θ·n`` is the axis ``n`` scaled by the angle ``θ`` (rad).
+
+- Quaternion algebra: :func:`quat_multiply` (Hamilton product, ``a ⊗ b`` rotates
+  by ``b`` first, then by ``a``), :func:`quat_conjugate`, :func:`quat_normalize`,
+  :func:`quat_to_matrix` / :func:`matrix_to_quat`, :func:`quat_rotate`.
+- SO(3) exponential and logarithm: :func:`so3_exp` (rotation vector → quaternion,
+  ``exp(r) = (cos θ/2, sin(θ/2)·n)``) and :func:`so3_log` (quaternion → the shortest
+  rotation vector, ``θ ∈ [0, π]``), both robust near θ = 0 and θ = π.
+- :class:`Pose` ``T = (p, q)``, the map ``x ↦ R(q)·x + p`` from its own frame to the
+  parent frame; :func:`compose` ``T_a·T_b``, :func:`inverse` ``T⁻¹`` and
+  :func:`relative` ``T_a⁻¹·T_b`` (``T_b`` expressed in frame ``T_a``).
+- Eq. (9) of the paper (Sec. IV) with poses, as DESIGN.md §2 states it:
+  :func:`desired_handle_pose` ``x_d = x_Δ ⊕ (T_B⁻¹·T_S)`` and its inverse
+  :func:`offset_between`.
+- :func:`wrench_in_frame` / :func:`wrench_to_world`: the operator's wrench into the
+  base frame, where eq. (8) takes f_M, and back.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "IDENTITY_QUAT",
+    "FloatArray",
+    "Pose",
+    "compose",
+    "desired_handle_pose",
+    "inverse",
+    "matrix_to_quat",
+    "offset_between",
+    "quat_angle_between",
+    "quat_canonical",
+    "quat_conjugate",
+    "quat_derivative",
+    "quat_from_yaw",
+    "quat_from_yaw_pitch",
+    "quat_multiply",
+    "quat_normalize",
+    "quat_rotate",
+    "quat_to_matrix",
+    "quat_yaw",
+    "relative",
+    "so3_exp",
+    "so3_log",
+    "vector_norm",
+    "wrap_angle",
+    "wrench_in_frame",
+    "wrench_to_world",
+]
+
+FloatArray = npt.NDArray[np.float64]
+"""A float64 numpy array."""
+
+IDENTITY_QUAT: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+"""The identity rotation (w, x, y, z), the same as :data:`sides.bus.messages.IDENTITY`."""
+
+QUAT_NORM_MIN = 1e-12
+"""Smallest quaternion norm that :func:`quat_normalize` accepts (below it there is no
+direction to normalize)."""
+
+SMALL_ANGLE_RAD = 1e-4
+"""Below this angle (rad) :func:`so3_exp` and :func:`so3_log` use their Taylor series
+(to second order; the first term left out is O(θ⁴) < 1e-16 relative there)."""
+
+TWO_PI = 2.0 * math.pi
+
+_POSITION_SIZE = 3
+_QUAT_SIZE = 4
+_WRENCH_SIZE = 6
+_ROTVEC_SIZE = 3
+
+
+def _vector(value: npt.ArrayLike, size: int, name: str) -> FloatArray:
+    """``value`` as a float64 vector of length ``size`` (a ValueError names ``name``)."""
+    v = np.asarray(value, dtype=np.float64)
+    if v.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {v.shape}")
+    return v
+
+
+def vector_norm(v: npt.ArrayLike) -> float:
+    """Euclidean norm of a small vector (``√(v·v)``; cheaper than ``np.linalg.norm`` there)."""
+    a = np.asarray(v, dtype=np.float64)
+    return math.sqrt(float(np.dot(a, a)))
+
+
+# --------------------------------------------------------------------------------------------
+# quaternions
+
+
+def quat_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
+    """Hamilton product ``a ⊗ b`` of two quaternions (w, x, y, z).
+
+    With unit quaternions, ``R(a ⊗ b) = R(a)·R(b)``: the rotation ``b`` is applied first.
+    """
+    aw, ax, ay, az = _vector(a, _QUAT_SIZE, "a")
+    bw, bx, by, bz = _vector(b, _QUAT_SIZE, "b")
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def quat_conjugate(q: npt.ArrayLike) -> FloatArray:
+    """Conjugate ``q* = (w, −x, −y, −z)``; for a unit quaternion, the inverse rotation."""
+    w, x, y, z = _vector(q, _QUAT_SIZE, "q")
+    return np.array([w, -x, -y, -z])
+
+
+def quat_normalize(q: npt.ArrayLike) -> FloatArray:
+    """``q / ‖q‖``.
+
+    Raises:
+        ValueError: a non-finite quaternion, or one whose norm is below
+            :data:`QUAT_NORM_MIN`.
+    """
+    v = _vector(q, _QUAT_SIZE, "q")
+    norm = vector_norm(v)
+    if not math.isfinite(norm) or norm < QUAT_NORM_MIN:
+        raise ValueError(f"cannot normalize the quaternion {v.tolist()} (norm {norm:g})")
+    return v / norm
+
+
+def quat_canonical(q: npt.ArrayLike) -> FloatArray:
+    """The same rotation with ``w ≥ 0`` (``q`` and ``−q`` are the same rotation)."""
+    v = _vector(q, _QUAT_SIZE, "q")
+    return -v if v[0] < 0.0 else v.copy()
+
+
+def quat_to_matrix(q: npt.ArrayLike) -> FloatArray:
+    """Rotation matrix ``R(q)`` (3×3) of a quaternion (normalized first)."""
+    w, x, y, z = quat_normalize(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(rotation: npt.ArrayLike) -> FloatArray:
+    """Unit quaternion (``w ≥ 0``) of a rotation matrix, by Shepperd's method.
+
+    The branch on the largest of (trace, R₀₀, R₁₁, R₂₂) keeps the square root away from
+    zero, so the result is accurate for every rotation, θ = π included.
+    """
+    m = np.asarray(rotation, dtype=np.float64)
+    if m.shape != (3, 3):
+        raise ValueError(f"rotation must have shape (3, 3), got {m.shape}")
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(trace + 1.0)  # s = 4w
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])  # s = 4x
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])  # s = 4y
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])  # s = 4z
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    return quat_canonical(quat_normalize(q))
+
+
+def quat_rotate(q: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
+    """``R(q)·v`` for a 3-vector ``v``."""
+    return quat_to_matrix(q) @ _vector(v, 3, "v")
+
+
+def so3_exp(rotvec: npt.ArrayLike) -> FloatArray:
+    """Exponential map of SO(3): rotation vector ``r = θ·n`` → unit quaternion.
+
+    ``exp(r) = (cos(θ/2), sin(θ/2)/θ · r)``; below :data:`SMALL_ANGLE_RAD` the factor
+    ``sin(θ/2)/θ`` is its series ``1/2 − θ²/48``, so ``exp(0)`` is exactly the identity.
+    """
+    r = _vector(rotvec, _ROTVEC_SIZE, "rotvec")
+    theta = vector_norm(r)
+    small = theta < SMALL_ANGLE_RAD
+    k = 0.5 - theta * theta / 48.0 if small else math.sin(0.5 * theta) / theta
+    return np.array([math.cos(0.5 * theta), k * r[0], k * r[1], k * r[2]])
+
+
+def so3_log(q: npt.ArrayLike) -> FloatArray:
+    """Logarithm of SO(3): unit quaternion → the shortest rotation vector (θ ∈ [0, π]).
+
+    ``q`` and ``−q`` are the same rotation; the sign with ``w ≥ 0`` is taken, which is the
+    rotation of at most π. With ``s = ‖(x, y, z)‖``, ``θ = 2·atan2(s, w)`` and
+    ``r = θ/s · (x, y, z)``: atan2 stays accurate near θ = π (w → 0), where ``acos(w)``
+    loses digits, and below :data:`SMALL_ANGLE_RAD` the factor ``θ/s`` is its series
+    ``(2/w)(1 − s²/(3w²))``. At exactly θ = π the two rotation vectors ``±π·n`` are the same
+    rotation; the one along the quaternion's vector part is returned.
+    """
+    w, x, y, z = quat_canonical(quat_normalize(q))
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < SMALL_ANGLE_RAD:
+        factor = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
+    else:
+        factor = 2.0 * math.atan2(s, w) / s
+    return np.array([factor * x, factor * y, factor * z])
+
+
+def quat_angle_between(a: npt.ArrayLike, b: npt.ArrayLike) -> float:
+    """The angle (rad, in [0, π]) of the rotation between two orientations, ``‖log(a*⊗b)‖``."""
+    return vector_norm(so3_log(quat_multiply(quat_conjugate(a), b)))
+
+
+def quat_derivative(q: npt.ArrayLike, omega_world: npt.ArrayLike) -> FloatArray:
+    """Time derivative of an orientation turning at ``omega_world`` (rad/s, parent frame).
+
+    ``q̇ = ½ (0, ω) ⊗ q`` — the kinematics that :func:`so3_exp` integrates exactly for a
+    constant ω: ``q(t) = exp(ω t) ⊗ q(0)``.
+    """
+    omega = _vector(omega_world, 3, "omega_world")
+    return 0.5 * quat_multiply(np.array([0.0, *omega]), q)
+
+
+def quat_from_yaw(yaw_rad: float) -> FloatArray:
+    """Rotation by ``yaw_rad`` about the z axis (the heading of a body on the floor)."""
+    return np.array([math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)])
+
+
+def quat_from_yaw_pitch(yaw_rad: float, pitch_rad: float) -> FloatArray:
+    """Heading then tilt: ``q_z(yaw) ⊗ q_y(pitch)`` (intrinsic z–y).
+
+    The pitch is about the turned y axis; with x forward and z up, a positive pitch turns the
+    forward axis x toward −z, i.e. looks down.
+    """
+    q_pitch = np.array([math.cos(0.5 * pitch_rad), 0.0, math.sin(0.5 * pitch_rad), 0.0])
+    return quat_multiply(quat_from_yaw(yaw_rad), q_pitch)
+
+
+def quat_yaw(q: npt.ArrayLike) -> float:
+    """Heading (rad, in (−π, π]) of an orientation: the angle of its x axis in the x–y plane."""
+    w, x, y, z = quat_normalize(q)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """``angle_rad`` wrapped into [−π, π)."""
+    return (angle_rad + math.pi) % TWO_PI - math.pi
+
+
+# --------------------------------------------------------------------------------------------
+# poses
+
+
+@dataclass(frozen=True, eq=False)
+class Pose:
+    """A rigid pose ``T = (p, q)``: the frame's origin ``p`` (m) and orientation ``q``
+    (unit quaternion w, x, y, z) in its parent frame; ``T`` maps a point ``x`` given in the
+    frame to ``R(q)·x + p`` in the parent frame.
+
+    The arrays are float64 copies, read-only; ``quat`` is normalized on construction (a
+    product of unit quaternions drifts from norm 1 by rounding). Use :meth:`isclose` to
+    compare two poses (``q`` and ``−q`` are the same orientation).
+
+    Raises:
+        ValueError: wrong shapes, non-finite values, or a quaternion of (near) zero norm.
+    """
+
+    position: FloatArray
+    quat: FloatArray
+
+    def __post_init__(self) -> None:
+        p = _vector(self.position, _POSITION_SIZE, "position").copy()
+        if not np.isfinite(p).all():
+            raise ValueError(f"position must be finite, got {p.tolist()}")
+        q = quat_normalize(self.quat)
+        p.flags.writeable = False
+        q.flags.writeable = False
+        object.__setattr__(self, "position", p)
+        object.__setattr__(self, "quat", q)
+
+    @classmethod
+    def identity(cls) -> Pose:
+        """The identity pose (origin, no rotation)."""
+        return cls(np.zeros(3), np.array(IDENTITY_QUAT))
+
+    @classmethod
+    def from_planar(cls, x_m: float, y_m: float, yaw_rad: float, z_m: float = 0.0) -> Pose:
+        """A pose on the floor: position (x, y, z) and heading ``yaw_rad`` about z."""
+        return cls(np.array([x_m, y_m, z_m]), quat_from_yaw(yaw_rad))
+
+    @classmethod
+    def from_message(cls, pose: Any) -> Pose:
+        """From a :class:`sides.bus.messages.Pose` (fields ``position``, ``orientation``)."""
+        return cls(np.asarray(pose.position, dtype=np.float64), np.asarray(pose.orientation))
+
+    def to_message(self) -> Any:
+        """As a :class:`sides.bus.messages.Pose` (``w ≥ 0``)."""
+        from sides.bus import messages
+
+        q = quat_canonical(self.quat)
+        return messages.Pose(
+            position=(float(self.position[0]), float(self.position[1]), float(self.position[2])),
+            orientation=(float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+        )
+
+    @functools.cached_property
+    def rotation(self) -> FloatArray:
+        """The rotation matrix ``R(q)`` (computed once, read-only)."""
+        r = quat_to_matrix(self.quat)
+        r.flags.writeable = False
+        return r
+
+    @property
+    def yaw_rad(self) -> float:
+        """The heading of the pose's x axis about z, rad."""
+        return quat_yaw(self.quat)
+
+    def transform_point(self, point: npt.ArrayLike) -> FloatArray:
+        """``R·x + p``: a point given in this frame, in the parent frame."""
+        return self.rotation @ _vector(point, 3, "point") + self.position
+
+    def __matmul__(self, other: Pose) -> Pose:
+        """``self @ other`` is :func:`compose` ``(self, other)``."""
+        return compose(self, other)
+
+    def inverse(self) -> Pose:
+        """:func:`inverse` of this pose."""
+        return inverse(self)
+
+    def isclose(self, other: Pose, atol_m: float = 1e-9, atol_rad: float = 1e-9) -> bool:
+        """Whether positions agree within ``atol_m`` and orientations within ``atol_rad``."""
+        return bool(
+            vector_norm(self.position - other.position) <= atol_m
+            and quat_angle_between(self.quat, other.quat) <= atol_rad
+        )
+
+
+def compose(a: Pose, b: Pose) -> Pose:
+    """``T_a·T_b = (p_a + R_a p_b, q_a ⊗ q_b)``: ``b`` given in frame ``a``, in ``a``'s parent."""
+    return Pose(a.position + a.rotation @ b.position, quat_multiply(a.quat, b.quat))
+
+
+def inverse(a: Pose) -> Pose:
+    """``T_a⁻¹ = (−R_aᵀ p_a, q_a*)``."""
+    return Pose(-(a.rotation.T @ a.position), quat_conjugate(a.quat))
+
+
+def relative(a: Pose, b: Pose) -> Pose:
+    """``T_a⁻¹·T_b = (R_aᵀ (p_b − p_a), q_a* ⊗ q_b)``: pose ``b`` expressed in frame ``a``."""
+    return Pose(
+        a.rotation.T @ (b.position - a.position), quat_multiply(quat_conjugate(a.quat), b.quat)
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# eq. (9) with poses (DESIGN.md §2, "Poses and eq. (9)")
+
+
+def desired_handle_pose(x_delta: npt.ArrayLike, T_B: Pose, T_S: Pose) -> Pose:  # noqa: N803
+    """Eq. (9) with poses: ``x_d = x_Δ ⊕ (T_B⁻¹·T_S)``, in the base frame.
+
+    The paper (Sec. IV) writes eq. (9) for positions, ``x_d = x_Δ + (x_S − x_B)``: the
+    end-effector position x_S received from the slave, taken relative to the mobile base
+    x_B, plus the admittance offset x_Δ of eq. (8). With a base that turns and with
+    orientations (DESIGN.md §2):
+
+    1. ``T_rel = T_B⁻¹·T_S`` — the received hand pose T_S (master world frame) expressed
+       in the base frame T_B (the base pose in the same world frame);
+    2. the offset ``x_Δ = (Δp, Δr)`` (6: translation m, rotation vector rad) is expressed
+       in the **base frame** — eq. (8) integrates it from f_M rotated into the base frame
+       (:func:`wrench_in_frame`) — and composed on top of T_rel:
+
+       ``p_d = p_rel + Δp``,  ``q_d = exp(Δr) ⊗ q_rel``.
+
+    The rotation is composed on the **left**: Δr turns the hand about axes fixed in the base
+    frame (about the hand's point), which is the frame f_M's torque and so Δr live in. (A
+    right composition ``q_rel ⊗ exp(Δr)`` would read Δr in the hand's own frame.) Rotation
+    vectors are never added or subtracted.
+
+    Returns:
+        The desired handle pose ``x_d`` in the base frame (the input of the arm's inner
+        position loop); ``compose(T_B, x_d)`` is the same pose in the world frame.
+    """
+    xd = _vector(x_delta, _WRENCH_SIZE, "x_delta")
+    rel = relative(T_B, T_S)
+    return Pose(rel.position + xd[:3], quat_multiply(so3_exp(xd[3:]), rel.quat))
+
+
+def offset_between(T_desired: Pose, T_B: Pose, T_S: Pose) -> FloatArray:  # noqa: N803
+    """The inverse of :func:`desired_handle_pose`: the offset x_Δ (6, base frame) such that
+    ``desired_handle_pose(x_Δ, T_B, T_S)`` is ``T_desired`` (a base-frame pose).
+
+    ``Δp = p_d − p_rel``, ``Δr = log(q_d ⊗ q_rel*)`` with ``T_rel = T_B⁻¹·T_S`` — the shortest
+    rotation vector, so the round trip is exact for ``‖Δr‖ < π``. Useful to start eq. (8)
+    from the handle's actual pose, without a jump.
+    """
+    rel = relative(T_B, T_S)
+    d_rot = so3_log(quat_multiply(T_desired.quat, quat_conjugate(rel.quat)))
+    return np.concatenate([T_desired.position - rel.position, d_rot])
+
+
+def wrench_in_frame(f_world: npt.ArrayLike, frame: Pose) -> FloatArray:
+    """A wrench (force N, torque N·m; 6) given on world axes, on the axes of ``frame``.
+
+    ``f_B = R_Bᵀ f``, ``τ_B = R_Bᵀ τ``: only the axes change; the torque stays about the same
+    point (the handle), not about the frame's origin. This is how the operator's wrench at the
+    handle becomes the f_M of eq. (8) in the base frame (paper Sec. IV, DESIGN.md §2).
+    """
+    f = _vector(f_world, _WRENCH_SIZE, "f_world")
+    rt = frame.rotation.T
+    return np.concatenate([rt @ f[:3], rt @ f[3:]])
+
+
+def wrench_to_world(f_frame: npt.ArrayLike, frame: Pose) -> FloatArray:
+    """The inverse of :func:`wrench_in_frame`: ``f = R_B f_B``, ``τ = R_B τ_B``."""
+    f = _vector(f_frame, _WRENCH_SIZE, "f_frame")
+    r = frame.rotation
+    return np.concatenate([r @ f[:3], r @ f[3:]])
