@@ -22,6 +22,7 @@ ROLES: tuple[str, ...] = ("master", "slave", "network")
 
 _SITES: dict[str, dict[str, str]] = {
     "master": {
+        "mhi": "sides.master.site:MasterMhi",
         "mass_1dof": "sides.examples.bilateral_1dof:MasterMass1Dof",
     },
     "slave": {

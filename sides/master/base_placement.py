@@ -46,6 +46,8 @@ from typing import Literal
 
 import numpy as np
 
+from sides.master.kinematics import MhiModel, r_opt
+
 PlacementCase = Literal["nominal", "coincident", "too_far", "too_close"]
 
 
@@ -159,9 +161,11 @@ class BaseController:
     """PD control of the base toward the placement, within speed and acceleration limits.
 
     It outputs a velocity command (the base joints are velocity-servoed): with the
-    pose error e = target − pose (yaw wrapped to (−π, π]),
+    pose error e = target − pose (yaw wrapped to (−π, π]) and the target's own
+    velocity v_t (feed-forward: a walking operator moves the target at a steady
+    speed, which a PD alone would follow with a lag of v_t/kp),
 
-        v* = kp e − kd v,    then |v*| ≤ v_max (the translation as a vector),
+        v* = v_t + kp e − kd v,    then |v*| ≤ v_max (the translation as a vector),
         v_cmd = v + clip(v* − v, ±a_max h)   (the acceleration limit over the step h).
     """
 
@@ -175,16 +179,22 @@ class BaseController:
         self._v = np.zeros(3)
 
     def command(
-        self, pose: np.ndarray, velocity: np.ndarray, target: np.ndarray, h_s: float
+        self,
+        pose: np.ndarray,
+        velocity: np.ndarray,
+        target: np.ndarray,
+        h_s: float,
+        target_velocity: np.ndarray | None = None,
     ) -> np.ndarray:
         """Velocity command (vx, vy, yaw rate) for the next step of length ``h_s``."""
         g, lim = self.gains, self.limits
         err = np.asarray(target, dtype=float) - np.asarray(pose, dtype=float)
         err[2] = wrap_angle(float(err[2]))
         vel = np.asarray(velocity, dtype=float)
+        ff = np.zeros(3) if target_velocity is None else np.asarray(target_velocity, dtype=float)
         want = np.empty(3)
-        want[:2] = g.kp_per_s * err[:2] - g.kd * vel[:2]
-        want[2] = g.kp_yaw_per_s * err[2] - g.kd_yaw * vel[2]
+        want[:2] = ff[:2] + g.kp_per_s * err[:2] - g.kd * vel[:2]
+        want[2] = ff[2] + g.kp_yaw_per_s * err[2] - g.kd_yaw * vel[2]
         speed = float(np.hypot(*want[:2]))
         if speed > lim.max_speed_m_s:
             want[:2] *= lim.max_speed_m_s / speed
@@ -199,3 +209,17 @@ class BaseController:
         )
         self._v = self._v + dv
         return self._v.copy()
+
+
+def geometry_of(model: MhiModel) -> PlacementGeometry:
+    """d_P, n_P and r_opt of Fig. 4 read from the device model.
+
+    d_P and n_P come from the shoulder sites in the base frame; r_opt is the radius of
+    best translational manipulability of the arm (:func:`sides.master.kinematics.r_opt`),
+    the same for both arms (they mirror each other).
+    """
+    return PlacementGeometry(
+        d_p_m=model.shoulder_spacing_m,
+        n_p_m=model.shoulder_offset_m,
+        r_opt_m=r_opt(model, "right"),
+    )
