@@ -26,7 +26,8 @@ and the left side follows by symmetry. The base pose is (c, yaw of n̂).
 Special cases (each reported in :class:`BasePlacement.case`):
 
 - ``coincident``: |d| below ``min_separation_m``: ê is undefined; the current
-  lateral axis of the base is kept.
+  lateral axis of the base is kept, and h is as in the nominal case (with |d| = 0 both
+  handles are on their r_opt circles when d_P/2 ≤ r_opt; h = 0 otherwise).
 - ``too_far``: (|d| − d_P)/2 > r_opt — the handles are further apart than both
   circles allow; h = 0 puts the shoulders on the handles' line, as near as they get.
 - ``too_close``: (d_P − |d|)/2 > r_opt — handles closer than the shoulders allow
@@ -113,7 +114,9 @@ def optimal_base_pose(
     half_gap = (dist - geometry.d_p_m) / 2.0
     if case == "nominal" and abs(half_gap) > geometry.r_opt_m:
         case = "too_far" if half_gap > 0 else "too_close"
-    h = math.sqrt(max(geometry.r_opt_m**2 - half_gap**2, 0.0)) if case == "nominal" else 0.0
+    # h = 0 in the too_far / too_close cases (the radicand is negative there); a coincident
+    # pair keeps the nominal h, so the target does not jump as |d| crosses min_separation.
+    h = math.sqrt(max(geometry.r_opt_m**2 - half_gap**2, 0.0))
     midpoint = (xl + xr) / 2.0
     centre = midpoint - (geometry.n_p_m + h) * n
     return BasePlacement(

@@ -8,11 +8,18 @@ Every 1 ms physics step (the device model's time step; DESIGN.md §2):
    camera frames are decoded and kept as the head-mounted display's view;
 2. the simulated operator (:mod:`sides.master.operator`) applies its grip wrench
    at each handle, in the physics;
-3. each handle's force/torque sensor measures it; expressed in the base frame it
-   is f_M of eq. (8), stepped by the ``MasterAdmittance`` FMU (:mod:`fmus`) to
-   the offset xΔ;
+3. each handle's force/torque sensor measures it: f_M of eq. (8), stepped by the
+   ``MasterAdmittance`` FMU (:mod:`fmus`) to the offset xΔ;
 4. eq. (9) as pose arithmetic (:func:`sides.master.poses.desired_handle_pose`):
-   x_d = xΔ ⊕ (T_B⁻¹ · T_S), in the base frame, then in the world by T_B;
+   x_d = xΔ ⊕ (T_B⁻¹ · T_S), in the base frame, then in the world by T_B.
+
+   The admittance integrates on *world* axes, and xΔ is rotated into the base frame
+   only for this composition. The result is DESIGN.md §2's formula (T_B ∘ (R_B⁻¹xΔ ⊕
+   T_B⁻¹T_S) = T_S ⊕ xΔ), but an offset integrated on base axes would swing with the
+   base whenever it turns (T_S + R_B xΔ with R_B changing and no force acting), which the
+   operator would feel as a push from nowhere; the paper's eq. (9) has a base that only
+   translates, where the two coincide. (M, B, K are the same on x, y, z in the scenario,
+   so the axes of integration change nothing else.)
 5. the inner loop: IK toward x_d within the joint limits, and a computed-gravity
    joint PD within the motors' limits;
 6. the base goes toward the placement of Fig. 4 (:mod:`sides.master.base_placement`)
@@ -252,15 +259,17 @@ class MasterMhi(Participant):
             self.data.xfrc_applied[body, 3:] = w[3:] + np.cross(lever, w[:3])
         base = self._base_pose()
         for arm in ARMS:
+            # Eq. (8) is integrated on world axes, and its offset expressed in the base frame
+            # only where eq. (9) composes it (see the module docstring).
             f, tau = handle_wrench(self.mhi, self.data, arm)
-            f_base = wrench_in_frame(np.concatenate([f, tau]), base)
             self.x_delta[arm] = self.admittance[arm].step_vector(
-                np.concatenate([f_base, np.zeros(3)])
+                np.concatenate([f, tau, np.zeros(3)])
             )[:6]
             reference = self.guards[arm].reference(t_s)
             if reference is not None:
                 self.t_s_world[arm] = reference
-            x_d = compose(base, desired_handle_pose(self.x_delta[arm], base, self.t_s_world[arm]))
+            x_delta_base = wrench_in_frame(self.x_delta[arm], base)  # rotates both halves
+            x_d = compose(base, desired_handle_pose(x_delta_base, base, self.t_s_world[arm]))
             self.x_d_world[arm] = x_d
             ik = solve_ik(
                 self.mhi,

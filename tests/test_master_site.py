@@ -1,0 +1,258 @@
+"""The master site with the mobile haptic interface, stepped in-process (no bus).
+
+- eq. (8) in the running site: a constant wrench applied in the physics gives the
+  handle velocity f/B (K = 0) or the offset f/K (K > 0), also on a rotational axis;
+- looped back without a robot: the master's own handle poses come back 280 ms
+  later as the "robot hands"; the operator walks 3 m forward and back, the base
+  follows, the handles stay in the workspace and no joint reaches a limit;
+- camera frames (synthetic JPEGs) are decoded at the rate they arrive;
+- bad hand poses from the link (NaN, non-unit quaternion, a 10 m jump) are
+  rejected and counted, and the arms stay inside their limits.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from orchestrator.scenario import Scenario
+from sides.bus.messages import CameraFrame, Pose, SlaveOut
+from sides.master.kinematics import ARMS, workspace_contains
+from sides.master.poses import quat_yaw
+from sides.master.site import MasterMhi
+from sides.runtime import Inbound
+from tests.conftest import site_context
+
+STEP_NS = 20_000_000
+NS_PER_S = 1_000_000_000
+ROUND_TRIP_NS = 280_000_000
+#: Tolerance of the admittance checks in the running site (the issue's 2 %).
+ADMITTANCE_RTOL = 0.02
+#: How close to a joint limit counts as hitting it.
+LIMIT_MARGIN = 1e-3
+
+
+def _scenario(admittance: dict[str, float], path: list[dict[str, float]] | None = None) -> Scenario:
+    return Scenario.model_validate(
+        {
+            "schema": "telewalk/scenario/v1",
+            "name": "master-site",
+            "duration_s": 60,
+            "seed": 1,
+            "network": {
+                "master_to_slave": {"delay_ms": 140, "jitter_ms": 2},
+                "slave_to_master": {"delay_ms": 140, "jitter_ms": 2},
+            },
+            "master": {
+                "device": "mhi",
+                "admittance": admittance,
+                "operator": {"path": path or [{"t": 0, "x": 0.0}]},
+            },
+            "slave": {"robot": "mass_1dof", "mass_1dof": {}},
+        }
+    )
+
+
+@dataclass
+class _Push:
+    """A prescribed operator: a constant wrench on the right handle, nothing on the left."""
+
+    wrenches: dict[str, np.ndarray]
+    gripper: dict[str, float]
+    head_quat: np.ndarray
+    body: Any
+
+
+class PushedMaster(MasterMhi):
+    """The site with its operator replaced by a constant wrench (world axes) at the right handle."""
+
+    push = np.zeros(6)
+
+    def _operator_step(self, t_s: float, handles: dict) -> Any:
+        real = self.operator.step(t_s, self.dt_s, handles)
+        return _Push(
+            wrenches={"right": self.push, "left": np.zeros(6)},
+            gripper=real.gripper,
+            head_quat=real.head_quat,
+            body=real.body,
+        )
+
+
+def _run(site: MasterMhi, seconds: float, inbox: list[Inbound] | None = None) -> None:
+    for k in range(round(seconds * NS_PER_S / STEP_NS)):
+        site.step(k * STEP_NS, STEP_NS, inbox or [])
+        site.ctx.outbox.take()
+
+
+@pytest.mark.parametrize(("stiffness", "force_n"), [(0.0, 10.0), (100.0, 10.0)], ids=["K=0", "K>0"])
+def test_eq8_translation_in_the_running_site(stiffness: float, force_n: float) -> None:
+    adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": stiffness}
+    site = PushedMaster(site_context("master", _scenario(adm)))
+    start = site._handle_pose("right").position.copy()
+    site.push = np.array([force_n, 0, 0, 0, 0, 0])
+    _run(site, 2.0)
+    p0 = site._handle_pose("right").position.copy()
+    _run(site, 0.5)
+    p1 = site._handle_pose("right").position.copy()
+    if stiffness == 0.0:
+        v = (p1[0] - p0[0]) / 0.5
+        assert v == pytest.approx(force_n / 50.0, rel=ADMITTANCE_RTOL)
+    else:
+        assert p1[0] - start[0] == pytest.approx(force_n / stiffness, rel=ADMITTANCE_RTOL)
+    # Nothing pushes sideways: what remains is the servo's tracking error while the base
+    # turns under the moving handle (well under 1 % of the way travelled).
+    assert abs(p1[1] - start[1]) < 0.01 * abs(p1[0] - start[0])
+
+
+@pytest.mark.parametrize(("stiffness", "torque_nm"), [(0.0, 0.3), (2.0, 0.3)], ids=["K=0", "K>0"])
+def test_eq8_rotation_in_the_running_site(stiffness: float, torque_nm: float) -> None:
+    adm = {
+        "mass_kg": 2.0,
+        "damping_Ns_per_m": 50.0,
+        "inertia_kgm2": 0.02,
+        "damping_Nms_per_rad": 1.0,
+        "stiffness_Nm_per_rad": stiffness,
+    }
+    site = PushedMaster(site_context("master", _scenario(adm)))
+    yaw_start = quat_yaw(site._handle_pose("right").quat)
+    site.push = np.array([0, 0, 0, 0, 0, torque_nm])
+    _run(site, 1.5)
+    y0 = quat_yaw(site._handle_pose("right").quat)
+    _run(site, 0.5)
+    y1 = quat_yaw(site._handle_pose("right").quat)
+    if stiffness == 0.0:
+        assert (y1 - y0) / 0.5 == pytest.approx(torque_nm / 1.0, rel=ADMITTANCE_RTOL)
+    else:
+        assert y1 - yaw_start == pytest.approx(torque_nm / stiffness, rel=ADMITTANCE_RTOL)
+
+
+def _echo(site: MasterMhi, t_ns: int, seq: int) -> SlaveOut:
+    """A "robot" that returns the master's own handle poses (world) as its hand poses."""
+    poses = {}
+    for arm in ARMS:
+        p = site._handle_pose(arm)
+        poses[arm] = Pose(position=tuple(p.position.tolist()), orientation=tuple(p.quat.tolist()))
+    return SlaveOut(
+        t_ns=t_ns,
+        seq=seq,
+        right=poses["right"],
+        left=poses["left"],
+        body=Pose(position=(0.0, 0.0, 0.0)),
+        master_seq=-1,
+        master_t_ns=-1,
+    )
+
+
+def test_looped_back_the_operator_walks_3_m_and_back_and_the_base_follows() -> None:
+    speed_m_s, distance_m = 0.3, 3.0
+    walk_s = distance_m / speed_m_s
+    path = [
+        {"t": 0.0, "x": 0.0},
+        {"t": 1.0, "x": 0.0},
+        {"t": 1.0 + walk_s, "x": distance_m},
+        {"t": 2.0 + walk_s, "x": distance_m},
+        {"t": 2.0 + 2 * walk_s, "x": 0.0},
+    ]
+    # The loop closes through the master's own position, 280 ms late: x_d(t) = x(t − T) + xΔ.
+    # It needs the damping of a real delayed coupling; with the 1-DOF example's lighter
+    # B = 40 N·s/m, K = 150 N/m it oscillates once the operator stops (and so would a
+    # real device).
+    adm = {"mass_kg": 2.0, "damping_Ns_per_m": 150.0, "stiffness_N_per_m": 300.0}
+    site = MasterMhi(site_context("master", _scenario(adm, path)))
+    in_flight: deque[tuple[int, SlaveOut]] = deque()  # one pose per 20 ms: the link's 50 Hz
+    base_x, worst_margin = [], math.inf
+    n_steps = round((4.0 + 2 * walk_s) * NS_PER_S / STEP_NS)
+    for k in range(n_steps):
+        t = k * STEP_NS
+        in_flight.append((t + ROUND_TRIP_NS, _echo(site, t, k)))
+        inbox = []
+        while in_flight and in_flight[0][0] < t + STEP_NS:
+            due, msg = in_flight.popleft()
+            inbox.append(Inbound("slave/out", max(due, t), msg, msg.encode()))
+        site.step(t, STEP_NS, inbox)
+        site.ctx.outbox.take()
+        base = site.data.qpos[site.mhi.base.qpos_adr].copy()
+        base_x.append(base[0])
+        for arm in ARMS:
+            p = site._handle_pose(arm).position
+            assert workspace_contains(site.mhi, arm, p, base), (arm, t / NS_PER_S, p, base)
+            idx = site.mhi.arms[arm]
+            q = site.data.qpos[idx.qpos_adr]
+            margin = float(np.min(np.minimum(q - idx.q_lower, idx.q_upper - q)))
+            worst_margin = min(worst_margin, margin)
+    assert worst_margin > LIMIT_MARGIN  # no joint limit hit
+    assert max(base_x) - base_x[0] > distance_m - 0.3  # the base went along…
+    assert abs(base_x[-1] - base_x[0]) < 0.3  # …and came back
+
+
+def _jpeg(width: int, height: int, shade: int) -> str:
+    buf = io.BytesIO()
+    Image.new("RGB", (width, height), (shade, 128, 255 - shade)).save(buf, format="JPEG")
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def test_camera_frames_are_decoded_at_the_rate_they_arrive() -> None:
+    adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
+    site = MasterMhi(site_context("master", _scenario(adm)))
+    rate_hz, seconds, w, h = 5.0, 2.0, 320, 240
+    period_ns = round(NS_PER_S / rate_hz)
+    sent = 0
+    for k in range(round(seconds * NS_PER_S / STEP_NS)):
+        t = k * STEP_NS
+        inbox = []
+        if t % period_ns == 0:
+            for side in ("left", "right"):
+                frame = CameraFrame(
+                    t_ns=t, seq=sent, side=side, width=w, height=h, data=_jpeg(w, h, sent % 255)
+                )
+                inbox.append(Inbound(f"slave/camera/{side}", t, frame, frame.encode()))
+                sent += 1
+        site.step(t, STEP_NS, inbox)
+        site.ctx.outbox.take()
+    assert site.frames_received == sent == 2 * round(seconds * rate_hz)
+    assert site.hmd_view["left"].shape == (h, w, 3)
+
+
+def test_bad_hand_poses_are_rejected_and_the_arms_stay_in_their_limits() -> None:
+    adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
+    site = MasterMhi(site_context("master", _scenario(adm)))
+    good = _echo(site, 0, 0)
+    nan = good.model_copy(update={"seq": 1}).model_dump()
+    nan["right"]["position"] = (float("nan"), 0.0, 0.0)
+    skew = good.model_dump()
+    skew["left"]["orientation"] = (0.9, 0.1, 0.0, 0.0)
+    jump = good.model_dump()
+    x, y, z = good.right.position
+    jump["right"]["position"] = (x + 10.0, y, z)
+
+    def unchecked(doc: dict) -> SlaveOut:  # what a decoder would never let through
+        arms = {a: Pose.model_construct(**doc[a]) for a in ("right", "left", "body")}
+        return SlaveOut.model_construct(**(doc | arms))
+
+    bad = [unchecked(nan), unchecked(skew), SlaveOut(**jump)]
+    for k in range(100):
+        t = k * STEP_NS
+        inbox = [Inbound("slave/out", t, good.model_copy(update={"t_ns": t}), b"")]
+        if 20 <= k < 20 + len(bad):
+            msg = bad[k - 20].model_copy(update={"t_ns": t + 1})
+            inbox.append(Inbound("slave/out", t, msg, b""))
+        site.step(t, STEP_NS, inbox)
+        site.ctx.outbox.take()
+        for arm in ARMS:
+            idx = site.mhi.arms[arm]
+            q = site.data.qpos[idx.qpos_adr]
+            assert np.all(q >= idx.q_lower - 1e-9) and np.all(q <= idx.q_upper + 1e-9)
+    counts = site.ctx.timing
+    assert counts["hand_pose.right.invalid"] >= 1
+    assert counts["hand_pose.left.invalid"] >= 1
+    assert counts["hand_pose.right.jump"] >= 1
+    hand = site._handle_pose("right").position
+    assert np.linalg.norm(hand - np.asarray(good.right.position)) < 0.05  # never followed the jump
