@@ -27,6 +27,7 @@ _SITES: dict[str, dict[str, str]] = {
     },
     "slave": {
         "mass_1dof": "sides.examples.bilateral_1dof:SlaveMass1Dof",
+        "loopback": "sides.examples.loopback:SlaveLoopback",
     },
     "network": {
         "link": "sides.network.site:NetworkSite",
