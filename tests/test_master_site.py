@@ -14,13 +14,19 @@ from __future__ import annotations
 
 import base64
 import io
+import json
 import math
+import subprocess
+import sys
 from collections import deque
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import yaml
+from mcap.reader import make_reader
 from PIL import Image
 
 from orchestrator.scenario import Scenario
@@ -29,8 +35,9 @@ from sides.master.kinematics import ARMS, workspace_contains
 from sides.master.poses import quat_yaw
 from sides.master.site import MasterMhi
 from sides.runtime import Inbound
-from tests.conftest import site_context
+from tests.conftest import ROOT, SHARED_CHECKS, site_context, telewalk
 
+LOOPBACK_EXAMPLE = ROOT / "scenarios" / "examples" / "mhi-loopback.yaml"
 STEP_NS = 20_000_000
 NS_PER_S = 1_000_000_000
 ROUND_TRIP_NS = 280_000_000
@@ -256,3 +263,40 @@ def test_bad_hand_poses_are_rejected_and_the_arms_stay_in_their_limits() -> None
     assert counts["hand_pose.right.jump"] >= 1
     hand = site._handle_pose("right").position
     assert np.linalg.norm(hand - np.asarray(good.right.position)) < 0.05  # never followed the jump
+
+
+def test_the_master_site_runs_as_a_process_over_the_link(tmp_path: Path) -> None:
+    """``telewalk run`` of the master site with the loopback robot: processes, bus, link.
+
+    A shortened ``mhi-loopback`` example: the operator walks 1 m forward; the run
+    completes, passes the shared contract check, and the recording shows the base
+    following and the hand poses coming back one round trip late.
+    """
+    doc = yaml.safe_load(LOOPBACK_EXAMPLE.read_text())
+    doc["duration_s"] = 6
+    doc["master"]["operator"]["path"] = [
+        {"t": 0, "x": 0.0},
+        {"t": 1, "x": 0.0},
+        {"t": 4.5, "x": 1.0},
+    ]
+    scenario = tmp_path / "loopback.yaml"
+    scenario.write_text(yaml.safe_dump(doc, sort_keys=False))
+    out = tmp_path / "run"
+    done = telewalk("run", str(scenario), "--out", str(out), "--no-progress")
+    assert done.returncode == 0, done.stderr[-2000:]
+    if (SHARED_CHECKS / "check_run.py").is_file():  # the workplace's contract check
+        check = subprocess.run(
+            [sys.executable, str(SHARED_CHECKS / "check_run.py"), str(out)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert check.returncode == 0, check.stdout + check.stderr
+    base_x = []
+    with (out / "run.mcap").open("rb") as fh:
+        for _s, channel, message in make_reader(fh).iter_messages():
+            if channel.topic == "master/telemetry":
+                base_x.append(json.loads(message.data)["values"]["base_pose"][0])
+    assert base_x[-1] - base_x[0] > 0.8  # the base walked along
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert 270.0 <= metrics["rtt_measured_ms"] <= 300.0  # poses back one round trip late
