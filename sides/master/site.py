@@ -357,7 +357,8 @@ class MasterMhi(Participant):
             values[f"remote_{arm}_position"] = self.t_s_world[arm].position.tolist()
         values["base_pose"] = self.data.qpos[self.mhi.base.qpos_adr].tolist()
         body = self._last_operator.body
-        values["operator_body"] = [float(body.position[0]), float(body.position[1]), body.yaw_rad]
+        # The operator's body, under the name the report plots as the body (Fig. 6/7).
+        values["body_position"] = [float(body.position[0]), float(body.position[1]), body.yaw_rad]
         self.ctx.telemetry(t_ns, values)
         rejected = rejected_counts(self.guards)
         self.ctx.timing.update({k: float(v) for k, v in rejected.items()})
