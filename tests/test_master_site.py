@@ -299,4 +299,5 @@ def test_the_master_site_runs_as_a_process_over_the_link(tmp_path: Path) -> None
                 base_x.append(json.loads(message.data)["values"]["base_pose"][0])
     assert base_x[-1] - base_x[0] > 0.8  # the base walked along
     metrics = json.loads((out / "metrics.json").read_text())
-    assert 270.0 <= metrics["rtt_measured_ms"] <= 300.0  # poses back one round trip late
+    # 2 × 140 ms of link, plus up to one 20 ms step before the loopback sends the pose back
+    assert 270.0 <= metrics["rtt_measured_ms"] <= 320.0
