@@ -182,22 +182,36 @@ class Participant(ABC):
         """The run ended normally."""
 
 
-def ticks(
-    t_ns: int, h_ns: int, dt_ns: int, inbox: Sequence[Inbound]
-) -> Iterator[tuple[int, list[Message]]]:
-    """The internal ticks of a step with the messages that take effect at each.
+class Ticker:
+    """The internal ticks of a participant's steps, with the messages that take effect at each.
 
-    Yields ``(tick_ns, messages)`` for tick = t, t + dt, … < t + h; a message
-    takes effect at the first tick at or after its due time (``inbox`` is in
-    order of due time), so each is applied at its due time to the tick.
+    A participant with an internal step dt (e.g. 1 ms physics in a 20 ms communication
+    step) calls it every step: it yields ``(tick_ns, messages)`` for tick = t, t + dt, …
+    < t + h, and a message takes effect at the first tick at or after its due time
+    (``inbox`` is in order of due time), so each is applied at its due time rounded up
+    to the tick. A message due after the step's last tick (in (t + h − dt, t + h)) takes
+    effect at the first tick of the next step, t + h: it is carried over, never dropped.
     """
-    i = 0
-    for tick in range(t_ns, t_ns + h_ns, dt_ns):
-        due = []
-        while i < len(inbox) and inbox[i].due_ns <= tick:
-            due.append(inbox[i].message)
-            i += 1
-        yield tick, due
+
+    def __init__(self, dt_ns: int) -> None:
+        if dt_ns <= 0:
+            raise ValueError(f"dt_ns must be > 0, got {dt_ns}")
+        self.dt_ns = dt_ns
+        self._carried: list[Inbound] = []
+
+    def __call__(
+        self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]
+    ) -> Iterator[tuple[int, list[Message]]]:
+        pending = [*self._carried, *inbox]
+        self._carried = []
+        i = 0
+        for tick in range(t_ns, t_ns + h_ns, self.dt_ns):
+            due = []
+            while i < len(pending) and pending[i].due_ns <= tick:
+                due.append(pending[i].message)
+                i += 1
+            yield tick, due
+        self._carried = list(pending[i:])
 
 
 def fetch_scenario(

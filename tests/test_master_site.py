@@ -298,6 +298,15 @@ def test_the_master_site_runs_as_a_process_over_the_link(tmp_path: Path) -> None
             if channel.topic == "master/telemetry":
                 base_x.append(json.loads(message.data)["values"]["base_pose"][0])
     assert base_x[-1] - base_x[0] > 0.8  # the base walked along
+    # The loopback's synthetic camera frames (both eyes, 5 Hz) crossed the link and were
+    # decoded: all but those still in flight at the end and the few the link lost.
+    frames = 0.0
+    with (out / "run.mcap").open("rb") as fh:
+        for _s, _channel, message in make_reader(fh).iter_messages(topics=["master/timing"]):
+            frames = json.loads(message.data)["values"]["frames_received"]
+    rate_hz = doc.get("slave", {}).get("cameras", {}).get("rate_hz", 5.0)
+    expected = 2 * rate_hz * (doc["duration_s"] - 0.2)
+    assert 0.9 * expected <= frames <= expected + 2
     metrics = json.loads((out / "metrics.json").read_text())
     # 2 × 140 ms of link, plus up to one 20 ms step before the loopback sends the pose back
     assert 270.0 <= metrics["rtt_measured_ms"] <= 320.0

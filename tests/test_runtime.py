@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Telemetry
-from sides.runtime import Inbound, Outbox, Runtime, ticks
+from sides.runtime import Inbound, Outbox, Runtime, Ticker
 
 MS = 1_000_000
 
@@ -16,17 +16,21 @@ def _inbound(due_ns: int, seq: int) -> Inbound:
 
 def test_ticks_apply_each_message_at_the_first_tick_at_or_after_its_due_time() -> None:
     inbox = [_inbound(100 * MS, 0), _inbound(int(100.5 * MS), 1), _inbound(103 * MS, 2)]
-    out = list(ticks(100 * MS, 5 * MS, MS, inbox))
+    out = list(Ticker(MS)(100 * MS, 5 * MS, inbox))
     assert [t for t, _ in out] == [100 * MS, 101 * MS, 102 * MS, 103 * MS, 104 * MS]
     assert [[m.seq for m in msgs] for _, msgs in out] == [[0], [1], [], [2], []]
 
 
 def test_ticks_deliver_everything_of_the_step() -> None:
+    """A message due after the step's last tick takes effect at the next step's first tick."""
+    ticker = Ticker(MS)
     inbox = [_inbound(119 * MS + 999_999, 0)]  # due just before the step ends
-    delivered = [m for _, msgs in ticks(100 * MS, 20 * MS, MS, inbox) for m in msgs]
-    assert [m.seq for m in delivered] == []  # the last tick starts at 119 ms: not yet due
+    first = [m.seq for _, msgs in ticker(100 * MS, 20 * MS, inbox) for m in msgs]
+    assert first == []  # the last tick starts at 119 ms: not yet due…
+    second = list(ticker(120 * MS, 20 * MS, [_inbound(121 * MS, 1)]))
+    assert [[m.seq for m in msgs] for _, msgs in second[:3]] == [[0], [1], []]  # …but not lost
     inbox = [_inbound(119 * MS, 0)]
-    delivered = [m for _, msgs in ticks(100 * MS, 20 * MS, MS, inbox) for m in msgs]
+    delivered = [m for _, msgs in Ticker(MS)(100 * MS, 20 * MS, inbox) for m in msgs]
     assert [m.seq for m in delivered] == [0]
 
 

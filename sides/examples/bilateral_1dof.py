@@ -31,7 +31,7 @@ from typing import ClassVar
 
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Pose, SlaveOut
-from sides.runtime import Inbound, Participant, SiteContext, ticks
+from sides.runtime import Inbound, Participant, SiteContext, Ticker
 
 NS_PER_S = 1_000_000_000
 
@@ -83,6 +83,7 @@ class MasterMass1Dof(Participant):
 
     def __init__(self, ctx: SiteContext) -> None:
         super().__init__(ctx)
+        self.ticker = Ticker(CONFIG.dt_ns)  # messages due after a step's last tick carry over
         self.x = 0.0  # handle position, m
         self.v = 0.0  # handle velocity, m/s
         self.x_delta = 0.0  # admittance offset x_Δ of eq. (8), m
@@ -106,7 +107,7 @@ class MasterMass1Dof(Participant):
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         dt_ns = CONFIG.dt_ns
         dt = dt_ns / NS_PER_S
-        for tick, arrived in ticks(t_ns, h_ns, dt_ns, inbox):
+        for tick, arrived in self.ticker(t_ns, h_ns, inbox):
             for msg in arrived:
                 if isinstance(msg, SlaveOut):
                     self.x_slave = msg.right.position[0]
@@ -169,6 +170,7 @@ class SlaveMass1Dof(Participant):
 
     def __init__(self, ctx: SiteContext) -> None:
         super().__init__(ctx)
+        self.ticker = Ticker(CONFIG.dt_ns)  # messages due after a step's last tick carry over
         self.r = 0.0  # admittance reference = device position, m
         self.v = 0.0
         self.f_master = 0.0  # the operator's force received, N
@@ -195,7 +197,7 @@ class SlaveMass1Dof(Participant):
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         dt_ns = CONFIG.dt_ns
         dt = dt_ns / NS_PER_S
-        for tick, arrived in ticks(t_ns, h_ns, dt_ns, inbox):
+        for tick, arrived in self.ticker(t_ns, h_ns, inbox):
             for msg in arrived:
                 if isinstance(msg, MasterOut):
                     self.f_master = msg.right.wrench[0]

@@ -9,19 +9,31 @@ position (x_d(t) = x(t − T) + xΔ), the test of the device, the base and the
 delayed coupling without a robot (issue: master site). It reads the master's
 telemetry directly, as an observer would: what it *sends* still goes through
 the network like any robot's output.
+
+It also sends synthetic head-camera frames (JPEG, ``slave.cameras``: rate and
+size; rate 0 turns them off) until the robot site renders real ones, so the
+master's display path is exercised over the link.
 """
 
 from __future__ import annotations
 
+import base64
+import io
 from collections.abc import Sequence
 from typing import ClassVar
 
+import numpy as np
+
 from sides.bus import keys
-from sides.bus.messages import IDENTITY, Pose, SlaveOut, Telemetry
+from sides.bus.messages import IDENTITY, CameraFrame, Pose, SlaveOut, Telemetry
 from sides.runtime import Inbound, Participant, SiteContext
 
 MASTER_TELEMETRY = "master/telemetry"
 ARMS = ("right", "left")
+EYES = ("left", "right")
+NS_PER_S = 1_000_000_000
+#: JPEG quality of the synthetic frames.
+JPEG_QUALITY = 80
 
 
 class SlaveLoopback(Participant):
@@ -36,6 +48,37 @@ class SlaveLoopback(Participant):
         super().__init__(ctx)
         self.last_master_seq = -1
         self.last_master_t_ns = -1
+        self.frames_sent = 0
+
+    def _camera(self, t_ns: int, h_ns: int) -> None:
+        """Synthetic frames at the camera rate: a gradient that shifts with time."""
+        cams = self.ctx.scenario.slave.cameras
+        if cams.rate_hz <= 0:
+            return
+        period_ns = round(NS_PER_S / cams.rate_hz)
+        if (t_ns + h_ns) // period_ns == t_ns // period_ns:
+            return  # no frame instant in this step
+        from PIL import Image
+
+        t_frame = (t_ns + h_ns) // period_ns * period_ns
+        ramp = np.linspace(0, 255, cams.width, dtype=np.float64)
+        shift = (t_frame // period_ns) % cams.width
+        row = np.roll(ramp, int(shift)).astype(np.uint8)
+        pixels = np.repeat(np.repeat(row[None, :, None], cams.height, 0), 3, 2)
+        buf = io.BytesIO()
+        Image.fromarray(pixels).save(buf, format="JPEG", quality=JPEG_QUALITY)
+        data = base64.b64encode(buf.getvalue()).decode()
+        for eye in EYES:
+            self.ctx.publish(
+                f"slave/camera/{eye}",
+                CameraFrame,
+                t_ns=t_frame,
+                side=eye,
+                width=cams.width,
+                height=cams.height,
+                data=data,
+            )
+            self.frames_sent += 1
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         hands: dict[str, Pose] | None = None
@@ -51,6 +94,7 @@ class SlaveLoopback(Participant):
                 }
             elif item.key == keys.MASTER_OUT:
                 self.last_master_seq, self.last_master_t_ns = msg.seq, msg.t_ns
+        self._camera(t_ns, h_ns)
         if hands is None:
             return  # the master published no handle poses this step
         self.ctx.publish(

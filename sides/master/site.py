@@ -75,7 +75,7 @@ from sides.master.poses import (
     quat_canonical,
     wrench_in_frame,
 )
-from sides.runtime import Inbound, Participant, SiteContext, ticks
+from sides.runtime import Inbound, Participant, SiteContext, Ticker
 
 NS_PER_S = 1_000_000_000
 AXES = ("x", "y", "z", "rx", "ry", "rz")
@@ -109,6 +109,7 @@ class MasterMhi(Participant):
         self.data = self.mhi.make_data()
         self.dt_s = float(self.model.opt.timestep)
         self.dt_ns = round(self.dt_s * NS_PER_S)
+        self.ticker = Ticker(self.dt_ns)
         self.geometry = geometry_of(self.mhi)
         b = config.base
         self.base_ctl = BaseController(
@@ -319,7 +320,7 @@ class MasterMhi(Participant):
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         began = time.perf_counter()
-        for tick, arrived in ticks(t_ns, h_ns, self.dt_ns, inbox):
+        for tick, arrived in self.ticker(t_ns, h_ns, inbox):
             self._receive(tick / NS_PER_S, arrived)
             self._control_tick(tick / NS_PER_S)
             t_end = tick + self.dt_ns
