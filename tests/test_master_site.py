@@ -310,3 +310,19 @@ def test_the_master_site_runs_as_a_process_over_the_link(tmp_path: Path) -> None
     metrics = json.loads((out / "metrics.json").read_text())
     # 2 × 140 ms of link, plus up to one 20 ms step before the loopback sends the pose back
     assert 270.0 <= metrics["rtt_measured_ms"] <= 320.0
+
+
+def test_scenario_events_script_the_grippers_and_the_head() -> None:
+    adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
+    site = MasterMhi(site_context("master", _scenario(adm)))
+    _run(site, 0.1)
+    site.ctx.scenario = site.ctx.scenario.apply_set(
+        {"master.operator.gripper.right": 0.2, "master.operator.head.yaw_rad": 0.3}
+    )
+    site.on_set({})
+    site.step(5 * STEP_NS, STEP_NS, [])  # the step after the 0.1 s already run
+    outs = [m for key, m in site.ctx.outbox.take() if key == "master/out"]
+    assert outs and outs[-1].right.gripper == pytest.approx(0.2)
+    assert outs[-1].left.gripper == pytest.approx(1.0)
+    w, _, _, z = outs[-1].head
+    assert 2 * math.atan2(z, w) == pytest.approx(0.3, abs=1e-6)  # the head turned 0.3 rad
