@@ -257,6 +257,31 @@ class Admittance(_Model):
     damping_Nms_per_rad: float = Field(1.0, ge=0, description="Rotational damping, N·m·s/rad.")
     stiffness_Nm_per_rad: float = Field(0.0, ge=0, description="Rotational stiffness, N·m/rad.")
 
+    @model_validator(mode="after")
+    def _not_free(self) -> Admittance:
+        # Eq. (8) with neither damping nor stiffness lets the handle drift under any force:
+        # the MasterAdmittance FMU refuses it, so the scenario does too, naming the field.
+        problems = []
+        if self.damping_Ns_per_m == 0 and self.stiffness_N_per_m == 0:
+            problems.append(
+                (
+                    ("damping_Ns_per_m",),
+                    "damping and stiffness are both 0: the handle would drift",
+                    0,
+                )
+            )
+        if self.damping_Nms_per_rad == 0 and self.stiffness_Nm_per_rad == 0:
+            problems.append(
+                (
+                    ("damping_Nms_per_rad",),
+                    "damping and stiffness are both 0: the handle would drift",
+                    0,
+                )
+            )
+        if problems:
+            _raise_problems("admittance", problems)
+        return self
+
 
 class PathPoint(_Model):
     """A waypoint of a person's intended path, world frame (z up). The person model moves
@@ -432,7 +457,9 @@ class Slave1Dof(_Model):
     driven by the received operator force and the environment; it returns its position."""
 
     mass_kg: float = Field(2.0, gt=0, description="Virtual mass M of eq. (4), kg.")
-    damping_Ns_per_m: float = Field(40.0, ge=0, description="Damping B of eq. (4), N·s/m.")
+    damping_Ns_per_m: float = Field(
+        40.0, gt=0, description="Damping B of eq. (4), N·s/m (> 0: eq. (4) has no stiffness)."
+    )
     publish_hz: float = Field(50.0, gt=0, description="Rate at which the position is sent, Hz.")
     environment: Environment1Dof = Field(
         default_factory=Environment1Dof, description="The environment the mass touches."

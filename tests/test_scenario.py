@@ -228,6 +228,25 @@ def test_negative_delay():
     assert ">= 0" in p
 
 
+def test_admittance_without_damping_or_stiffness_is_refused():
+    """Eq. (8) with B = K = 0 drifts under any force; the FMU refuses it, so does the file."""
+    base = BASE.replace(
+        "  mass_1dof: {}\nslave:",
+        "  mass_1dof: {}\n  admittance: {damping_Ns_per_m: 0, stiffness_N_per_m: 0}\nslave:",
+    )
+    p = one_problem(base=base)
+    assert p.startswith("master.admittance.damping_Ns_per_m: damping and stiffness are both 0")
+
+
+def test_slave_without_damping_is_refused():
+    base = BASE.replace(
+        "  robot: mass_1dof\n  mass_1dof: {}",
+        "  robot: mass_1dof\n  mass_1dof: {damping_Ns_per_m: 0}",
+    )
+    p = one_problem(base=base)
+    assert p.startswith("slave.mass_1dof.damping_Ns_per_m: got 0")
+
+
 def test_lockstep_bound():
     p = one_problem("network:\n  master_to_slave: {delay_ms: 10, jitter_ms: 0}\n")
     assert p.startswith("network.master_to_slave:")

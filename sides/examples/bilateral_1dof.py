@@ -16,6 +16,10 @@ settings can be tried on something whose behaviour one can predict:
   the measured contact force of a wall (one-sided spring–damper) or a
   spring; the position-controlled device follows r exactly, and r is sent back.
 
+Both admittances run in the FMUs of :mod:`fmus` (``MasterAdmittance``,
+``SlaveAdmittance``), stepped every 1 ms by :class:`fmus.stepper.FmuStepper`: the
+loop ``telewalk fmu export`` writes for other tools is the one that ran here.
+
 Against the wall the slave stops; with K > 0 the operator then feels the wall
 through the spring K between the handle and the slave position (x = x_S + f/K).
 Both publish ``hand_right_position`` in their telemetry (world frame, the two
@@ -29,6 +33,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
+from fmus.models.master_admittance import SPEC as MASTER_ADMITTANCE
+from fmus.models.slave_admittance import SPEC as SLAVE_ADMITTANCE
+from fmus.stepper import FmuStepper
+from sides.admittances import master_admittance_parameters, slave_admittance_parameters
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Pose, SlaveOut
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
@@ -88,6 +96,7 @@ class MasterMass1Dof(Participant):
         self.v = 0.0  # handle velocity, m/s
         self.x_delta = 0.0  # admittance offset x_Δ of eq. (8), m
         self.v_delta = 0.0
+        self.admittance: FmuStepper | None = None
         self.x_slave = 0.0  # last slave position received, x_S of eq. (9)
         self.f_h = 0.0  # the operator's force at the handle, N
         self.motor_on = True
@@ -98,6 +107,13 @@ class MasterMass1Dof(Participant):
         self.device = m.mass_1dof
         self.adm = m.admittance
         self.op = m.operator
+        parameters = master_admittance_parameters(self.adm)
+        if self.admittance is None:  # eq. (8) runs in the FMU that `telewalk fmu export` writes
+            self.admittance = FmuStepper(
+                MASTER_ADMITTANCE, step_s=CONFIG.dt_ns / NS_PER_S, parameters=parameters
+            )
+        else:
+            self.admittance.set_parameters(parameters)
         self.target = PathTarget(self.op.path)
         self.publish_period_ns = _period_ns(self.device.publish_hz)
 
@@ -115,14 +131,10 @@ class MasterMass1Dof(Participant):
             self.f_h = self.op.stiffness_N_per_m * (x_h - self.x) + self.op.damping_Ns_per_m * (
                 v_h - self.v
             )
-            # eq. (8): the admittance offset, semi-implicit Euler
-            a_delta = (
-                self.f_h
-                - self.adm.damping_Ns_per_m * self.v_delta
-                - self.adm.stiffness_N_per_m * self.x_delta
-            ) / self.adm.mass_kg
-            self.v_delta += a_delta * dt
-            self.x_delta += self.v_delta * dt
+            # eq. (8): the admittance offset, one exact zero-order-hold step of the FMU
+            assert self.admittance is not None
+            out = self.admittance.step({"f_x": self.f_h})
+            self.x_delta, self.v_delta = out["x_delta_x"], out["v_delta_x"]
             # eq. (9) without a base: x_d = x_Δ + x_S; the inner position loop tracks it
             x_d = self.x_delta + self.x_slave
             u = 0.0
@@ -177,11 +189,19 @@ class SlaveMass1Dof(Participant):
         self.f_env = 0.0  # measured contact force, N
         self.last_master: tuple[int, int] = (-1, -1)
         self.holding = False
+        self.admittance: FmuStepper | None = None
         self._configure()
 
     def _configure(self) -> None:
         self.p = self.ctx.scenario.slave.mass_1dof
         self.publish_period_ns = _period_ns(self.p.publish_hz)
+        parameters = slave_admittance_parameters(self.p.mass_kg, self.p.damping_Ns_per_m)
+        if self.admittance is None:  # eq. (4) runs in the FMU that `telewalk fmu export` writes
+            self.admittance = FmuStepper(
+                SLAVE_ADMITTANCE, step_s=CONFIG.dt_ns / NS_PER_S, parameters=parameters
+            )
+        else:
+            self.admittance.set_parameters(parameters)
 
     def on_set(self, changes: dict[str, object]) -> None:
         self._configure()
@@ -196,7 +216,6 @@ class SlaveMass1Dof(Participant):
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         dt_ns = CONFIG.dt_ns
-        dt = dt_ns / NS_PER_S
         for tick, arrived in self.ticker(t_ns, h_ns, inbox):
             for msg in arrived:
                 if isinstance(msg, MasterOut):
@@ -204,10 +223,10 @@ class SlaveMass1Dof(Participant):
                     self.last_master = (msg.seq, msg.t_ns)
             self.f_env = self.environment_force(self.r, self.v)
             if not self.holding:
-                # eq. (4): M r̈ + B ṙ = f, f = received + measured force
-                a = (self.f_master + self.f_env - self.p.damping_Ns_per_m * self.v) / self.p.mass_kg
-                self.v += a * dt
-                self.r += self.v * dt
+                # eq. (4): M r̈ + B ṙ = f, f = received (f_ref) + measured (f_meas) force
+                assert self.admittance is not None
+                out = self.admittance.step({"f_ref_x": self.f_master, "f_meas_x": self.f_env})
+                self.r, self.v = out["r_x"], out["rdot_x"]
             t_end = tick + dt_ns
             if _publish_due(t_end, dt_ns, self.publish_period_ns):
                 self._publish(t_end)

@@ -44,6 +44,7 @@ import numpy as np
 
 from fmus.models.master_admittance import SPEC as MASTER_ADMITTANCE
 from fmus.stepper import FmuStepper
+from sides.admittances import master_admittance_parameters
 from sides.bus import keys
 from sides.bus.messages import ArmReference, CameraFrame, MasterOut, SlaveOut
 from sides.master.base_placement import (
@@ -78,22 +79,8 @@ from sides.master.poses import (
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 
 NS_PER_S = 1_000_000_000
-AXES = ("x", "y", "z", "rx", "ry", "rz")
 #: The link key of what the master sends (its rate: network.rates_hz or network.rate_hz).
 OUT_KEY = "master/out"
-
-
-def _admittance_parameters(scenario: Any) -> dict[str, float]:
-    """Eq. (8)'s M, B, K per axis from ``master.admittance`` (translations, rotations)."""
-    a = scenario.master.admittance
-    out: dict[str, float] = {}
-    for axis in AXES[:3]:
-        out |= {f"M_{axis}": a.mass_kg, f"B_{axis}": a.damping_Ns_per_m}
-        out[f"K_{axis}"] = a.stiffness_N_per_m
-    for axis in AXES[3:]:
-        out |= {f"M_{axis}": a.inertia_kgm2, f"B_{axis}": a.damping_Nms_per_rad}
-        out[f"K_{axis}"] = a.stiffness_Nm_per_rad
-    return out
 
 
 class MasterMhi(Participant):
@@ -126,7 +113,7 @@ class MasterMhi(Participant):
             arm: FmuStepper(
                 MASTER_ADMITTANCE,
                 step_s=self.dt_s,
-                parameters=_admittance_parameters(ctx.scenario),
+                parameters=master_admittance_parameters(ctx.scenario.master.admittance),
                 name=f"admittance_{arm}",
             )
             for arm in ARMS
@@ -315,7 +302,9 @@ class MasterMhi(Participant):
     def on_set(self, changes: dict[str, object]) -> None:
         self.operator.configure(self.ctx.scenario.master.operator)
         for stepper in self.admittance.values():
-            stepper.set_parameters(_admittance_parameters(self.ctx.scenario))
+            stepper.set_parameters(
+                master_admittance_parameters(self.ctx.scenario.master.admittance)
+            )
         self._configure_rates()
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
