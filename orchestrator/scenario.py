@@ -1,4 +1,3 @@
-# ruff: noqa: N815  (field names carry SI units, e.g. damping_Ns_per_m: the contract of DESIGN.md §3)
 """Scenario files, format v1 (DESIGN.md §3, contract).
 
 A scenario is a YAML file that says everything a run needs: the link, the two

@@ -1,4 +1,3 @@
-# ruff: noqa: N815  (field names carry SI units, e.g. body_damping_Ns_per_m, as in the scenario)
 """The simulated operator at the master site (paper Sec. V; Fig. 6 leader, Fig. 7 follower).
 
 The paper's operator walks in Munich holding the two handles of the mobile haptic

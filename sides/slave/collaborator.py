@@ -1,0 +1,119 @@
+"""The simulated collaborator at the robot site (paper Sec. V, Fig. 6 and 7).
+
+A person stands in front of the robot and holds both of its hands (or the shared
+object the hands hold). The model is the same person as the operator
+(:class:`sides.master.operator.Operator`): the body walks the scenario path
+(``slave.collaborator.path``, world frame of the robot site), each hand is a
+spring–damper toward where the person wants it,
+
+    f = K (p_want − p_hand) + D (v_want − v_hand),   capped at a human force,
+
+and the role decides who leads (Fig. 6, 7):
+
+- ``follower`` (the default; Fig. 6): the person holds loosely and is guided, the
+  body yields to the felt force (v += f_felt / B_body);
+- ``leader`` (Fig. 7): the body walks its path whatever it feels, and guides the robot.
+
+What differs from the operator is only where the hands want to be: the person
+faces the robot, so the robot's *right* hand is in the person's *left* hand, in
+front of the person at the height of the robot's hands. The forces are applied
+in the physics at the robot's grasp sites, so the wrist sensors measure them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import BaseModel, ConfigDict, Field
+
+from orchestrator.scenario import Collaborator as ScenarioCollaborator
+from orchestrator.scenario import Gripper, Head
+from sides.master.operator import Arm, Operator, OperatorConfig, OperatorOutput
+from sides.master.poses import Pose
+
+Vec3 = tuple[float, float, float]
+
+
+class CollaboratorConfig(BaseModel):
+    """The collaborator's body and grip (what the scenario does not set).
+
+    Distances in the person's body frame: x forward (toward the robot), y to the
+    person's left, z up from the floor. "right"/"left" name the *robot's* hands.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    robot_right_hand_m: Vec3 = Field(
+        (0.30, 0.20, 0.85),
+        description="Where the person holds the robot's right hand (in the person's left "
+        "hand), body frame, m.",
+    )
+    robot_left_hand_m: Vec3 = Field(
+        (0.30, -0.20, 0.85),
+        description="Where the person holds the robot's left hand, body frame, m.",
+    )
+    max_force_N: float = Field(60.0, gt=0, description="Largest force one hand applies, N.")
+    body_damping_Ns_per_m: float = Field(
+        150.0, gt=0, description="Follower body damping B_body: v += f_felt / B_body, N·s/m."
+    )
+    rotational_stiffness_Nm_per_rad: float = Field(
+        0.0, ge=0, description="Rotational grip stiffness (0: the person holds, not twists)."
+    )
+    rotational_damping_Nms_per_rad: float = Field(
+        0.0, ge=0, description="Rotational grip damping, N·m·s/rad."
+    )
+
+    def as_person(self) -> OperatorConfig:
+        """The same person model as the operator's, with this body and grip."""
+        return OperatorConfig(
+            right_hand_offset_m=self.robot_right_hand_m,
+            left_hand_offset_m=self.robot_left_hand_m,
+            max_force_N=self.max_force_N,
+            body_damping_Ns_per_m=self.body_damping_Ns_per_m,
+            rotational_stiffness_Nm_per_rad=self.rotational_stiffness_Nm_per_rad,
+            rotational_damping_Nms_per_rad=self.rotational_damping_Nms_per_rad,
+        )
+
+
+class _AsOperator:
+    """The scenario's collaborator seen through the operator's parameters (no grippers, no head)."""
+
+    def __init__(self, c: ScenarioCollaborator) -> None:
+        self.role = c.role
+        self.stiffness_N_per_m = c.stiffness_N_per_m
+        self.damping_Ns_per_m = c.damping_Ns_per_m
+        self.path = c.path
+        self.gripper = Gripper()
+        self.head = Head()
+
+
+class Collaborator:
+    """The person holding the robot's hands; see the module docstring."""
+
+    def __init__(self, config: CollaboratorConfig, scenario: ScenarioCollaborator) -> None:
+        self.config = config
+        self._person = Operator(config.as_person(), _AsOperator(scenario))  # type: ignore[arg-type]
+
+    def configure(self, scenario: ScenarioCollaborator) -> None:
+        """New scenario parameters (an event changed ``slave.collaborator``)."""
+        self._person.configure(_AsOperator(scenario))  # type: ignore[arg-type]
+
+    @property
+    def role(self) -> str:
+        """``leader`` or ``follower``."""
+        return self._person.role
+
+    def step(
+        self, t_s: float, h_s: float, hands: Mapping[Arm, tuple[Pose, npt.ArrayLike]]
+    ) -> OperatorOutput:
+        """The person's wrenches on the robot's hands at ``t_s`` (world axes), body to t + h.
+
+        ``hands``: per robot hand, its grasp pose and twist (linear, angular; world).
+        """
+        return self._person.step(t_s, h_s, hands)
+
+    def forces(self, output: OperatorOutput) -> dict[Arm, np.ndarray]:
+        """The forces (N, world) of an output, per robot hand."""
+        return {arm: np.asarray(output.wrenches[arm][:3]) for arm in ("right", "left")}
