@@ -1,0 +1,59 @@
+"""The Stack of Tasks of the slave side (paper Sec. III-A, eq. (1)–(3), (5)).
+
+- :mod:`.feature`: :class:`Feature` (e, J), :class:`LinearFeature`, :class:`JointFeature`;
+- :mod:`.task`: :class:`Task`, ė* = ė_ff − λ e, row weights, activation;
+- :mod:`.stack`: :class:`Stack`, push / pop / up / down / remove and ``solve`` (eq. (3));
+- :mod:`.pinv`: the weighted (eq. (5)), rank-thresholded pseudo-inverse;
+- :mod:`.limits`: :class:`JointLimits`, the velocity-damper clamp;
+- :mod:`.reference`: the pure-numpy solver; :mod:`.codegen`: the CasADi-generated one;
+- :mod:`.exceptions`.
+"""
+
+from sides.slave.sot.codegen import (
+    CasadiSolver,
+    CompiledSolver,
+    Solver,
+    SolverStructure,
+    build_function,
+    load_solver,
+    precompile,
+)
+from sides.slave.sot.exceptions import (
+    DimensionError,
+    DuplicateTaskError,
+    SotError,
+    StructureError,
+    TaskNotFoundError,
+)
+from sides.slave.sot.feature import Feature, JointFeature, LinearFeature
+from sides.slave.sot.limits import JointLimits
+from sides.slave.sot.pinv import PinvOptions, gram_filter, pinv, singular_value_gain
+from sides.slave.sot.reference import solve_hierarchy
+from sides.slave.sot.stack import Stack
+from sides.slave.sot.task import Task
+
+__all__ = [
+    "CasadiSolver",
+    "CompiledSolver",
+    "DimensionError",
+    "DuplicateTaskError",
+    "Feature",
+    "JointFeature",
+    "JointLimits",
+    "LinearFeature",
+    "PinvOptions",
+    "Solver",
+    "SolverStructure",
+    "SotError",
+    "Stack",
+    "StructureError",
+    "Task",
+    "TaskNotFoundError",
+    "build_function",
+    "gram_filter",
+    "load_solver",
+    "pinv",
+    "precompile",
+    "singular_value_gain",
+    "solve_hierarchy",
+]

@@ -1,0 +1,104 @@
+"""Solve time of a robot-like Stack of Tasks: the generated C against the numpy reference.
+
+    .venv/bin/python tests/benchmarks/bench_sot.py [--calls 10000]
+
+The stack is the slave robot's (n = 36: 6 free-flyer + 30 joints): feet 12, CoM 3, right and
+left hands 6 + 6, head 3, gripper 2, posture 30, weighted by a random SPD W (the inertia A in
+the robot) and clamped by joint limits. Each call is timed from filled buffers to q̇ (the
+generated solver: one ctypes call; numpy: ``solve_hierarchy``). Random inputs change every
+call. Prints p50 and p99 over ``--calls`` calls, and the largest |q̇_C − q̇_numpy|.
+Target: p99 ≤ 0.2 ms for the generated solver.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from sides.slave.sot import JointLimits, SolverStructure, load_solver, solve_hierarchy  # noqa: E402
+
+N_DOF = 36
+LEVELS: dict[str, int] = {
+    "feet": 12,
+    "com": 3,
+    "right_hand": 6,
+    "left_hand": 6,
+    "head": 3,
+    "gripper": 2,
+    "posture": 30,
+}
+TARGET_P99_MS = 0.2
+INPUT_SETS = 64  # distinct random inputs cycled through
+
+
+def percentiles_ms(samples_s: list[float]) -> tuple[float, float]:
+    """(p50, p99) in milliseconds."""
+    arr = np.asarray(samples_s) * 1e3
+    return float(np.percentile(arr, 50)), float(np.percentile(arr, 99))
+
+
+def main() -> int:
+    """Run the benchmark; exit status 0 (the numbers are the result)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=10_000)
+    args = parser.parse_args()
+    dims = tuple(LEVELS.values())
+    rng = np.random.default_rng(0)
+    structure = SolverStructure(N_DOF, dims, weighted=True, limited=True)
+    start = time.perf_counter()
+    solver = load_solver(structure)
+    print(
+        f"solver {structure.key()}: {solver.backend}, loaded/compiled in "
+        f"{time.perf_counter() - start:.1f} s"
+    )
+    q_min = np.r_[np.full(6, -np.inf), np.full(30, -2.0)]
+    limits = JointLimits(q_min, -q_min, np.full(N_DOF, 5.0), 0.005)
+    sets = []
+    for _ in range(INPUT_SETS):
+        jacs = [rng.normal(size=(m, N_DOF)) / np.sqrt(N_DOF) for m in dims]
+        jacs[-1] = np.eye(N_DOF)[6:]
+        a = rng.normal(size=(N_DOF, N_DOF))
+        sets.append((jacs, [rng.normal(size=m) for m in dims], a @ a.T / N_DOF + np.eye(N_DOF)))
+    buf = solver.inputs
+    buf["position"][:, 0] = 0.0
+    buf["q_min"][:, 0], buf["q_max"][:, 0] = limits.q_min, limits.q_max
+    buf["qdot_max"][:, 0] = limits.qdot_max
+    buf["clamp"][:, 0] = (limits.dt_s, limits.range_fraction)
+    stacked = [(np.vstack(j), np.concatenate(e), w) for j, e, w in sets]
+    times_c, times_np, worst = [], [], 0.0
+    for k in range(args.calls):
+        jac, edot, w = stacked[k % INPUT_SETS]
+        buf["jacobian"][:] = jac
+        buf["edot"][:, 0] = edot
+        buf["weight"][:] = w
+        t0 = time.perf_counter()
+        out = solver.evaluate()
+        times_c.append(time.perf_counter() - t0)
+        if k < INPUT_SETS:
+            jacs, edots, _ = sets[k]
+            ref = solve_hierarchy(jacs, edots, weight=w, limits=limits, position=np.zeros(N_DOF))
+            worst = max(worst, float(np.max(np.abs(out - ref))))
+    for k in range(args.calls):
+        jacs, edots, w = sets[k % INPUT_SETS]
+        t0 = time.perf_counter()
+        solve_hierarchy(jacs, edots, weight=w, limits=limits, position=np.zeros(N_DOF))
+        times_np.append(time.perf_counter() - t0)
+    print(f"stack {dict(LEVELS)} over n = {N_DOF}, weighted, limited; {args.calls} calls")
+    for label, samples in ((f"generated ({solver.backend})", times_c), ("numpy", times_np)):
+        p50, p99 = percentiles_ms(samples)
+        print(f"  {label:16s} p50 {p50:.3f} ms   p99 {p99:.3f} ms")
+    p99_c = percentiles_ms(times_c)[1]
+    verdict = "meets" if p99_c <= TARGET_P99_MS else "misses"
+    print(f"  target p99 ≤ {TARGET_P99_MS} ms: {verdict}; max |q̇_C − q̇_numpy| = {worst:.2e}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,397 @@
+"""The Stack of Tasks core (sides/slave/sot): priorities of eq. (3), the weighted pseudo-inverse
+of eq. (5), activations, joint limits, and the CasADi-generated solver against numpy."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from fmus import cbuild
+from sides.slave.sot import (
+    CasadiSolver,
+    CompiledSolver,
+    DuplicateTaskError,
+    JointFeature,
+    JointLimits,
+    LinearFeature,
+    PinvOptions,
+    SolverStructure,
+    Stack,
+    StructureError,
+    Task,
+    TaskNotFoundError,
+    load_solver,
+    pinv,
+    singular_value_gain,
+    solve_hierarchy,
+)
+
+N = 36  # a humanoid: 6 free-flyer + 30 joints
+OPTS = PinvOptions()
+SIGMA_MIN = OPTS.rank_threshold
+ROOM = 2.0 * SIGMA_MIN  # "the tasks above leave room": σ_min(J_i P_{i−1}) at least this
+DIMS = (6, 3, 2, 12)  # the structure compiled for the C-vs-numpy checks
+
+
+def random_jacobian(rng, m, n=N):
+    """Rows of unit-ish norm (like a robot's m/rad and rad/rad rows)."""
+    return rng.normal(size=(m, n)) / np.sqrt(n)
+
+
+def random_stack(rng, dims, n=N):
+    return [random_jacobian(rng, m, n) for m in dims], [rng.normal(size=m) for m in dims]
+
+
+def random_weight(rng, n=N):
+    a = rng.normal(size=(n, n))
+    return a @ a.T / n + 0.5 * np.eye(n)
+
+
+def exact_projector(jacobians, n=N):
+    """I − J⁺J of the stacked J (SVD, independent of the solver)."""
+    if not jacobians:
+        return np.eye(n)
+    stacked = np.vstack(jacobians)
+    return np.eye(n) - np.linalg.pinv(stacked, rcond=1e-12) @ stacked
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    """The compiled solvers of DIMS on n = 36: unweighted and weighted, both with limits."""
+    plain = load_solver(SolverStructure(N, DIMS, weighted=False, limited=True))
+    weighted = load_solver(SolverStructure(N, DIMS, weighted=True, limited=True))
+    assert isinstance(plain, CompiledSolver) and isinstance(weighted, CompiledSolver)
+    return {False: plain, True: weighted}
+
+
+def fill(solver, jacobians, edots, acts=None, weight=None, limits=None, position=None):
+    buf = solver.inputs
+    buf["jacobian"][:] = np.vstack(jacobians)
+    buf["edot"][:, 0] = np.concatenate(edots)
+    buf["activation"][:, 0] = 1.0 if acts is None else acts
+    if "weight" in buf:
+        buf["weight"][:] = np.eye(solver.structure.n_dof) if weight is None else weight
+    if "position" in buf:
+        lim = limits or JointLimits.unlimited(solver.structure.n_dof, 0.005)
+        buf["position"][:, 0] = 0.0 if position is None else position
+        buf["q_min"][:, 0] = lim.q_min
+        buf["q_max"][:, 0] = lim.q_max
+        buf["qdot_max"][:, 0] = lim.qdot_max
+        buf["clamp"][:, 0] = (lim.dt_s, lim.range_fraction)
+    return solver.evaluate().copy()
+
+
+# --- pseudo-inverse -------------------------------------------------------------------------
+
+
+def test_filter_exact_above_threshold_and_bounded_below():
+    sigma = np.logspace(np.log10(SIGMA_MIN), 3, 200)
+    assert np.max(np.abs(sigma * singular_value_gain(sigma, OPTS) - 1.0)) <= 1e-12
+    low = np.logspace(-20, np.log10(SIGMA_MIN), 400)
+    gain = singular_value_gain(low, OPTS)
+    assert np.all(np.isfinite(gain)) and gain.max() < 2.0 / OPTS.damping
+    assert gain[0] < 1e-10  # φ(σ) → 0 as σ → 0: damping, not inversion
+
+
+@pytest.mark.parametrize("m", [1, 3, 6, 12, 30])
+def test_pinv_matches_svd_pinv(m):
+    rng = np.random.default_rng(m)
+    for _ in range(10):
+        jac = random_jacobian(rng, m)
+        assert np.linalg.svd(jac, compute_uv=False).min() >= SIGMA_MIN
+        np.testing.assert_allclose(pinv(jac), np.linalg.pinv(jac), atol=1e-11, rtol=0)
+    # rank-deficient (rank m − 1 with a duplicated row): the exact zero singular value is cut
+    jac = random_jacobian(rng, m)
+    if m > 1:
+        jac[-1] = jac[0]
+        np.testing.assert_allclose(pinv(jac), np.linalg.pinv(jac, rcond=1e-10), atol=1e-9)
+
+
+def test_weighted_pinv_is_eq5():
+    rng = np.random.default_rng(5)
+    for m in (3, 6, 12):
+        jac, w = random_jacobian(rng, m), random_weight(rng)
+        w_inv = np.linalg.inv(w)
+        eq5 = w_inv @ jac.T @ np.linalg.inv(jac @ w_inv @ jac.T)
+        np.testing.assert_allclose(pinv(jac, weight=w), eq5, atol=1e-10)
+        edot = rng.normal(size=m)
+        np.testing.assert_allclose(solve_hierarchy([jac], [edot], weight=w), eq5 @ edot, atol=1e-10)
+
+
+# --- priorities (numpy reference) -----------------------------------------------------------
+
+
+def random_dims(rng):
+    return tuple(int(d) for d in rng.choice([1, 2, 3, 6, 12], size=rng.integers(2, 8)))
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_each_task_met_while_there_is_room(seed):
+    rng = np.random.default_rng(seed)
+    dims = random_dims(rng)
+    jacs, edots = random_stack(rng, dims)
+    weight = random_weight(rng) if seed % 2 else None
+    qdot = solve_hierarchy(jacs, edots, weight=weight)
+    assert np.all(np.isfinite(qdot))
+    for i, (jac, edot) in enumerate(zip(jacs, edots, strict=True)):
+        higher = jacs[:i]
+        # room: all higher levels and this one jointly of full row rank, well conditioned
+        if np.linalg.svd(jac @ exact_projector(higher), compute_uv=False).min() < ROOM:
+            break  # this level and the lower ones get what is left
+        assert np.max(np.abs(jac @ qdot - edot)) <= 1e-8, (dims, i)
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_lower_tasks_never_change_higher_ones(seed):
+    rng = np.random.default_rng(100 + seed)
+    dims = random_dims(rng)
+    jacs, edots = random_stack(rng, dims)
+    weight = random_weight(rng) if seed % 2 else None
+    full = solve_hierarchy(jacs, edots, weight=weight)
+    for k in range(1, len(dims)):
+        # keep only the well-conditioned top levels as "higher"
+        if (
+            np.linalg.svd(jacs[k - 1] @ exact_projector(jacs[: k - 1]), compute_uv=False).min()
+            < ROOM
+        ):
+            break
+        top = solve_hierarchy(jacs[:k], edots[:k], weight=weight)
+        for j in range(k):
+            assert np.max(np.abs(jacs[j] @ (full - top))) <= 1e-10, (dims, k, j)
+
+
+def test_rank_deficient_and_conflicting_tasks_degrade_only_lower_ones():
+    rng = np.random.default_rng(7)
+    feet, com = random_jacobian(rng, 12), random_jacobian(rng, 3)
+    singular = np.outer(rng.normal(size=3), rng.normal(size=N)) / N  # rank 1 of 3
+    conflict = np.vstack([com[:2], com[:1] + 1e-9 * rng.normal(size=(1, N))])  # ~ duplicates
+    posture = np.eye(N)[6:]
+    jacs = [feet, com, singular, conflict, posture]
+    edots = [
+        rng.normal(size=12),
+        rng.normal(size=3),
+        rng.normal(size=3),
+        1e3 * np.ones(3),
+        rng.normal(size=30),
+    ]
+    for weight in (None, random_weight(rng)):
+        qdot = solve_hierarchy(jacs, edots, weight=weight)
+        assert np.all(np.isfinite(qdot))
+        assert np.linalg.norm(qdot) < 1e4 * np.linalg.norm(np.concatenate(edots))
+        for jac, edot in zip(jacs[:2], edots[:2], strict=True):
+            assert np.max(np.abs(jac @ qdot - edot)) <= 1e-8
+        # the conflicting level (asking 1e3 of rows the CoM already fixes) changed nothing above
+        without = solve_hierarchy(jacs[:3], edots[:3], weight=weight)
+        for jac in jacs[:3]:
+            assert np.max(np.abs(jac @ (qdot - without))) <= 1e-7
+
+
+# --- activation -----------------------------------------------------------------------------
+
+
+def test_activation_is_smooth_and_keeps_higher_tasks():
+    rng = np.random.default_rng(11)
+    dims = (12, 3, 6, 2, 30)
+    jacs, edots = random_stack(rng, dims)
+    jacs[-1] = np.eye(N)[6:]
+    stack = Stack(N)
+    for i, (jac, edot) in enumerate(zip(jacs, edots, strict=True)):
+        stack.push(Task(LinearFeature(jac, -edot), name=f"t{i}"))
+    grid = np.linspace(0.0, 1.0, 201)
+    sols = []
+    for a in grid:
+        stack["t2"].activation = a
+        sols.append(stack.solve(None))
+    sols = np.array(sols)
+    steps = np.abs(np.diff(sols, axis=0)).max(axis=1)
+    assert steps.max() <= 1.0001 * steps.min() + 1e-12  # affine in a: no jump, no spike
+    for q in sols:  # the higher tasks are exact for every a
+        for jac, edot in zip(jacs[:2], edots[:2], strict=True):
+            assert np.max(np.abs(jac @ q - edot)) <= 1e-8
+    absent = solve_hierarchy(jacs[:2] + jacs[3:], edots[:2] + edots[3:])
+    np.testing.assert_allclose(sols[0], absent, atol=1e-12)  # a = 0: as if removed
+    np.testing.assert_allclose(sols[-1], solve_hierarchy(jacs, edots), atol=1e-12)
+    # two tasks in transition: multilinear, still continuous and exact above
+    stack["t1"].activation = 0.5
+    prev = None
+    for a in np.linspace(0.0, 1.0, 51):
+        stack["t2"].activation = a
+        q = stack.solve(None)
+        np.testing.assert_allclose(jacs[0] @ q, edots[0], atol=1e-8)
+        if prev is not None:
+            assert np.max(np.abs(q - prev)) < 0.1 * np.max(np.abs(sols))
+        prev = q
+
+
+# --- generated C against numpy --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_generated_c_equals_numpy(compiled, weighted):
+    solver = compiled[weighted]
+    rng = np.random.default_rng(3 + weighted)
+    for trial in range(20):
+        jacs, edots = random_stack(rng, DIMS)
+        acts = rng.uniform(0.0, 1.0, len(DIMS)) if trial % 3 == 1 else np.ones(len(DIMS))
+        weight = random_weight(rng) if weighted else None
+        expected = solve_hierarchy(jacs, edots, acts, weight=weight)
+        got = fill(solver, jacs, edots, acts, weight)
+        np.testing.assert_allclose(got, expected, atol=1e-10, rtol=0)
+
+
+def test_generated_c_limits_equal_numpy(compiled):
+    rng = np.random.default_rng(21)
+    limits = JointLimits(-0.1 * np.ones(N), 0.1 * np.ones(N), 2.0 * np.ones(N), 0.005, 0.5)
+    for _ in range(10):
+        jacs, edots = random_stack(rng, DIMS)
+        edots = [10 * e for e in edots]
+        pos = rng.uniform(-0.12, 0.12, N)
+        expected = solve_hierarchy(jacs, edots, limits=limits, position=pos)
+        got = fill(compiled[False], jacs, edots, limits=limits, position=pos)
+        np.testing.assert_allclose(got, expected, atol=1e-10, rtol=0)
+
+
+def test_stack_generated_matches_numpy_and_never_compiles_unasked(compiled):
+    del compiled  # warms the cache: prepare() below is a lookup
+    rng = np.random.default_rng(9)
+    jacs, edots = random_stack(rng, DIMS)
+    stacks = {
+        kind: Stack(N, weighted=True, solver=kind, limits=JointLimits.unlimited(N, 0.005))
+        for kind in ("numpy", "generated")
+    }
+    for s in stacks.values():
+        for i, (jac, edot) in enumerate(zip(jacs, edots, strict=True)):
+            s.push(Task(LinearFeature(jac, -edot), gain_per_s=1.0, name=f"t{i}"))
+    gen = stacks["generated"]
+    with pytest.raises(StructureError):
+        gen.solve(None, weight=np.eye(N), position=np.zeros(N))
+    gen.prepare()
+    w = random_weight(rng)
+    q_gen = gen.solve(None, weight=w, position=np.zeros(N))
+    q_ref = stacks["numpy"].solve(None, weight=w, position=np.zeros(N))
+    np.testing.assert_allclose(q_gen, q_ref, atol=1e-10)
+    gen["t1"].activation = 0.3  # activations switch without a new structure
+    stacks["numpy"]["t1"].activation = 0.3
+    np.testing.assert_allclose(
+        gen.solve(None, weight=w, position=np.zeros(N)),
+        stacks["numpy"].solve(None, weight=w, position=np.zeros(N)),
+        atol=1e-10,
+    )
+    gen.down("t0")  # a new order is a new structure: refused mid-run
+    with pytest.raises(StructureError):
+        gen.solve(None, weight=w, position=np.zeros(N))
+
+
+def test_fallback_without_compiler(monkeypatch, tmp_path, caplog):
+    monkeypatch.setenv(cbuild.BUILD_DIR_ENV, str(tmp_path))
+    monkeypatch.setattr(cbuild, "COMPILER", "no-such-cc-telewalk")
+    structure = SolverStructure(8, (2, 3), weighted=True)
+    with caplog.at_level(logging.WARNING):
+        solver = load_solver(structure)
+    assert isinstance(solver, CasadiSolver) and solver.backend == "casadi"
+    assert "falling back" in caplog.text
+    rng = np.random.default_rng(2)
+    jacs, edots = random_stack(rng, (2, 3), n=8)
+    w = random_weight(rng, 8)
+    np.testing.assert_allclose(
+        fill(solver, jacs, edots, weight=w), solve_hierarchy(jacs, edots, weight=w), atol=1e-10
+    )
+    with pytest.raises(Exception, match="not found"):
+        load_solver(structure, allow_fallback=False)
+
+
+# --- limits ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["numpy", "generated"])
+def test_limits_keep_joints_inside_in_integration(kind, compiled):
+    del compiled
+    dt_s = 0.005
+    rng = np.random.default_rng(4)
+    q_min, q_max = -0.5 * np.ones(N), 0.5 * np.ones(N)
+    q_min[:6], q_max[:6] = -np.inf, np.inf  # free-flyer
+    limits = JointLimits(q_min, q_max, 3.0 * np.ones(N), dt_s, 0.5)
+    jacs, _ = random_stack(rng, DIMS)
+    jacs[-1] = np.eye(N)[6:18]  # a posture of 12 joints with targets outside the range
+    targets = rng.choice([-2.0, 2.0], size=12)
+    stack = Stack(N, weighted=True, limits=limits, solver=kind)
+    for i, jac in enumerate(jacs[:-1]):
+        stack.push(Task(LinearFeature(jac, np.zeros(jac.shape[0])), name=f"t{i}"))
+    posture = JointFeature(np.arange(6, 18), targets, N)
+    stack.push(Task(posture, gain_per_s=5.0, name="posture"))
+    if kind == "generated":
+        stack.prepare()
+    q = np.zeros(N)
+    for _ in range(400):
+        for t in stack.levels[:-1]:  # moving references for the others
+            t.feature.set(error=0.3 * rng.normal(size=t.dim))
+        qdot = stack.solve(q, weight=np.eye(N), position=q)
+        assert np.all(np.abs(qdot) <= 3.0 + 1e-12)
+        q = q + dt_s * qdot
+        assert np.all(q[6:] >= -0.5) and np.all(q[6:] <= 0.5)
+    assert np.max(np.abs(q[6:18])) > 0.45  # the posture pushed them to their limits
+
+
+# --- stack semantics, tasks and features ----------------------------------------------------
+
+
+def test_push_pop_up_down_remove():
+    stack = Stack(4)
+
+    def task(name):
+        return Task(LinearFeature(np.eye(4)[:1]), name=name)
+
+    for name in "abc":
+        stack.push(task(name))
+    assert stack.names == ["a", "b", "c"] and len(stack) == 3 and "b" in stack
+    with pytest.raises(DuplicateTaskError):
+        stack.push(task("a"))
+    stack.up("c")
+    assert stack.names == ["a", "c", "b"]
+    stack.up("a")  # already the highest: no-op
+    stack.down("a")
+    assert stack.names == ["c", "a", "b"]
+    stack.down("b")  # already the lowest: no-op
+    assert stack.pop().name == "b" and stack.names == ["c", "a"]
+    assert stack.remove("c").name == "c" and stack.names == ["a"]
+    with pytest.raises(TaskNotFoundError):
+        stack.remove("zz")
+    with pytest.raises(KeyError):
+        stack["zz"]
+    stack.clear()
+    with pytest.raises(TaskNotFoundError):
+        stack.pop()
+
+
+def test_stack_order_is_priority():
+    """Two conflicting tasks: the higher one wins, whichever it is."""
+    stack = Stack(2)
+    stack.push(Task(LinearFeature([[1.0, 1.0]], [1.0]), gain_per_s=1.0, name="sum"))
+    stack.push(Task(LinearFeature([[1.0, 0.0]], [0.0]), name="x"))
+    stack.push(Task(LinearFeature([[0.0, 1.0]], [0.0]), name="y"))
+    q = stack.solve(None)
+    np.testing.assert_allclose(q, [0.0, -1.0], atol=1e-12)  # sum = −1, then x = 0
+    stack.up("y")
+    np.testing.assert_allclose(stack.solve(None), [-1.0, 0.0], atol=1e-12)
+    stack.up("y")
+    stack.up("x")
+    np.testing.assert_allclose(stack.solve(None), [0.0, 0.0], atol=1e-12)
+
+
+def test_task_reference_velocity_and_joint_feature():
+    feat = JointFeature([7, 9], [0.1, -0.2], N, q_indices=[8, 10])
+    q = np.zeros(N + 1)
+    q[8], q[10] = 0.5, 0.5
+    np.testing.assert_allclose(feat.compute_error(q), [0.4, 0.7])
+    jac = feat.compute_jacobian(q)
+    assert jac.shape == (2, N) and jac[0, 7] == 1.0 and jac[1, 9] == 1.0 and jac.sum() == 2.0
+    task = Task(feat, gain_per_s=2.0, name="posture", feedforward=[1.0, 0.0])
+    np.testing.assert_allclose(task.reference_velocity(q), [1.0 - 0.8, -1.4])
+    with pytest.raises(ValueError):
+        task.activation = 1.5
+    weighted = Task(feat, gain_per_s=2.0, weights=[4.0, 1.0])
+    jac_w, edot_w = weighted.weighted_rows(q)
+    np.testing.assert_allclose(jac_w[0], 2.0 * jac[0])
+    np.testing.assert_allclose(edot_w, [-1.6, -1.4])
