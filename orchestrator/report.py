@@ -20,7 +20,7 @@ import numpy as np
 from mcap.reader import make_reader
 
 from sides.bus import keys
-from sides.bus.messages import Batch, Decoder, LinkStats, SlaveOut, Telemetry
+from sides.bus.messages import Batch, Decoder, LinkStats, SlaveOut, Telemetry, Timing
 
 NS_PER_S = 1_000_000_000
 NS_PER_MS = 1_000_000
@@ -44,6 +44,14 @@ METRIC_KEYS: tuple[str, ...] = (
 #: Telemetry signal names the report reads (each site publishes them in its world frame).
 HAND_RIGHT = "hand_right_position"
 BODY = "body_position"
+#: The robot site's telemetry: 1 once it has fallen (0 before), and the ZMP's distance inside
+#: the support polygon (m, negative outside).
+FELL = "fell"
+ZMP_MARGIN = "zmp_margin_m"
+#: Timing signals (wall clock, ``<site>/timing``) whose p99 the metrics report.
+SOT_SOLVE = "sot_solve_ms"
+PG_SOLVE = "pg_solve_ms"
+P99 = 99.0
 #: Link keys whose loss is the measured loss of the link (control traffic, not camera frames).
 CONTROL_LINK_KEYS = (keys.MASTER_OUT, keys.SLAVE_OUT)
 MASTER_COLOR = "black"
@@ -57,6 +65,10 @@ class RunData:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     #: site -> signal -> list of (t_ns, value)
     telemetry: dict[str, dict[str, list[tuple[int, Any]]]] = field(
+        default_factory=lambda: defaultdict(lambda: defaultdict(list))
+    )
+    #: site -> timing signal -> values (wall clock)
+    timing: dict[str, dict[str, list[float]]] = field(
         default_factory=lambda: defaultdict(lambda: defaultdict(list))
     )
     link_stats: LinkStats | None = None
@@ -81,6 +93,11 @@ def read_run(mcap_path: Path) -> RunData:
                 if isinstance(msg, Telemetry):
                     for name, value in msg.values.items():
                         data.telemetry[msg.site][name].append((msg.t_ns, value))
+            elif topic.endswith("/timing"):
+                msg = decoder.decode(topic, message.data)
+                if isinstance(msg, Timing):
+                    for name, value in msg.values.items():
+                        data.timing[msg.site][name].append(float(value))
             elif topic == keys.NETWORK_STATS:
                 msg = decoder.decode(topic, message.data)
                 if isinstance(msg, LinkStats):
@@ -135,6 +152,13 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
     metrics["body_deviation_rms_m"] = _rms_at_same_time(
         _series(data, "master", BODY), _series(data, "slave", BODY), slice(0, 2)
     )
+    fell = [v for _, v in data.telemetry.get("slave", {}).get(FELL, [])]
+    metrics["fell"] = any(float(v) > 0 for v in fell) if fell else None
+    margins = [float(v) for _, v in data.telemetry.get("slave", {}).get(ZMP_MARGIN, [])]
+    metrics["zmp_margin_min_m"] = min(margins) if margins else None
+    for key, signal in (("sot_solve_ms_p99", SOT_SOLVE), ("pg_solve_ms_p99", PG_SOLVE)):
+        values = [v for site in data.timing.values() for v in site.get(signal, [])]
+        metrics[key] = float(np.percentile(values, P99)) if values else None
     if data.link_stats is not None:
         control = [e for e in data.link_stats.links if e.key in CONTROL_LINK_KEYS]
         sent = sum(e.sent for e in control)
