@@ -26,6 +26,7 @@ _SITES: dict[str, dict[str, str]] = {
         "mass_1dof": "sides.examples.bilateral_1dof:MasterMass1Dof",
     },
     "slave": {
+        "hrp2": "sides.slave.site:SlaveHrp2",
         "mass_1dof": "sides.examples.bilateral_1dof:SlaveMass1Dof",
         "loopback": "sides.examples.loopback:SlaveLoopback",
     },

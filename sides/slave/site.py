@@ -1,0 +1,420 @@
+"""``telewalk site slave`` with ``slave.robot: hrp2``: the humanoid and its Stack of Tasks.
+
+Every 5 ms control step (the robot's loop; physics at 1 ms, DESIGN.md §2):
+
+1. the controller's own kinematic state (the joint references integrated so far, with
+   the free-floating waist the feet tasks imply) is updated (:class:`RobotState`);
+2. each hand's admittance, eq. (4) through the ``SlaveAdmittance`` FMU, is stepped with
+   f = the wrench measured at the wrist (the hand's weight tared) + the master's
+   reference (saturated), and M = Λ = (J A⁻¹ Jᵀ)⁻¹, the hand's apparent inertia of
+   eq. (7) from MuJoCo's joint-space inertia A; its output r, ṙ moves the hand task's
+   target (with ṙ as feed-forward);
+3. the stack — feet, CoM, right hand, left hand, head, grippers, posture (Sec. III-E) —
+   is solved with the weighted pseudo-inverse W = A of eq. (5)–(7), and q̇ integrated
+   into the joint references of the position servos;
+4. the collaborator (:mod:`sides.slave.collaborator`) pulls on the hands in the physics,
+   so the wrist sensors measure what the person does.
+
+At the link rate it publishes ``slave/out`` (both hand poses, the waist pose, the last
+master message applied), head-camera JPEGs at ``slave.cameras.rate_hz`` (rendered
+headless), telemetry (CoM, ZMP from the ankle sensors and its margin in the support
+polygon, task errors per level, ``fell``) and timing (``sot_solve_ms``, the slowest solve
+of the step). A fall (waist too low or tilted) is sticky: the servos hold, the report's
+``fell`` turns true and the run exits 1 (DESIGN.md §4).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless cameras; must precede MuJoCo's import
+
+import base64
+import io
+import time
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+
+from fmus.models.slave_admittance import SPEC as SLAVE_ADMITTANCE
+from fmus.models.slave_admittance import lambda_inputs
+from fmus.stepper import FmuStepper
+from sides.bus import keys
+from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
+from sides.master.operator import cap_norm
+from sides.master.poses import Pose as RigidPose
+from sides.master.poses import quat_multiply, so3_exp
+from sides.runtime import Inbound, Participant, SiteContext, Ticker
+from sides.slave.collaborator import Collaborator
+from sides.slave.config import CONFIG, SlaveSiteConfig
+from sides.slave.robot import (
+    HumanoidModel,
+    hand_wrench,
+    support_margin_m,
+    support_polygon,
+    zmp_from_ankle_sensors,
+)
+from sides.slave.sot import JointLimits, Stack, Task
+from sides.slave.tasks import (
+    ComFeature,
+    FeetFeature,
+    FrameFeature,
+    GripperFeature,
+    HeadOrientationFeature,
+    PostureFeature,
+    RobotState,
+)
+from sides.slave.tasks.frame import Pose as TaskPose
+
+NS_PER_S = 1_000_000_000
+HANDS = ("right", "left")
+AXES = ("x", "y", "z", "rx", "ry", "rz")
+HAND_SITES = {"right": "rhand", "left": "lhand"}
+FREE_DOFS = 6
+JPEG_QUALITY = 80
+#: The link key of what the robot sends (its rate: network.rates_hz or network.rate_hz).
+OUT_KEY = "slave/out"
+
+
+def _upper(m: np.ndarray) -> list[float]:
+    """The 21 upper-triangle entries of a symmetric 6×6, row-major (the FMU's Lambda_ij)."""
+    return [float(m[i, j]) for i in range(6) for j in range(i, 6)]
+
+
+class SlaveHrp2(Participant):
+    """The robot site: the humanoid in MuJoCo, the Stack of Tasks, the collaborator."""
+
+    role: ClassVar[str] = "slave"
+
+    def __init__(self, ctx: SiteContext, config: SlaveSiteConfig = CONFIG) -> None:
+        super().__init__(ctx)
+        self.config = config
+        self.robot = HumanoidModel()
+        self.model = self.robot.model
+        self.sim = self.robot.make_data()  # the physics
+        self.dt_s = float(self.model.opt.timestep)
+        self.dt_ns = round(self.dt_s * NS_PER_S)
+        self.ticker = Ticker(self.dt_ns)
+        self.control_every = round(config.control_period_s / self.dt_s)
+        self.control_dt_s = self.control_every * self.dt_s
+        self.state = RobotState(self.model, q=self.sim.qpos.copy())  # the controller's model
+        self.nv = self.model.nv
+        self._ticks = 0
+        self._build_stack()
+        sc = ctx.scenario.slave
+        b_trans, b_rot = sc.hand_admittance.damping_Ns_per_m, sc.hand_admittance.damping_Nms_per_rad
+        damping = {f"B_{a}": b_trans for a in ("x", "y", "z")}
+        damping |= {f"B_{a}": b_rot for a in ("rx", "ry", "rz")}
+        self.admittance = {
+            hand: FmuStepper(
+                SLAVE_ADMITTANCE,
+                step_s=self.control_dt_s,
+                parameters={"inertia_from_input": True, **damping},
+                name=f"hand_admittance_{hand}",
+            )
+            for hand in HANDS
+        }
+        self._lambda_names = [v.name for v in lambda_inputs()]
+        self.hand_start = {h: self._task_pose(h) for h in HANDS}
+        self.f_ref = {h: np.zeros(6) for h in HANDS}
+        self.saturated = dict.fromkeys(HANDS, 0)
+        self.last_master = (-1, -1)
+        self.collaborator = self._holding_person(config, sc.collaborator)
+        self.person_wrench = {h: np.zeros(6) for h in HANDS}
+        self.fell = False
+        self.zmp_margin_m = float("nan")
+        self.solve_ms: list[float] = []
+        self.errors: dict[str, float] = {}
+        self._renderer: Any = None
+        self._configure_rates()
+
+    # -- set-up ---------------------------------------------------------------------------------
+
+    def _configure_rates(self) -> None:
+        net = self.ctx.scenario.network
+        self.out_period_ns = round(NS_PER_S / net.rates_hz.get(OUT_KEY, net.rate_hz))
+        cams = self.ctx.scenario.slave.cameras
+        self.camera_period_ns = round(NS_PER_S / cams.rate_hz) if cams.rate_hz > 0 else 0
+
+    def _build_stack(self) -> None:
+        g, m, st = self.config.gains, self.model, self.state
+        self.feet = FeetFeature.holding(st)
+        self.com = ComFeature(m, self._com_now())
+        self.hands = {h: FrameFeature(m, HAND_SITES[h]) for h in HANDS}
+        for h in HANDS:
+            self.hands[h].set_target(self._site_pose(HAND_SITES[h]))
+        self.head = HeadOrientationFeature(m, self._site_pose("head").quat)
+        self.gripper = GripperFeature(m, 1.0)
+        self.posture = PostureFeature(m)
+        self.hand_tasks = {
+            h: Task(self.hands[h], gain_per_s=g.hands_per_s, name=f"hand_{h}") for h in HANDS
+        }
+        tasks = (
+            Task(self.feet, gain_per_s=g.feet_per_s, name="feet"),
+            Task(self.com, gain_per_s=g.com_per_s, name="com"),
+            self.hand_tasks["right"],
+            self.hand_tasks["left"],
+            Task(self.head, gain_per_s=g.head_per_s, name="head"),
+            Task(self.gripper, gain_per_s=g.gripper_per_s, name="gripper"),
+            Task(self.posture, gain_per_s=g.posture_per_s, name="posture"),
+        )
+        # One fixed structure, generated and compiled (or loaded from the cache) before the
+        # first step; without a compiler the stack falls back to CasADi's own evaluation.
+        self.stack = Stack(self.nv, weighted=True, limits=self._limits(), solver="generated")
+        for task in tasks:
+            self.stack.push(task)
+        self.stack.prepare()
+
+    def _limits(self) -> JointLimits:
+        q_min = np.full(self.nv, -np.inf)
+        q_max = np.full(self.nv, np.inf)
+        qd_max = np.full(self.nv, np.inf)
+        for limb in self.robot.limbs.values():
+            q_min[limb.dof_adr] = limb.q_lower
+            q_max[limb.dof_adr] = limb.q_upper
+            qd_max[limb.dof_adr] = self.config.joint_speed_limit_rad_s
+        return JointLimits(q_min, q_max, qd_max, self.config.control_period_s)
+
+    def _site_pose(self, name: str) -> TaskPose:
+        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, self.state.data.site_xmat[sid])
+        return TaskPose(self.state.data.site_xpos[sid].copy(), q)
+
+    def _task_pose(self, hand: str) -> TaskPose:
+        return self._site_pose(HAND_SITES[hand])
+
+    def _com_now(self) -> np.ndarray:
+        return self.state.data.subtree_com[self.robot.waist_body_id].copy()
+
+    # -- inputs from the link -------------------------------------------------------------------
+
+    def _receive(self, messages: Sequence[Any]) -> None:
+        cfg = self.config
+        for msg in messages:
+            if not isinstance(msg, MasterOut):
+                continue
+            for hand, arm in (("right", msg.right), ("left", msg.left)):
+                w = np.asarray(arm.wrench, dtype=float)
+                f = cap_norm(w[:3], cfg.max_reference_force_N)
+                tau = cap_norm(w[3:], cfg.max_reference_torque_Nm)
+                if not (np.allclose(f, w[:3]) and np.allclose(tau, w[3:])):
+                    self.saturated[hand] += 1
+                self.f_ref[hand] = np.concatenate([f, tau])
+            self.head.set_target(np.asarray(msg.head))
+            self.gripper.set_target(float(msg.right.gripper), float(msg.left.gripper))
+            self.last_master = (msg.seq, msg.t_ns)
+
+    # -- control --------------------------------------------------------------------------------
+
+    def _inertia(self) -> np.ndarray:
+        data = self.state.data
+        mujoco.mj_crb(self.model, data)
+        a = np.empty((self.nv, self.nv))
+        mujoco.mj_fullM(self.model, data, a)
+        return a
+
+    def _hand_inertia(self, hand: str, a_inv: np.ndarray) -> np.ndarray:
+        """Λ = (J A⁻¹ Jᵀ)⁻¹ of eq. (7), the hand's apparent inertia (6×6, world axes)."""
+        jacp, jacr = np.zeros((3, self.nv)), np.zeros((3, self.nv))
+        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, HAND_SITES[hand])
+        mujoco.mj_jacSite(self.model, self.state.data, jacp, jacr, sid)
+        j = np.vstack([jacp, jacr])
+        lam = np.linalg.inv(j @ a_inv @ j.T)
+        return (lam + lam.T) / 2.0
+
+    def _control(self) -> None:
+        self.state.update()
+        a = self._inertia()
+        a_inv = np.linalg.inv(a)
+        for hand in HANDS:
+            f_meas, tau_meas = hand_wrench(self.robot, self.sim, hand)  # type: ignore[arg-type]
+            lam = self._hand_inertia(hand, a_inv)
+            inputs = {f"f_meas_{ax}": v for ax, v in zip(AXES, [*f_meas, *tau_meas], strict=True)}
+            inputs |= {
+                f"f_ref_{ax}": float(v) for ax, v in zip(AXES, self.f_ref[hand], strict=True)
+            }
+            inputs |= dict(zip(self._lambda_names, _upper(lam), strict=True))
+            out = self.admittance[hand].step(inputs)
+            r = np.array([out[f"r_{ax}"] for ax in AXES])
+            rdot = np.array([out[f"rdot_{ax}"] for ax in AXES])
+            start = self.hand_start[hand]
+            target = TaskPose(start.position + r[:3], quat_multiply(so3_exp(r[3:]), start.quat))
+            self.hands[hand].set_target(target)
+            self.hand_tasks[hand].feedforward = rdot
+        began = time.perf_counter()
+        position = np.zeros(self.nv)
+        position[FREE_DOFS:] = self.state.q[FREE_DOFS + 1 :]
+        qdot = self.stack.solve(self.state, weight=a, position=position)
+        self.solve_ms.append((time.perf_counter() - began) * 1e3)
+        self.state.integrate(qdot, self.control_dt_s)
+        for limb in self.robot.limbs.values():
+            self.sim.ctrl[limb.actuator_ids] = self.state.q[limb.qpos_adr]
+        self._person()
+
+    def _holding_person(self, config: SlaveSiteConfig, scenario: Any) -> Collaborator:
+        """The collaborator, holding the robot's hands where they are at t = 0.
+
+        The person's body is where ``slave.collaborator.path`` puts it at t = 0; the hands
+        it wants are the robot's hands then, expressed in that body frame, so the grip
+        starts relaxed and moves with the body afterwards (the two worlds are aligned once,
+        at the start, as DESIGN.md §2 does between the sites).
+        """
+        probe = Collaborator(config.collaborator, scenario)
+        body = probe.step(0.0, 0.0, self._hand_states()).body
+        inv = body.inverse()
+        held = {h: inv.transform_point(self._hand_states()[h][0].position) for h in HANDS}
+        person = config.collaborator.model_copy(
+            update={
+                "robot_right_hand_m": tuple(float(v) for v in held["right"]),
+                "robot_left_hand_m": tuple(float(v) for v in held["left"]),
+            }
+        )
+        return Collaborator(person, scenario)
+
+    def _hand_states(self) -> dict[str, tuple[RigidPose, np.ndarray]]:
+        """The robot's hands (grasp poses and twists, world) as the person holds them."""
+        hands: dict[str, tuple[RigidPose, np.ndarray]] = {}
+        vel = np.zeros(6)
+        for hand in HANDS:
+            idx = self.robot.hands[hand]  # type: ignore[index]
+            q = np.empty(4)
+            mujoco.mju_mat2Quat(q, self.sim.site_xmat[idx.grasp_site_id])
+            mujoco.mj_objectVelocity(
+                self.model, self.sim, mujoco.mjtObj.mjOBJ_SITE, idx.grasp_site_id, vel, 0
+            )
+            pose = RigidPose(self.sim.site_xpos[idx.grasp_site_id].copy(), q)
+            hands[hand] = (pose, np.concatenate([vel[3:], vel[:3]]))
+        return hands
+
+    def _person(self) -> None:
+        """The collaborator's grip at the robot's hands, in the physics."""
+        hands = self._hand_states()
+        out = self.collaborator.step(self._ticks * self.dt_s, self.control_dt_s, hands)
+        for hand in HANDS:
+            idx = self.robot.hands[hand]  # type: ignore[index]
+            w = out.wrenches[hand]
+            lever = self.sim.site_xpos[idx.grasp_site_id] - self.sim.xipos[idx.body_id]
+            self.sim.xfrc_applied[idx.body_id, :3] = w[:3]
+            self.sim.xfrc_applied[idx.body_id, 3:] = w[3:] + np.cross(lever, w[:3])
+            self.person_wrench[hand] = np.asarray(w)
+
+    def _check_fall(self) -> None:
+        if self.fell:
+            return
+        waist = self.sim.site_xpos[self.robot.waist_site_id]
+        up = self.sim.site_xmat[self.robot.waist_site_id].reshape(3, 3)[:, 2]
+        tilt = float(np.arccos(np.clip(up[2], -1.0, 1.0)))
+        if waist[2] < self.config.fall_waist_height_m or tilt > self.config.fall_tilt_rad:
+            self.fell = True
+            self.ctx.log.error("the robot fell (waist at %.2f m, tilted %.2f rad)", waist[2], tilt)
+
+    # -- the participant ------------------------------------------------------------------------
+
+    def on_set(self, changes: dict[str, object]) -> None:
+        self.collaborator.configure(self.ctx.scenario.slave.collaborator)
+        self._configure_rates()
+
+    def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
+        self.solve_ms = []
+        for tick, arrived in self.ticker(t_ns, h_ns, inbox):
+            self._receive(arrived)
+            if self._ticks % self.control_every == 0 and not self.fell:
+                self._control()
+            mujoco.mj_step(self.model, self.sim)
+            self._ticks += 1
+            t_end = tick + self.dt_ns
+            if t_end // self.out_period_ns > tick // self.out_period_ns:
+                self._publish_out(t_end)
+            if (
+                self.camera_period_ns
+                and t_end // self.camera_period_ns > tick // self.camera_period_ns
+            ):
+                self._camera(t_end)
+        self._check_fall()
+        self._telemetry(t_ns + h_ns)
+        if self.solve_ms:
+            self.ctx.timing["sot_solve_ms"] = max(self.solve_ms)
+        for hand in HANDS:
+            self.ctx.timing[f"reference_saturated.{hand}"] = float(self.saturated[hand])
+
+    def _pose_msg(self, site_id: int) -> Pose:
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, self.sim.site_xmat[site_id])
+        q /= np.linalg.norm(q)
+        return Pose(
+            position=tuple(self.sim.site_xpos[site_id].tolist()), orientation=tuple(q.tolist())
+        )  # type: ignore[arg-type]
+
+    def _publish_out(self, t_ns: int) -> None:
+        hands = {h: self._pose_msg(self.robot.hands[h].grasp_site_id) for h in HANDS}  # type: ignore[index]
+        self.ctx.publish(
+            keys.SLAVE_OUT,
+            SlaveOut,
+            t_ns=t_ns,
+            right=hands["right"],
+            left=hands["left"],
+            body=self._pose_msg(self.robot.waist_site_id),
+            master_seq=self.last_master[0],
+            master_t_ns=self.last_master[1],
+        )
+
+    def _camera(self, t_ns: int) -> None:
+        cams = self.ctx.scenario.slave.cameras
+        if self._renderer is None:
+            try:
+                self._renderer = mujoco.Renderer(self.model, cams.height, cams.width)
+            except Exception as exc:  # noqa: BLE001 - no GL here: the cameras go off, said once
+                self.ctx.log.warning("head cameras off: no OpenGL for rendering (%s)", exc)
+                self.camera_period_ns = 0
+                return
+        from PIL import Image
+
+        for eye, cam in (("left", "cam_left"), ("right", "cam_right")):
+            self._renderer.update_scene(self.sim, camera=cam)
+            pixels = self._renderer.render()
+            buf = io.BytesIO()
+            Image.fromarray(pixels).save(buf, format="JPEG", quality=JPEG_QUALITY)
+            self.ctx.publish(
+                f"slave/camera/{eye}",
+                CameraFrame,
+                t_ns=t_ns,
+                side=eye,
+                width=cams.width,
+                height=cams.height,
+                data=base64.b64encode(buf.getvalue()).decode(),
+            )
+
+    def _telemetry(self, t_ns: int) -> None:
+        values: dict[str, float | list[float]] = {}
+        rh = self.sim.site_xpos[self.robot.hands["right"].grasp_site_id]  # type: ignore[index]
+        values["hand_right_position"] = rh.tolist()
+        waist = self.sim.site_xpos[self.robot.waist_site_id]
+        values["body_position"] = [float(waist[0]), float(waist[1]), 0.0]
+        values["com"] = self.sim.subtree_com[self.robot.waist_body_id].tolist()
+        zmp = np.asarray(zmp_from_ankle_sensors(self.robot, self.sim))
+        if np.all(np.isfinite(zmp)):
+            values["zmp"] = zmp.tolist()
+            polygon = support_polygon(self.robot, self.sim)
+            margin = support_margin_m(polygon, zmp) if len(polygon) >= 3 else float("nan")
+            if np.isfinite(margin):  # no support polygon (a foot lifted off): no margin
+                self.zmp_margin_m = margin
+                values["zmp_margin_m"] = float(margin)
+        values["fell"] = 1.0 if self.fell else 0.0
+        for task in self.stack.levels:
+            values[f"error_{task.name}"] = float(
+                np.linalg.norm(task.feature.compute_error(self.state))
+            )
+        for hand in HANDS:
+            values[f"person_force_{hand}"] = self.person_wrench[hand][:3].tolist()
+        self.ctx.telemetry(t_ns, values)
+
+    def safe_stop(self, reason: str) -> None:
+        """Hold the current posture (the servos keep their references)."""
+        self.ctx.log.warning("robot holding its posture: %s", reason)
+
+    def close(self) -> None:
+        for stepper in self.admittance.values():
+            stepper.close()
