@@ -395,3 +395,14 @@ def test_task_reference_velocity_and_joint_feature():
     jac_w, edot_w = weighted.weighted_rows(q)
     np.testing.assert_allclose(jac_w[0], 2.0 * jac[0])
     np.testing.assert_allclose(edot_w, [-1.6, -1.4])
+
+
+def test_patch_kernels_replaces_dense_product_only():
+    """The hand-written dense product replaces CasADi's; text without the helpers is kept."""
+    from sides.slave.sot.codegen import DENSE_KERNEL, DENSE_KERNEL_HEAD, patch_kernels
+
+    original = f"int a;\n{DENSE_KERNEL_HEAD}, casadi_int n) {{\n  z[0] = 1;\n}}\n\nint b;\n"
+    patched = patch_kernels(original)
+    assert DENSE_KERNEL in patched and "z[0] = 1;" not in patched
+    assert patched.startswith("int a;\n") and patched.endswith("\nint b;\n")
+    assert patch_kernels("int c;\n") == "int c;\n"
