@@ -57,3 +57,51 @@ def test_slave_out_carries_the_hands_and_the_waist() -> None:
     hand = site.sim.site_xpos[site.robot.hands["right"].grasp_site_id]
     assert right == pytest.approx(hand, abs=1e-9)
     assert outs[-1].body.position[2] == pytest.approx(0.648, abs=0.01)
+
+
+class PushedRobot(SlaveHrp2):
+    """The robot site with the collaborator replaced by a constant push on the right hand."""
+
+    push = np.zeros(3)
+
+    def _person(self) -> None:
+        idx = self.robot.hands["right"]
+        for hand in ("right", "left"):
+            self.sim.xfrc_applied[self.robot.hands[hand].body_id, :] = 0.0
+        lever = self.sim.site_xpos[idx.grasp_site_id] - self.sim.xipos[idx.body_id]
+        self.sim.xfrc_applied[idx.body_id, :3] = self.push
+        self.sim.xfrc_applied[idx.body_id, 3:] = np.cross(lever, self.push)
+
+
+def _steps(site: SlaveHrp2, first: int, count: int) -> None:
+    for k in range(first, first + count):
+        site.step(k * STEP_NS, STEP_NS, [])
+        site.ctx.outbox.take()
+
+
+def test_eq7_compliance_a_20_n_push_moves_the_hand_at_b_inverse_f() -> None:
+    """Eq. (4) with M = Λ (eq. 7): the steady hand velocity is B⁻¹f, the balance unchanged."""
+    site = PushedRobot(site_context("slave", _scenario()))
+    hand = site.robot.hands["right"].grasp_site_id
+    b = site.ctx.scenario.slave.hand_admittance.damping_Ns_per_m
+    _steps(site, 0, 25)
+    feet0 = [site.sim.site_xpos[site.robot.feet[f].sole_site_id].copy() for f in ("right", "left")]
+    com0 = site.sim.subtree_com[site.robot.waist_body_id].copy()
+    start = site.sim.site_xpos[hand].copy()
+    site.push = np.array([0.0, 0.0, 20.0])
+    _steps(site, 25, 25)  # the admittance settles within M/B
+    p0 = site.sim.site_xpos[hand].copy()
+    _steps(site, 50, 10)
+    p1 = site.sim.site_xpos[hand].copy()
+    velocity = (p1 - p0) / (10 * STEP_NS / NS_PER_S)
+    assert velocity[2] == pytest.approx(20.0 / b, rel=0.05)
+    assert p1[2] - start[2] >= 0.1  # over at least 0.1 m of travel
+    for f, before in zip(("right", "left"), feet0, strict=True):
+        assert np.linalg.norm(site.sim.site_xpos[site.robot.feet[f].sole_site_id] - before) < 1e-3
+    assert np.linalg.norm(site.sim.subtree_com[site.robot.waist_body_id] - com0) < 5e-3
+    site.push = np.zeros(3)
+    _steps(site, 60, 20)
+    q0 = site.sim.site_xpos[hand].copy()
+    _steps(site, 80, 10)
+    assert np.linalg.norm(site.sim.site_xpos[hand] - q0) < 0.005  # released: the hand stops
+    assert not site.fell

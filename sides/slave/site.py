@@ -128,6 +128,8 @@ class SlaveHrp2(Participant):
         self.solve_ms: list[float] = []
         self.errors: dict[str, float] = {}
         self._renderer: Any = None
+        self._ref_from: np.ndarray | None = None
+        self._ref_to: np.ndarray | None = None
         self._configure_rates()
 
     # -- set-up ---------------------------------------------------------------------------------
@@ -250,8 +252,17 @@ class SlaveHrp2(Participant):
         qdot = self.stack.solve(self.state, weight=a, position=position)
         self.solve_ms.append((time.perf_counter() - began) * 1e3)
         self.state.integrate(qdot, self.control_dt_s)
+        # The servos get the new references as a ramp over the control period (as a
+        # robot's servo layer interpolates): a 200 Hz staircase would shake the stiff
+        # servos, and the wrist sensors would measure the shaking.
+        self._ref_from = self.sim.ctrl[self.robot.actuator_ids].copy()
+        target = np.empty_like(self._ref_from)
+        start = 0
         for limb in self.robot.limbs.values():
-            self.sim.ctrl[limb.actuator_ids] = self.state.q[limb.qpos_adr]
+            n = len(limb.actuator_ids)
+            target[start : start + n] = self.state.q[limb.qpos_adr]
+            start += n
+        self._ref_to = target
         self._person()
 
     def _holding_person(self, config: SlaveSiteConfig, scenario: Any) -> Collaborator:
@@ -323,6 +334,11 @@ class SlaveHrp2(Participant):
             self._receive(arrived)
             if self._ticks % self.control_every == 0 and not self.fell:
                 self._control()
+            phase = (self._ticks % self.control_every + 1) / self.control_every
+            if self._ref_to is not None:
+                self.sim.ctrl[self.robot.actuator_ids] = self._ref_from + phase * (
+                    self._ref_to - self._ref_from
+                )
             mujoco.mj_step(self.model, self.sim)
             self._ticks += 1
             t_end = tick + self.dt_ns
