@@ -44,6 +44,12 @@ class SlaveSiteConfig(BaseModel):
     joint_speed_limit_rad_s: float = Field(
         3.0, gt=0, description="Speed limit of every actuated joint in the stack's clamp."
     )
+    waist_speed_limit_m_s: float = Field(
+        1.0, gt=0, description="Speed limit of the free-floating waist in the stack's clamp."
+    )
+    waist_rate_limit_rad_s: float = Field(
+        2.0, gt=0, description="Angular speed limit of the waist in the stack's clamp."
+    )
     fall_waist_height_m: float = Field(
         0.45, gt=0, description="The robot has fallen when its waist is lower than this."
     )

@@ -177,6 +177,10 @@ class SlaveHrp2(Participant):
             q_min[limb.dof_adr] = limb.q_lower
             q_max[limb.dof_adr] = limb.q_upper
             qd_max[limb.dof_adr] = self.config.joint_speed_limit_rad_s
+        # The free-floating waist: no position bound, but a speed no standing robot reaches
+        # (it keeps a near-singular step from throwing the controller's model away).
+        qd_max[:3] = self.config.waist_speed_limit_m_s
+        qd_max[3:FREE_DOFS] = self.config.waist_rate_limit_rad_s
         return JointLimits(q_min, q_max, qd_max, self.config.control_period_s)
 
     def _site_pose(self, name: str) -> TaskPose:
