@@ -105,3 +105,21 @@ def test_eq7_compliance_a_20_n_push_moves_the_hand_at_b_inverse_f() -> None:
     _steps(site, 80, 10)
     assert np.linalg.norm(site.sim.site_xpos[hand] - q0) < 0.005  # released: the hand stops
     assert not site.fell
+
+
+def test_master_references_reach_the_grippers_head_and_hands() -> None:
+    """A master/out message: grippers and head references taken, forces saturated and counted."""
+    from sides.bus.messages import ArmReference, MasterOut
+    from sides.runtime import Inbound
+
+    site = SlaveHrp2(site_context("slave", _scenario()))
+    big = ArmReference(wrench=(1e4, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=0.2)
+    calm = ArmReference(wrench=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=0.9)
+    msg = MasterOut(t_ns=0, seq=7, right=big, left=calm, head=(1.0, 0.0, 0.0, 0.0))
+    site.step(0, STEP_NS, [Inbound("master/out", 0, msg, msg.encode())])
+    assert site.gripper.aperture.tolist() == pytest.approx([0.2, 0.9])
+    assert np.linalg.norm(site.f_ref["right"][:3]) == pytest.approx(
+        site.config.max_reference_force_N
+    )
+    assert site.saturated["right"] == 1 and site.saturated["left"] == 0
+    assert site.last_master == (7, 0)

@@ -210,7 +210,7 @@ class SlaveHrp2(Participant):
                     self.saturated[hand] += 1
                 self.f_ref[hand] = np.concatenate([f, tau])
             self.head.set_target(np.asarray(msg.head))
-            self.gripper.set_target(float(msg.right.gripper), float(msg.left.gripper))
+            self.gripper.set_target([float(msg.right.gripper), float(msg.left.gripper)])
             self.last_master = (msg.seq, msg.t_ns)
 
     # -- control --------------------------------------------------------------------------------
