@@ -48,6 +48,9 @@ BODY = "body_position"
 #: the support polygon (m, negative outside).
 FELL = "fell"
 ZMP_MARGIN = "zmp_margin_m"
+#: The master's telemetry: the offset from the robot's world to the master's (DESIGN.md §2:
+#: computed once, when the first hand poses arrive); absent when the two worlds coincide.
+WORLD_OFFSET = "world_offset"
 #: Timing signals (wall clock, ``<site>/timing``) whose p99 the metrics report.
 SOT_SOLVE = "sot_solve_ms"
 PG_SOLVE = "pg_solve_ms"
@@ -146,11 +149,18 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
     metrics["sim_time_s"] = sim_s
     metrics["wall_time_s"] = wall_s
     metrics["realtime_factor"] = sim_s / wall_s if wall_s else None
+    offsets = data.telemetry.get("master", {}).get(WORLD_OFFSET, [])
+    offset = np.asarray(offsets[-1][1], dtype=float) if offsets else np.zeros(3)
+    robot_hand = {t: v + offset for t, v in _series(data, "slave", HAND_RIGHT).items()}
     metrics["ee_tracking_rms_m"] = _rms_at_same_time(
-        _series(data, "master", HAND_RIGHT), _series(data, "slave", HAND_RIGHT), slice(0, 3)
+        _series(data, "master", HAND_RIGHT), robot_hand, slice(0, 3)
     )
+    robot_body = {
+        t: np.concatenate([v[:2] + offset[:2], v[2:]])
+        for t, v in _series(data, "slave", BODY).items()
+    }
     metrics["body_deviation_rms_m"] = _rms_at_same_time(
-        _series(data, "master", BODY), _series(data, "slave", BODY), slice(0, 2)
+        _series(data, "master", BODY), robot_body, slice(0, 2)
     )
     fell = [v for _, v in data.telemetry.get("slave", {}).get(FELL, [])]
     metrics["fell"] = any(float(v) > 0 for v in fell) if fell else None
@@ -184,6 +194,8 @@ def plot_tracking(data: RunData, path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(8, 4))
     drawn = False
+    offsets = data.telemetry.get("master", {}).get(WORLD_OFFSET, [])
+    robot_dx = float(offsets[-1][1][0]) if offsets else 0.0  # the robot in the master's world
     for site, color, who in (("master", MASTER_COLOR, "operator"), ("slave", ROBOT_COLOR, "robot")):
         for name, style, what in ((HAND_RIGHT, "-", "right hand"), (BODY, "--", "body")):
             series = data.telemetry.get(site, {}).get(name, [])
@@ -191,6 +203,8 @@ def plot_tracking(data: RunData, path: Path) -> None:
                 continue
             t = np.array([s[0] for s in series], dtype=float) / NS_PER_S
             x = np.array([s[1][0] for s in series], dtype=float)
+            if site == "slave":
+                x = x + robot_dx
             ax.plot(t, x, style, color=color, label=f"{who} {what}")
             drawn = True
     ax.set_xlabel("time in s")

@@ -3,14 +3,18 @@ collaborator, balanced by the Stack of Tasks."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from orchestrator.scenario import Scenario
 from sides.slave.robot import foot_tilt_rad
 from sides.slave.site import SlaveHrp2
-from tests.conftest import site_context
+from tests.conftest import ROOT, site_context, telewalk
 
+BOTH_SITES = ROOT / "scenarios" / "examples" / "mhi-hrp2-standing.yaml"
 STEP_NS = 20_000_000
 NS_PER_S = 1_000_000_000
 #: The issue's balance bounds: ZMP at least 1 cm inside the support polygon, feet under 1°.
@@ -123,3 +127,17 @@ def test_master_references_reach_the_grippers_head_and_hands() -> None:
     )
     assert site.saturated["right"] == 1 and site.saturated["left"] == 0
     assert site.last_master == (7, 0)
+
+
+def test_both_sites_of_the_paper_run_together_over_the_link(tmp_path: Path) -> None:
+    """``mhi-hrp2-standing``: the operator leans 10 cm forward and back; the robot's hand
+    follows through the 280 ms link, the robot stays up."""
+    out = tmp_path / "run"
+    done = telewalk("run", str(BOTH_SITES), "--out", str(out), "--no-progress")
+    assert done.returncode == 0, done.stderr[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["fell"] is False
+    assert metrics["zmp_margin_min_m"] >= ZMP_MARGIN_MIN_M
+    assert 270.0 <= metrics["rtt_measured_ms"] <= 320.0
+    assert metrics["ee_tracking_rms_m"] < 0.05  # in the worlds aligned at the start
+    assert metrics["sot_solve_ms_p99"] > 0.0

@@ -346,6 +346,8 @@ class MasterMhi(Participant):
             values[f"q_{arm}"] = self.data.qpos[self.mhi.arms[arm].qpos_adr].tolist()
             values[f"remote_{arm}_position"] = self.t_s_world[arm].position.tolist()
         values["base_pose"] = self.data.qpos[self.mhi.base.qpos_adr].tolist()
+        if self._world_offset is not None:  # robot world → master world (DESIGN.md §2)
+            values["world_offset"] = self._world_offset.tolist()
         body = self._last_operator.body
         # The operator's body, under the name the report plots as the body (Fig. 6/7).
         values["body_position"] = [float(body.position[0]), float(body.position[1]), body.yaw_rad]
