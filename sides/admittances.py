@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from typing import Any
 
-TRANSLATIONS = ("x", "y", "z")
-ROTATIONS = ("rx", "ry", "rz")
+from fmus.models.axes import AXES, TRANSLATIONS
+
+ROTATIONS = AXES[len(TRANSLATIONS) :]
 
 
 def master_admittance_parameters(admittance: Any) -> dict[str, float]:

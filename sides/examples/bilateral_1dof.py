@@ -96,7 +96,12 @@ class MasterMass1Dof(Participant):
         self.v = 0.0  # handle velocity, m/s
         self.x_delta = 0.0  # admittance offset x_Δ of eq. (8), m
         self.v_delta = 0.0
-        self.admittance: FmuStepper | None = None
+        # eq. (8) runs in the FMU that `telewalk fmu export` writes
+        self.admittance = FmuStepper(
+            MASTER_ADMITTANCE,
+            step_s=CONFIG.dt_ns / NS_PER_S,
+            parameters=master_admittance_parameters(ctx.scenario.master.admittance),
+        )
         self.x_slave = 0.0  # last slave position received, x_S of eq. (9)
         self.f_h = 0.0  # the operator's force at the handle, N
         self.motor_on = True
@@ -107,18 +112,12 @@ class MasterMass1Dof(Participant):
         self.device = m.mass_1dof
         self.adm = m.admittance
         self.op = m.operator
-        parameters = master_admittance_parameters(self.adm)
-        if self.admittance is None:  # eq. (8) runs in the FMU that `telewalk fmu export` writes
-            self.admittance = FmuStepper(
-                MASTER_ADMITTANCE, step_s=CONFIG.dt_ns / NS_PER_S, parameters=parameters
-            )
-        else:
-            self.admittance.set_parameters(parameters)
         self.target = PathTarget(self.op.path)
         self.publish_period_ns = _period_ns(self.device.publish_hz)
 
     def on_set(self, changes: dict[str, object]) -> None:
         self._configure()
+        self.admittance.set_parameters(master_admittance_parameters(self.adm))
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         dt_ns = CONFIG.dt_ns
@@ -132,7 +131,6 @@ class MasterMass1Dof(Participant):
                 v_h - self.v
             )
             # eq. (8): the admittance offset, one exact zero-order-hold step of the FMU
-            assert self.admittance is not None
             out = self.admittance.step({"f_x": self.f_h})
             self.x_delta, self.v_delta = out["x_delta_x"], out["v_delta_x"]
             # eq. (9) without a base: x_d = x_Δ + x_S; the inner position loop tracks it
@@ -189,22 +187,22 @@ class SlaveMass1Dof(Participant):
         self.f_env = 0.0  # measured contact force, N
         self.last_master: tuple[int, int] = (-1, -1)
         self.holding = False
-        self.admittance: FmuStepper | None = None
         self._configure()
+        # eq. (4) runs in the FMU that `telewalk fmu export` writes
+        self.admittance = FmuStepper(
+            SLAVE_ADMITTANCE, step_s=CONFIG.dt_ns / NS_PER_S, parameters=self._parameters()
+        )
 
     def _configure(self) -> None:
         self.p = self.ctx.scenario.slave.mass_1dof
         self.publish_period_ns = _period_ns(self.p.publish_hz)
-        parameters = slave_admittance_parameters(self.p.mass_kg, self.p.damping_Ns_per_m)
-        if self.admittance is None:  # eq. (4) runs in the FMU that `telewalk fmu export` writes
-            self.admittance = FmuStepper(
-                SLAVE_ADMITTANCE, step_s=CONFIG.dt_ns / NS_PER_S, parameters=parameters
-            )
-        else:
-            self.admittance.set_parameters(parameters)
+
+    def _parameters(self) -> dict[str, float]:
+        return slave_admittance_parameters(self.p.mass_kg, self.p.damping_Ns_per_m)
 
     def on_set(self, changes: dict[str, object]) -> None:
         self._configure()
+        self.admittance.set_parameters(self._parameters())
 
     def environment_force(self, r: float, v: float) -> float:
         """Contact force on the device at position r (m) and velocity v (m/s), N."""
@@ -224,7 +222,6 @@ class SlaveMass1Dof(Participant):
             self.f_env = self.environment_force(self.r, self.v)
             if not self.holding:
                 # eq. (4): M r̈ + B ṙ = f, f = received (f_ref) + measured (f_meas) force
-                assert self.admittance is not None
                 out = self.admittance.step({"f_ref_x": self.f_master, "f_meas_x": self.f_env})
                 self.r, self.v = out["r_x"], out["rdot_x"]
             t_end = tick + dt_ns

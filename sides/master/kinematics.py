@@ -39,6 +39,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import minimize_scalar
 
+from sides.master.poses import quat_conjugate, quat_multiply, so3_log
+
 __all__ = [
     "ARMS",
     "BASE_JOINTS",
@@ -88,7 +90,6 @@ _STAGE: Final[int] = 2  # j3, vertical slide
 
 _SPATIAL_DIM: Final[int] = 3
 _TWIST_DIM: Final[int] = 6
-_EPS_NORM: Final[float] = 1e-12  # below this a rotation vector's angle counts as zero
 _RANK_TOL: Final[float] = 1e-9  # singular values below this span no task direction
 
 # r_opt search: a coarse grid over the reach brackets the maximum, then Brent's
@@ -398,39 +399,6 @@ def default_mhi() -> MhiModel:
 # Quaternions (w, x, y, z)
 
 
-def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Hamilton product a ⊗ b (rotate by b, then by a)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
-
-
-def _quat_conj(q: FloatArray) -> FloatArray:
-    """q⁻¹ of a unit quaternion: (w, −x, −y, −z)."""
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
-def _quat_log(q: FloatArray) -> FloatArray:
-    """The shortest rotation vector θ·n of a unit quaternion (θ ∈ [0, π]).
-
-    q = ±(cos θ/2, sin θ/2 · n); the sign is chosen so that w ≥ 0, then
-    θ = 2·atan2(|v|, w) and n = v/|v| for the vector part v.
-    """
-    q = q if q[0] >= 0.0 else -q
-    v = q[1:]
-    s = float(np.linalg.norm(v))
-    if s < _EPS_NORM:
-        return 2.0 * v  # first order: θ·n ≈ 2·v
-    return (2.0 * math.atan2(s, float(q[0])) / s) * v
-
-
 def orientation_error_rad(quat_target: npt.ArrayLike, quat: npt.ArrayLike) -> FloatArray:
     """The rotation vector e, in the world frame, that turns ``quat`` into ``quat_target``.
 
@@ -442,7 +410,7 @@ def orientation_error_rad(quat_target: npt.ArrayLike, quat: npt.ArrayLike) -> Fl
     qc = np.asarray(quat, dtype=float)
     qt = qt / np.linalg.norm(qt)
     qc = qc / np.linalg.norm(qc)
-    return _quat_log(_quat_mul(qt, _quat_conj(qc)))
+    return so3_log(quat_multiply(qt, quat_conjugate(qc)))
 
 
 # ---------------------------------------------------------------------------------------

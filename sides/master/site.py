@@ -127,6 +127,7 @@ class MasterMhi(Participant):
         self._last_place: np.ndarray | None = None
         self.q_desired = {arm: self.data.qpos[self.mhi.arms[arm].qpos_adr].copy() for arm in ARMS}
         self.frames_received = 0
+        self.frames_rejected = 0  # not decodable, or not the size they say
         self.hmd_view: dict[str, np.ndarray] = {}
         self.last_out: MasterOut | None = None
         self._out_seq = 0
@@ -206,11 +207,11 @@ class MasterMhi(Participant):
             view = np.asarray(image.convert("RGB"))
         except (ValueError, OSError) as exc:
             self.ctx.log.warning("camera frame %d (%s) not decoded: %s", frame.seq, frame.side, exc)
-            self._bad_frames = getattr(self, "_bad_frames", 0) + 1
+            self.frames_rejected += 1
             return
         if view.shape[:2] != (frame.height, frame.width):
             self.ctx.log.warning("camera frame %d has the wrong size %s", frame.seq, view.shape)
-            self._bad_frames = getattr(self, "_bad_frames", 0) + 1
+            self.frames_rejected += 1
             return
         self.hmd_view[frame.side] = view
         self.frames_received += 1
@@ -320,6 +321,7 @@ class MasterMhi(Participant):
             (time.perf_counter() - began) * 1e3 / (h_ns / self.dt_ns)
         )
         self.ctx.timing["frames_received"] = float(self.frames_received)
+        self.ctx.timing["frames_rejected"] = float(self.frames_rejected)
 
     def _publish_out(self, t_ns: int) -> None:
         op = self._last_operator

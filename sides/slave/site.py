@@ -38,6 +38,7 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
+from fmus.models.axes import AXES
 from fmus.models.slave_admittance import SPEC as SLAVE_ADMITTANCE
 from fmus.models.slave_admittance import lambda_inputs
 from fmus.stepper import FmuStepper
@@ -70,7 +71,6 @@ from sides.slave.tasks.frame import Pose as TaskPose
 
 NS_PER_S = 1_000_000_000
 HANDS = ("right", "left")
-AXES = ("x", "y", "z", "rx", "ry", "rz")
 HAND_SITES = {"right": "rhand", "left": "lhand"}
 FREE_DOFS = 6
 JPEG_QUALITY = 80
@@ -128,6 +128,7 @@ class SlaveHrp2(Participant):
         self.solve_ms: list[float] = []
         self.errors: dict[str, float] = {}
         self._renderer: Any = None
+        self._hand_jacobian = np.zeros((6, self.nv))  # reused every control cycle
         self._ref_from: np.ndarray | None = None
         self._ref_to: np.ndarray | None = None
         self._configure_rates()
@@ -184,7 +185,7 @@ class SlaveHrp2(Participant):
         return JointLimits(q_min, q_max, qd_max, self.config.control_period_s)
 
     def _site_pose(self, name: str) -> TaskPose:
-        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
+        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)  # set-up only
         q = np.empty(4)
         mujoco.mju_mat2Quat(q, self.state.data.site_xmat[sid])
         return TaskPose(self.state.data.site_xpos[sid].copy(), q)
@@ -224,10 +225,9 @@ class SlaveHrp2(Participant):
 
     def _hand_inertia(self, hand: str, a_inv: np.ndarray) -> np.ndarray:
         """Λ = (J A⁻¹ Jᵀ)⁻¹ of eq. (7), the hand's apparent inertia (6×6, world axes)."""
-        jacp, jacr = np.zeros((3, self.nv)), np.zeros((3, self.nv))
-        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, HAND_SITES[hand])
-        mujoco.mj_jacSite(self.model, self.state.data, jacp, jacr, sid)
-        j = np.vstack([jacp, jacr])
+        j = self._hand_jacobian
+        sid = self.robot.hands[hand].grasp_site_id  # type: ignore[index]
+        mujoco.mj_jacSite(self.model, self.state.data, j[:3], j[3:], sid)
         lam = np.linalg.inv(j @ a_inv @ j.T)
         return (lam + lam.T) / 2.0
 
