@@ -96,6 +96,36 @@ class StepCollector:
         out.sort(key=lambda r: (r[0], r[1].seq))
         return out
 
+    def take_available(self, k: int) -> list[Recorded]:
+        """What has arrived of step k, complete or not, in canonical order.
+
+        For a run that failed: the reports of step k that came and the messages they
+        count that arrived are taken (the missing ones are skipped, their sequence
+        numbers consumed), so that nothing received is left out of the recording.
+        """
+        dones = self._dones.pop(k, {})
+        self._taken = max(self._taken, k + 1)
+        out: list[Recorded] = []
+        for _, done, _ in dones.values():
+            assert isinstance(done, Done)
+            for suffix, n in done.counts.items():
+                first = self._consumed[suffix]
+                store = self._received[suffix]
+                out.extend(store.pop(s) for s in range(first, first + n) if s in store)
+                self._consumed[suffix] = first + n
+        out.extend(dones.values())
+        out.sort(key=lambda r: (r[0], r[1].seq))
+        return out
+
+    def take_leftovers(self) -> list[Recorded]:
+        """Every message still held (no report counted it, or its step never completed)."""
+        out = [r for store in self._received.values() for r in store.values()]
+        out += [r for dones in self._dones.values() for r in dones.values()]
+        self._received.clear()
+        self._dones.clear()
+        out.sort(key=lambda r: (r[0], r[1].seq))
+        return out
+
     def unaccounted(self) -> int:
         """Valid messages no done report counted (left over at the end of a run)."""
         return sum(len(store) for store in self._received.values())

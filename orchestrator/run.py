@@ -61,6 +61,9 @@ DRAIN_POLL_S = 0.001
 RECEIVE_QUEUE_CAPACITY = 1 << 16
 #: Poll period of the realtime loop (events fire and messages are recorded this often).
 REALTIME_POLL_S = 0.01
+#: After a failure, how long the recorder still waits for messages already on their way
+#: (a step's reports can arrive before the messages they count).
+SALVAGE_GRACE_S = 0.5
 DONE_PREFIX = "clock/done/"
 #: The sites whose step runs first, in parallel; the network's step follows theirs.
 SITES_BEFORE_NETWORK = ("master", "slave")
@@ -230,7 +233,7 @@ class Orchestrator:
                 outcome, failure = "failed", str(exc)
                 log.error("%s", exc)
                 self._finish("abort", failure)
-                self._record_complete_steps(upto=max(self._own, default=-1))
+                self._salvage()
             except Exception as exc:  # a bug must still stop the sites safely (logged in full)
                 outcome, failure = "failed", f"internal error: {exc!r}"
                 log.exception("the orchestrator failed")
@@ -482,6 +485,50 @@ class Orchestrator:
             k = self._recorded
             self._write_step(k, self._own.pop(k) + self.collector.take(k), self._step_wall_s.pop(k))
             self._recorded += 1
+
+    def _salvage(self) -> None:
+        """Record everything of a failed lockstep run: nothing received is lost.
+
+        Messages already on their way get ``SALVAGE_GRACE_S`` to arrive; then every
+        granted step is written, the incomplete ones with what did arrive (a warning
+        names them), and last whatever no step took.
+        """
+        if not self._own:
+            return
+        last = max(self._own)
+        deadline = time.monotonic() + SALVAGE_GRACE_S
+        while True:
+            self._take_queued_reports()
+            self._record_complete_steps(upto=last)
+            if self._recorded > last or time.monotonic() > deadline:
+                break
+            time.sleep(DRAIN_POLL_S)
+        assert self.recorder is not None
+        while self._recorded <= last:
+            k = self._recorded
+            log.warning(
+                "step %d is recorded incomplete (the run failed): %s",
+                k,
+                "; ".join(self.collector.missing(k)),
+            )
+            self.recorder.write_all(self._own.pop(k, []) + self.collector.take_available(k))
+            self._step_wall_s.pop(k, None)
+            self._recorded += 1
+        leftovers = self.collector.take_leftovers()
+        if leftovers:
+            log.warning("%d messages no step counted are recorded last", len(leftovers))
+            self.recorder.write_all(leftovers)
+
+    def _take_queued_reports(self) -> None:
+        """Accept the done reports waiting in the queue, without reacting to the failure again."""
+        while True:
+            try:
+                tag, key, payload = self.queue.get_nowait()
+            except queue.Empty:
+                return
+            suffix = self.space.suffix(key) if tag not in ("interrupt", "up", "down") else None
+            if suffix is not None:
+                self._accept(suffix, payload)
 
     def _grant(self, k: int, t: int, h: int) -> list[Recorded]:
         """Publish grant k with the events of step k; returns them for the recording."""

@@ -277,3 +277,48 @@ def test_unaccounted_counts_what_no_done_claimed() -> None:
     feed(c, extra)
     c.take(0)
     assert c.unaccounted() == len(extra)
+
+
+def test_take_available_takes_what_arrived_of_an_incomplete_step() -> None:
+    """A failed run: step 0 lacks one message and the network's report."""
+    c = StepCollector(SITES)
+    d0, dn0 = step_traffic(0, per_step=2)
+    lost = (keys.MASTER_OUT, 1)
+    arrived = [r for r in d0 if (r[0], r[1].seq) != lost]
+    feed(c, arrived + dn0[:2])
+    assert not c.complete(0)
+    taken = c.take_available(0)
+    network_counted = {keys.to_site("master"), keys.to_site("slave")}
+    expected = [r for r in arrived if r[0] not in network_counted] + dn0[:2]
+    assert sorted(_ids(taken)) == sorted(_ids(expected))
+    assert _ids(taken) == sorted(_ids(taken))
+    # the batches the missing network report would have counted are left over
+    leftovers = c.take_leftovers()
+    assert sorted(_ids(leftovers)) == sorted(_ids([r for r in arrived if r[0] in network_counted]))
+    assert c.unaccounted() == 0
+
+
+def test_a_failed_run_records_everything_that_arrived_exactly_once() -> None:
+    c = StepCollector(SITES)
+    everything: list[Recorded] = []
+    for k in range(4):
+        data, dones = step_traffic(k)
+        if k == 2:  # the network dies in step 2: its batches and report never come
+            data = [r for r in data if not r[0].startswith("net/")]
+            dones = dones[:2]
+        if k == 3:
+            data, dones = [r for r in data if r[0] == keys.MASTER_OUT], []
+        everything += data + dones
+    random.Random(7).shuffle(everything)
+    feed(c, everything)
+    recorded = [r for k in range(4) for r in c.take_available(k)] + c.take_leftovers()
+    assert sorted(_ids(recorded)) == sorted(_ids(everything))
+
+
+def test_take_leftovers_includes_reports_of_steps_never_taken() -> None:
+    c = StepCollector(SITES)
+    data, dones = step_traffic(3)
+    feed(c, data + dones[:1])
+    leftovers = c.take_leftovers()
+    assert sorted(_ids(leftovers)) == sorted(_ids(data + dones[:1]))
+    assert c.take_leftovers() == []
