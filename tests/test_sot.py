@@ -22,10 +22,12 @@ from sides.slave.sot import (
     StructureError,
     Task,
     TaskNotFoundError,
+    clamping_loop,
     load_solver,
     pinv,
     singular_value_gain,
     solve_hierarchy,
+    solve_hierarchy_clamped,
 )
 
 N = 36  # a humanoid: 6 free-flyer + 30 joints
@@ -66,20 +68,17 @@ def compiled():
     return {False: plain, True: weighted}
 
 
-def fill(solver, jacobians, edots, acts=None, weight=None, limits=None, position=None):
+def fill(solver, jacobians, edots, acts=None, weight=None, mask=None, target=None, scales=None):
     buf = solver.inputs
+    buf["scale"][:, 0] = 1.0 if scales is None else scales
     buf["jacobian"][:] = np.vstack(jacobians)
     buf["edot"][:, 0] = np.concatenate(edots)
     buf["activation"][:, 0] = 1.0 if acts is None else acts
     if "weight" in buf:
         buf["weight"][:] = np.eye(solver.structure.n_dof) if weight is None else weight
-    if "position" in buf:
-        lim = limits or JointLimits.unlimited(solver.structure.n_dof, 0.005)
-        buf["position"][:, 0] = 0.0 if position is None else position
-        buf["q_min"][:, 0] = lim.q_min
-        buf["q_max"][:, 0] = lim.q_max
-        buf["qdot_max"][:, 0] = lim.qdot_max
-        buf["clamp"][:, 0] = (lim.dt_s, lim.range_fraction)
+    if "clamp_mask" in buf:
+        buf["clamp_mask"][:, 0] = 0.0 if mask is None else mask
+        buf["clamp_qdot"][:, 0] = 0.0 if target is None else target
     return solver.evaluate().copy()
 
 
@@ -241,16 +240,50 @@ def test_generated_c_equals_numpy(compiled, weighted):
         np.testing.assert_allclose(got, expected, atol=1e-10, rtol=0)
 
 
-def test_generated_c_limits_equal_numpy(compiled):
+@pytest.mark.parametrize("weighted", [False, True])
+def test_generated_c_clamped_level_equals_numpy(compiled, weighted):
     rng = np.random.default_rng(21)
+    for trial in range(10):
+        jacs, edots = random_stack(rng, DIMS)
+        mask = (rng.uniform(size=N) < 0.2 * (trial % 4)).astype(float)
+        target = rng.normal(size=N)
+        w = random_weight(rng) if weighted else None
+        expected = solve_hierarchy_clamped(jacs, edots, mask, target, weight=w)
+        got = fill(compiled[weighted], jacs, edots, weight=w, mask=mask, target=target)
+        # up to 60 % of the dofs clamped leaves the lower levels rank-deficient, with singular
+        # values near σ_min, where eigh (numpy) and Cholesky + Horner (C) round differently
+        np.testing.assert_allclose(got, expected, atol=1e-9, rtol=1e-8)
+        clamped = mask > 0
+        np.testing.assert_allclose(got[clamped], target[clamped], atol=1e-10)
+
+
+def test_generated_c_limits_equal_numpy():
+    rng = np.random.default_rng(22)
     limits = JointLimits(-0.1 * np.ones(N), 0.1 * np.ones(N), 2.0 * np.ones(N), 0.005, 0.5)
+    solver = load_solver(SolverStructure(N, DIMS, weighted=True, limited=True))
     for _ in range(10):
         jacs, edots = random_stack(rng, DIMS)
         edots = [10 * e for e in edots]
-        pos = rng.uniform(-0.12, 0.12, N)
-        expected = solve_hierarchy(jacs, edots, limits=limits, position=pos)
-        got = fill(compiled[False], jacs, edots, limits=limits, position=pos)
-        np.testing.assert_allclose(got, expected, atol=1e-10, rtol=0)
+        w = random_weight(rng)
+        pos = rng.uniform(-0.1, 0.1, N)
+        expected = solve_hierarchy(jacs, edots, weight=w, limits=limits, position=pos)
+
+        def generated(mask, target, scales, jacs=jacs, edots=edots, w=w):
+            fill(solver, jacs, edots, weight=w, mask=mask, target=target, scales=scales)
+            return solver.columns.copy()
+
+        got = clamping_loop(generated, limits, pos, len(DIMS)).qdot
+        np.testing.assert_allclose(got, expected, atol=1e-9, rtol=0)
+        lo, hi = limits.velocity_bounds(pos)
+        assert np.all(got >= lo - 1e-12) and np.all(got <= hi + 1e-12)
+
+
+def test_outside_its_range_a_joint_moves_back():
+    limits = JointLimits(-0.1 * np.ones(4), 0.1 * np.ones(4), 2.0 * np.ones(4), 0.005, 0.5)
+    pos = np.array([-0.3, 0.3, 0.0, 0.05])
+    qdot = solve_hierarchy([np.eye(4)], [np.zeros(4)], limits=limits, position=pos)
+    assert qdot[0] > 0.0 and qdot[1] < 0.0  # toward the range
+    assert np.all(np.abs(qdot) <= 2.0 + 1e-12)  # within the speeds (scaled)
 
 
 def test_stack_generated_matches_numpy_and_never_compiles_unasked(compiled):
@@ -406,3 +439,100 @@ def test_patch_kernels_replaces_dense_product_only():
     assert DENSE_KERNEL in patched and "z[0] = 1;" not in patched
     assert patched.startswith("int a;\n") and patched.endswith("\nint b;\n")
     assert patch_kernels("int c;\n") == "int c;\n"
+
+
+@pytest.mark.parametrize("kind", ["numpy", "generated"])
+def test_clamped_joints_rank_above_every_task_and_leave_the_others_exact(kind, compiled):
+    """The limits are the top level: clamped dofs sit exactly at their bound, every task the
+    remaining dofs can do is still exact, in order, and only the last one degrades."""
+    del compiled
+    rng = np.random.default_rng(31)
+    dims = (12, 3, 6, 6, 3, 2, 30)
+    jacs, edots = random_stack(rng, dims)
+    q_max = np.full(N, np.inf)
+    q_max[20:26] = 0.0  # six joints at their upper limit: they may not move up
+    limits = JointLimits(-q_max - 1.0, q_max, np.full(N, 1e3), 0.005, 0.5)
+    stack = Stack(N, weighted=True, limits=limits, solver=kind)
+    for i, (jac, edot) in enumerate(zip(jacs, edots, strict=True)):
+        stack.push(Task(LinearFeature(jac, -edot), gain_per_s=1.0, name=f"t{i}"))
+    if kind == "generated":
+        stack.prepare()
+    w = random_weight(rng)
+    pos = np.zeros(N)
+    free = solve_hierarchy(jacs, edots, weight=w)  # without the limits
+    assert np.any(free[20:26] > 0.0)
+    qdot = stack.solve(None, weight=w, position=pos)
+    result = stack.last_clamp
+    assert result is not None and result.converged and result.clamped.any()
+    assert np.all(qdot[20:26] <= 1e-12)  # the bound holds
+    np.testing.assert_allclose(qdot[result.clamped], 0.0, atol=1e-10)
+    # every task, in order, that the dofs left free can still do is exact:
+    n_free = N - int(result.clamped.sum())
+    room = n_free
+    for jac, edot, m in zip(jacs, edots, dims, strict=True):
+        if m > room:
+            break
+        np.testing.assert_allclose(jac @ qdot, edot, atol=1e-8)
+        room -= m
+    assert n_free - room >= 12 + 3 + 6 + 6  # at least the four top levels were checked
+    assert (
+        np.linalg.norm(jacs[-1] @ qdot - edots[-1])
+        > np.linalg.norm(jacs[-1] @ free - edots[-1]) - 1e-9
+    )  # the posture pays
+
+
+@pytest.mark.parametrize("kind", ["numpy", "generated"])
+def test_speed_limits_scale_the_task_that_asks_too_much_and_no_higher_one(kind, compiled):
+    """A fast low task: its increment alone is scaled into the speeds (s < 1), the task above
+    keeps its full velocity exactly."""
+    del compiled
+    rng = np.random.default_rng(41)
+    dims = (12, 6, 3)
+    jacs, edots = random_stack(rng, dims)
+    edots[1] = 100.0 * edots[1]  # a hand asking far too much
+    limits = JointLimits.unlimited(N, 0.005)
+    limits = JointLimits(limits.q_min, limits.q_max, np.full(N, 3.0), 0.005)
+    stack = Stack(N, limits=limits, solver=kind)
+    for i, (jac, edot) in enumerate(zip(jacs, edots, strict=True)):
+        stack.push(Task(LinearFeature(jac, -edot), name=f"t{i}"))
+    if kind == "generated":
+        stack.prepare()
+    qdot = stack.solve(None, position=np.zeros(N))
+    result = stack.last_clamp
+    assert result is not None and not result.clamped.any()
+    scales = result.level_scales
+    assert scales[0] == 1.0 and 0.0 < scales[1] < 1.0
+    assert np.max(np.abs(qdot)) <= 3.0 + 1e-12
+    np.testing.assert_allclose(jacs[0] @ qdot, edots[0], atol=1e-9)  # the top task: exact
+    # the hand: its increment scaled, q̇_2 = q̇_1 + s Δ_2, so J_2 q̇ = (1 − s) J_2 q̇_1 + s ė*_2
+    top = solve_hierarchy(jacs[:1], edots[:1])
+    expected = (1.0 - scales[1]) * (jacs[1] @ top) + scales[1] * edots[1]
+    np.testing.assert_allclose(jacs[1] @ qdot, expected, atol=1e-8)
+
+
+@pytest.mark.parametrize("kind", ["numpy", "generated"])
+def test_a_task_with_its_own_rank_threshold_is_damped_near_its_singularity(kind):
+    """A level with a larger σ_min damps its near-singular direction (velocity bounded),
+    the level above with the default stays exact; C and numpy agree."""
+    rng = np.random.default_rng(51)
+    n = 12
+    top = rng.normal(size=(3, n))
+    hand = rng.normal(size=(3, n))
+    u, _, vt = np.linalg.svd(hand, full_matrices=False)
+    hand = u @ np.diag([1.0, 0.5, 1e-3]) @ vt  # nearly singular
+    edots = [rng.normal(size=3), np.ones(3)]
+    results = {}
+    for threshold in (None, 0.1):
+        stack = Stack(n, solver=kind)
+        stack.push(Task(LinearFeature(top, -edots[0]), name="top"))
+        stack.push(Task(LinearFeature(hand, -edots[1]), name="hand", rank_threshold=threshold))
+        if kind == "generated":
+            stack.prepare()
+        results[threshold] = stack.solve(None)
+        np.testing.assert_allclose(top @ results[threshold], edots[0], atol=1e-9)
+    assert np.linalg.norm(results[None]) > 100.0  # inverted exactly: 1/σ
+    assert np.linalg.norm(results[0.1]) < 50.0  # damped
+    expected = solve_hierarchy(
+        [top, hand], edots, options=[PinvOptions(), PinvOptions(rank_threshold=0.1)]
+    )
+    np.testing.assert_allclose(results[0.1], expected, atol=1e-9)

@@ -30,6 +30,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from orchestrator.scenario import Collaborator as ScenarioCollaborator
 from orchestrator.scenario import Gripper, Head
+from sides.bus.messages import IDENTITY, Quaternion
 from sides.master.operator import Arm, Operator, OperatorConfig, OperatorOutput
 from sides.master.poses import Pose
 
@@ -54,15 +55,27 @@ class CollaboratorConfig(BaseModel):
         (0.30, -0.20, 0.85),
         description="Where the person holds the robot's left hand, body frame, m.",
     )
+    robot_right_hand_quat: Quaternion = Field(
+        IDENTITY,
+        description="The orientation the person holds the robot's right hand in, "
+        "body frame (w, x, y, z).",
+    )
+    robot_left_hand_quat: Quaternion = Field(
+        IDENTITY, description="The orientation the person holds the robot's left hand in."
+    )
     max_force_N: float = Field(60.0, gt=0, description="Largest force one hand applies, N.")
     body_damping_Ns_per_m: float = Field(
         150.0, gt=0, description="Follower body damping B_body: v += f_felt / B_body, N·s/m."
     )
     rotational_stiffness_Nm_per_rad: float = Field(
-        0.0, ge=0, description="Rotational grip stiffness (0: the person holds, not twists)."
+        5.0,
+        ge=0,
+        description="Twist stiffness of the person's grip and wrist, N·m/rad (an estimate: "
+        "half the operator's, a loose grip; it keeps the hands' orientations, which the "
+        "robot's pure-damper admittance (eq. 4) would let drift under any torque).",
     )
     rotational_damping_Nms_per_rad: float = Field(
-        0.0, ge=0, description="Rotational grip damping, N·m·s/rad."
+        0.3, ge=0, description="Rotational grip damping, N·m·s/rad."
     )
 
     def as_person(self) -> OperatorConfig:
@@ -70,6 +83,8 @@ class CollaboratorConfig(BaseModel):
         return OperatorConfig(
             right_hand_offset_m=self.robot_right_hand_m,
             left_hand_offset_m=self.robot_left_hand_m,
+            right_hand_quat_in_body=self.robot_right_hand_quat,
+            left_hand_quat_in_body=self.robot_left_hand_quat,
             max_force_N=self.max_force_N,
             body_damping_Ns_per_m=self.body_damping_Ns_per_m,
             rotational_stiffness_Nm_per_rad=self.rotational_stiffness_Nm_per_rad,

@@ -11,6 +11,18 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.slave.collaborator import CollaboratorConfig
+from sides.slave.walking.stabilizer import StabilizerConfig
+
+STABILIZER_WRENCH_FILTER_S = 2.0
+"""The stabilizer's feed-forward filter T, s. The cart-table from the CoM to the ZMP,
+p = c − c̈/ω², has a zero at s = +ω (ω = √(g/z_c) = 3.5 rad/s): no causal compensation of the
+hand forces can lower the ZMP's excursion near and above ω without raising it elsewhere
+(Bode's sensitivity integral), and measured, a compensation fast enough to act at 0.5 Hz
+(T = 0.6 s, k = 0.5/s) took the ZMP margin of a ±30 N, 0.5 Hz push-pull from 3.4 cm (no
+stabilizer) to 0.5 cm. With T = 2 s and k = 0.1/s it acts on what a person holds for seconds
+(4.0 cm on the same push-pull, 2.0 cm at 1 Hz where the uncompensated robot had 0.1 cm)."""
+STABILIZER_ZMP_GAIN_PER_S = 0.1
+"""The stabilizer's ZMP integral gain k, 1/s (see :data:`STABILIZER_WRENCH_FILTER_S`)."""
 
 
 class TaskGains(BaseModel):
@@ -20,6 +32,11 @@ class TaskGains(BaseModel):
 
     feet_per_s: float = Field(100.0, gt=0, description="Both feet (12 rows).")
     com_per_s: float = Field(20.0, gt=0, description="Centre of mass (3 rows).")
+    waist_per_s: float = Field(
+        20.0,
+        gt=0,
+        description="Waist and chest orientations (3 rows each): upright, the walking yaw.",
+    )
     hands_per_s: float = Field(40.0, gt=0, description="Each hand toward its admittance pose.")
     head_per_s: float = Field(10.0, gt=0, description="Head orientation (3 rows).")
     gripper_per_s: float = Field(10.0, gt=0, description="Gripper apertures (2 rows).")
@@ -44,6 +61,13 @@ class SlaveSiteConfig(BaseModel):
     joint_speed_limit_rad_s: float = Field(
         3.0, gt=0, description="Speed limit of every actuated joint in the stack's clamp."
     )
+    limit_damper_rate_per_s: float = Field(
+        10.0,
+        gt=0,
+        description="Velocity dampers of the joint limits: q̇ ≤ rate · (q_max − q), 1/s (a "
+        "joint brakes into its limit with this time constant's inverse; 100/s stopped the "
+        "chest within 10 ms and kicked the ZMP out of the feet).",
+    )
     waist_speed_limit_m_s: float = Field(
         1.0, gt=0, description="Speed limit of the free-floating waist in the stack's clamp."
     )
@@ -55,6 +79,33 @@ class SlaveSiteConfig(BaseModel):
     )
     fall_tilt_rad: float = Field(
         0.6, gt=0, description="…or when its waist is tilted more than this from upright."
+    )
+    hand_damping: float = Field(
+        0.02,
+        gt=0,
+        description="λ of the hands' damped least-squares inverse (W = A weighted units; "
+        "sides.slave.sot.pinv): a person can pull a hand to the arm's singularity, where the "
+        "exact inverse's velocity grows like 1/σ; 0.7 % off at the hands' smallest σ (0.24).",
+    )
+    low_task_damping: float = Field(
+        0.05,
+        gt=0,
+        description="λ of the head, gripper and posture tasks' damped inverse: what the "
+        "tasks above leave them can be nearly singular (the head with its pitch at a limit).",
+    )
+    hand_max_position_error_m: float = Field(
+        0.02, gt=0, description="Anti-windup: how far the hand reference may run ahead, m."
+    )
+    hand_max_rotation_error_rad: float = Field(
+        0.1, gt=0, description="Anti-windup: how far the hand orientation may run ahead, rad."
+    )
+    stabilizer: StabilizerConfig = Field(
+        default_factory=lambda: StabilizerConfig(
+            wrench_filter_time_s=STABILIZER_WRENCH_FILTER_S,
+            zmp_integral_gain_per_s=STABILIZER_ZMP_GAIN_PER_S,
+        ),
+        description="The balance stabilizer on the CoM reference (sides.slave.walking), slow "
+        "on purpose: see STABILIZER_WRENCH_FILTER_S.",
     )
     collaborator: CollaboratorConfig = Field(default_factory=CollaboratorConfig)
 

@@ -46,10 +46,10 @@ from sides.bus import keys
 from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
 from sides.master.operator import cap_norm
 from sides.master.poses import Pose as RigidPose
-from sides.master.poses import quat_multiply, so3_exp
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
+from sides.slave.hand_reference import HandReference
 from sides.slave.robot import (
     HumanoidModel,
     hand_wrench,
@@ -59,6 +59,7 @@ from sides.slave.robot import (
 )
 from sides.slave.sot import JointLimits, Stack, Task
 from sides.slave.tasks import (
+    BODY_JOINTS,
     ComFeature,
     FeetFeature,
     FrameFeature,
@@ -68,6 +69,7 @@ from sides.slave.tasks import (
     RobotState,
 )
 from sides.slave.tasks.frame import Pose as TaskPose
+from sides.slave.walking import BalanceStabilizer, HandWrench
 
 NS_PER_S = 1_000_000_000
 HANDS = ("right", "left")
@@ -117,7 +119,25 @@ class SlaveHrp2(Participant):
             for hand in HANDS
         }
         self._lambda_names = [v.name for v in lambda_inputs()]
-        self.hand_start = {h: self._task_pose(h) for h in HANDS}
+        self.hand_reference = {
+            h: HandReference(
+                self._task_pose(h),
+                config.hand_max_position_error_m,
+                config.hand_max_rotation_error_rad,
+            )
+            for h in HANDS
+        }
+        self.stabilizer = BalanceStabilizer(
+            float(self.model.body_subtreemass[self.robot.waist_body_id]),
+            float(self.com.target[2]),
+            self.control_dt_s,
+            config.stabilizer,
+            gravity_m_s2=float(-self.model.opt.gravity[2]),
+        )
+        self.com_start = self.com.target.copy()
+        soles = [self._site_pose(s).position for s in ("rsole", "lsole")]
+        self.zmp_ref = (soles[0][:2] + soles[1][:2]) / 2.0  # the feet's centre
+        self.hand_wrenches: list[HandWrench] = []
         self.f_ref = {h: np.zeros(6) for h in HANDS}
         self.saturated = dict.fromkeys(HANDS, 0)
         self.last_master = (-1, -1)
@@ -126,6 +146,9 @@ class SlaveHrp2(Participant):
         self.fell = False
         self.zmp_margin_m = float("nan")
         self.solve_ms: list[float] = []
+        self.joints_at_limit = 0  # the joints the last solve held at a bound
+        self.limit_solves = 0  # the most solves of a clamping loop in this step
+        self.limit_loop_unconverged = 0  # clamping loops that ran out of solves (a count)
         self.errors: dict[str, float] = {}
         self._renderer: Any = None
         self._hand_jacobian = np.zeros((6, self.nv))  # reused every control cycle
@@ -149,19 +172,31 @@ class SlaveHrp2(Participant):
         for h in HANDS:
             self.hands[h].set_target(self._site_pose(HAND_SITES[h]))
         self.head = HeadOrientationFeature(m, self._site_pose("head").quat)
+        self.waist = HeadOrientationFeature(m, self._site_pose("waist").quat, site="waist")
+        self.chest = HeadOrientationFeature(m, self._site_pose("chest").quat, site="chest")
         self.gripper = GripperFeature(m, 1.0)
-        self.posture = PostureFeature(m)
+        self.posture = PostureFeature(m, joints=BODY_JOINTS)  # the gripper task has the grippers
         self.hand_tasks = {
-            h: Task(self.hands[h], gain_per_s=g.hands_per_s, name=f"hand_{h}") for h in HANDS
+            h: Task(
+                self.hands[h],
+                gain_per_s=g.hands_per_s,
+                name=f"hand_{h}",
+                damping=self.config.hand_damping,
+            )
+            for h in HANDS
         }
+        self.com_task = Task(self.com, gain_per_s=g.com_per_s, name="com")
+        low = self.config.low_task_damping
         tasks = (
             Task(self.feet, gain_per_s=g.feet_per_s, name="feet"),
-            Task(self.com, gain_per_s=g.com_per_s, name="com"),
+            self.com_task,
+            Task(self.waist, gain_per_s=g.waist_per_s, name="waist"),
+            Task(self.chest, gain_per_s=g.waist_per_s, name="chest"),
             self.hand_tasks["right"],
             self.hand_tasks["left"],
-            Task(self.head, gain_per_s=g.head_per_s, name="head"),
-            Task(self.gripper, gain_per_s=g.gripper_per_s, name="gripper"),
-            Task(self.posture, gain_per_s=g.posture_per_s, name="posture"),
+            Task(self.head, gain_per_s=g.head_per_s, name="head", damping=low),
+            Task(self.gripper, gain_per_s=g.gripper_per_s, name="gripper", damping=low),
+            Task(self.posture, gain_per_s=g.posture_per_s, name="posture", damping=low),
         )
         # One fixed structure, generated and compiled (or loaded from the cache) before the
         # first step; without a compiler the stack falls back to CasADi's own evaluation.
@@ -182,7 +217,8 @@ class SlaveHrp2(Participant):
         # (it keeps a near-singular step from throwing the controller's model away).
         qd_max[:3] = self.config.waist_speed_limit_m_s
         qd_max[3:FREE_DOFS] = self.config.waist_rate_limit_rad_s
-        return JointLimits(q_min, q_max, qd_max, self.config.control_period_s)
+        dt = self.config.control_period_s
+        return JointLimits(q_min, q_max, qd_max, dt, self.config.limit_damper_rate_per_s * dt)
 
     def _site_pose(self, name: str) -> TaskPose:
         sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)  # set-up only
@@ -235,8 +271,11 @@ class SlaveHrp2(Participant):
         self.state.update()
         a = self._inertia()
         a_inv = np.linalg.inv(a)
+        self.hand_wrenches = []
         for hand in HANDS:
             f_meas, tau_meas = hand_wrench(self.robot, self.sim, hand)  # type: ignore[arg-type]
+            grasp = self.sim.site_xpos[self.robot.hands[hand].grasp_site_id]  # type: ignore[index]
+            self.hand_wrenches.append(HandWrench(grasp.copy(), f_meas, tau_meas))
             lam = self._hand_inertia(hand, a_inv)
             inputs = {f"f_meas_{ax}": v for ax, v in zip(AXES, [*f_meas, *tau_meas], strict=True)}
             inputs |= {
@@ -246,15 +285,23 @@ class SlaveHrp2(Participant):
             out = self.admittance[hand].step(inputs)
             r = np.array([out[f"r_{ax}"] for ax in AXES])
             rdot = np.array([out[f"rdot_{ax}"] for ax in AXES])
-            start = self.hand_start[hand]
-            target = TaskPose(start.position + r[:3], quat_multiply(so3_exp(r[3:]), start.quat))
+            target, feedforward, _ = self.hand_reference[hand].target(
+                r, rdot, self._controller_hand_pose(hand)
+            )
             self.hands[hand].set_target(target)
-            self.hand_tasks[hand].feedforward = rdot
+            self.hand_tasks[hand].feedforward = feedforward
+        self._stabilize()
         began = time.perf_counter()
         position = np.zeros(self.nv)
         position[FREE_DOFS:] = self.state.q[FREE_DOFS + 1 :]
         qdot = self.stack.solve(self.state, weight=a, position=position)
         self.solve_ms.append((time.perf_counter() - began) * 1e3)
+        clamp = self.stack.last_clamp
+        if clamp is not None:
+            self.joints_at_limit = int(clamp.clamped.sum())
+            self.limit_solves = max(self.limit_solves, clamp.solves)
+            if not clamp.converged:
+                self.limit_loop_unconverged += 1
         self.state.integrate(qdot, self.control_dt_s)
         # The servos get the new references as a ramp over the control period (as a
         # robot's servo layer interpolates): a 200 Hz staircase would shake the stiff
@@ -269,22 +316,40 @@ class SlaveHrp2(Participant):
         self._ref_to = target
         self._person()
 
+    def _controller_hand_pose(self, hand: str) -> TaskPose:
+        """The hand's grasp pose in the controller's model (where the hand task has it)."""
+        sid = self.robot.hands[hand].grasp_site_id  # type: ignore[index]
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, self.state.data.site_xmat[sid])
+        return TaskPose(self.state.data.site_xpos[sid].copy(), q)
+
+    def _stabilize(self) -> None:
+        """The CoM reference: the standing CoM plus the stabilizer's offset (x, y), with the
+        offset's rate as feed-forward (:mod:`sides.slave.walking.stabilizer`)."""
+        zmp = np.asarray(zmp_from_ankle_sensors(self.robot, self.sim))
+        offset, rate = self.stabilizer.update(self.zmp_ref, zmp, self.hand_wrenches)
+        target = self.com_start.copy()
+        target[:2] += offset
+        self.com.set_target(target)
+        self.com_task.feedforward = np.array([rate[0], rate[1], 0.0])
+
     def _holding_person(self, config: SlaveSiteConfig, scenario: Any) -> Collaborator:
         """The collaborator, holding the robot's hands where they are at t = 0.
 
-        The person's body is where ``slave.collaborator.path`` puts it at t = 0; the hands
-        it wants are the robot's hands then, expressed in that body frame, so the grip
-        starts relaxed and moves with the body afterwards (the two worlds are aligned once,
-        at the start, as DESIGN.md §2 does between the sites).
+        The person's body is where ``slave.collaborator.path`` puts it at t = 0; the hand
+        poses it wants are the robot's hands then (position and orientation), expressed in
+        that body frame, so the grip starts relaxed and moves with the body afterwards (the
+        two worlds are aligned once, at the start, as DESIGN.md §2 does between the sites).
         """
         probe = Collaborator(config.collaborator, scenario)
         body = probe.step(0.0, 0.0, self._hand_states()).body
         inv = body.inverse()
-        held = {h: inv.transform_point(self._hand_states()[h][0].position) for h in HANDS}
+        held = {h: inv @ pose for h, (pose, _) in self._hand_states().items()}
         person = config.collaborator.model_copy(
             update={
-                "robot_right_hand_m": tuple(float(v) for v in held["right"]),
-                "robot_left_hand_m": tuple(float(v) for v in held["left"]),
+                f"robot_{h}_hand_{part}": tuple(float(v) for v in value)
+                for h in HANDS
+                for part, value in (("m", held[h].position), ("quat", held[h].quat))
             }
         )
         return Collaborator(person, scenario)
@@ -334,6 +399,7 @@ class SlaveHrp2(Participant):
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         self.solve_ms = []
+        self.limit_solves = 0
         for tick, arrived in self.ticker(t_ns, h_ns, inbox):
             self._receive(arrived)
             if self._ticks % self.control_every == 0 and not self.fell:
@@ -357,6 +423,7 @@ class SlaveHrp2(Participant):
         self._telemetry(t_ns + h_ns)
         if self.solve_ms:
             self.ctx.timing["sot_solve_ms"] = max(self.solve_ms)
+            self.ctx.timing["sot_solves"] = float(self.limit_solves)
         for hand in HANDS:
             self.ctx.timing[f"reference_saturated.{hand}"] = float(self.saturated[hand])
 
@@ -423,6 +490,8 @@ class SlaveHrp2(Participant):
                 self.zmp_margin_m = margin
                 values["zmp_margin_m"] = float(margin)
         values["fell"] = 1.0 if self.fell else 0.0
+        values["joints_at_limit"] = float(self.joints_at_limit)
+        values["limit_loop_unconverged"] = float(self.limit_loop_unconverged)
         for task in self.stack.levels:
             values[f"error_{task.name}"] = float(
                 np.linalg.norm(task.feature.compute_error(self.state))

@@ -235,6 +235,7 @@
           <joint name="CHEST_JOINT1" class="chest" axis="0 1 0" range="-0.087266 1.047198"/>  <!-- chest pitch -->
           <inertial pos="-0.035 0 0.125" mass="16.2" diaginertia="0.2943 0.216 0.2338"/>
           <geom class="limb" type="box" pos="-0.02 0 0.13" size="0.11 0.17 0.14"/>
+          <site name="chest" pos="0 0 0.13" size="0.012"/>
           <body name="HEAD_LINK0" pos="-0.007 0 0.2973">
             <joint name="HEAD_JOINT0" class="head" axis="0 0 1" range="-0.785398 0.785398"/>  <!-- head yaw -->
             <inertial pos="0 0 0.02" mass="0.4" diaginertia="0.00024 0.00024 0.00024"/>

@@ -4,7 +4,8 @@
 - :mod:`.task`: :class:`Task`, ė* = ė_ff − λ e, row weights, activation;
 - :mod:`.stack`: :class:`Stack`, push / pop / up / down / remove and ``solve`` (eq. (3));
 - :mod:`.pinv`: the weighted (eq. (5)), rank-thresholded pseudo-inverse;
-- :mod:`.limits`: :class:`JointLimits`, the velocity-damper clamp;
+- :mod:`.limits`: :class:`JointLimits` (velocity dampers) and the clamping loop that keeps
+  them as the top-priority level;
 - :mod:`.reference`: the pure-numpy solver; :mod:`.codegen`: the CasADi-generated one;
 - :mod:`.exceptions`.
 """
@@ -26,14 +27,19 @@ from sides.slave.sot.exceptions import (
     TaskNotFoundError,
 )
 from sides.slave.sot.feature import Feature, JointFeature, LinearFeature
-from sides.slave.sot.limits import JointLimits
+from sides.slave.sot.limits import ClampResult, JointLimits, clamping_loop
 from sides.slave.sot.pinv import PinvOptions, gram_filter, pinv, singular_value_gain
-from sides.slave.sot.reference import solve_hierarchy
+from sides.slave.sot.reference import (
+    solve_hierarchy,
+    solve_hierarchy_clamped,
+    solve_hierarchy_limited,
+)
 from sides.slave.sot.stack import Stack
 from sides.slave.sot.task import Task
 
 __all__ = [
     "CasadiSolver",
+    "ClampResult",
     "CompiledSolver",
     "DimensionError",
     "DuplicateTaskError",
@@ -50,10 +56,13 @@ __all__ = [
     "Task",
     "TaskNotFoundError",
     "build_function",
+    "clamping_loop",
     "gram_filter",
     "load_solver",
     "pinv",
     "precompile",
     "singular_value_gain",
     "solve_hierarchy",
+    "solve_hierarchy_clamped",
+    "solve_hierarchy_limited",
 ]

@@ -1,14 +1,16 @@
 """The whole hierarchy (eq. (3), (5)) as one CasADi Function, generated to C and compiled.
 
 For a fixed structure (n, the levels' dimensions m_1..m_L, weighted or not, limited or not),
-:func:`build_function` returns ``tw_sot(jacobian, edot, activation[, weight][, position,
-q_min, q_max, qdot_max, clamp]) -> (qdot)`` with
+:func:`build_function` returns ``tw_sot(jacobian, edot, activation[, weight][, clamp_mask,
+clamp_qdot]) -> (qdot)`` with
 
 - ``jacobian`` (M, n), M = Σ m_i: the J_i stacked, highest priority first (column-major);
-- ``edot`` (M,): the ė*_i stacked; ``activation`` (L,): the a_i;
+- ``edot`` (M,): the ė*_i stacked; ``activation`` (L,): the a_i; ``scale`` (L,): the s_i of
+  the speed limits (:mod:`.limits`), which scale a level's increment but not its projector;
 - ``weight`` (n, n): W of eq. (5), symmetric positive definite (the robot passes A);
-- ``position``, ``q_min``, ``q_max``, ``qdot_max`` (n,) and ``clamp`` = (Δt [s], κ): the joint
-  limits of :mod:`.limits`;
+- ``clamp_mask`` (n,) of 0/1 and ``clamp_qdot`` (n,): the degrees of freedom the joint limits
+  fix, and their velocities, an exact level above every task (:mod:`.limits`; the clamping
+  loop that chooses them runs in Python around the call);
 - ``qdot`` (n,).
 
 The law is that of :mod:`.reference`, computed another way. With W = L Lᵀ (Cholesky) and
@@ -17,10 +19,22 @@ eq. (5)), where every projector is symmetric: with J'_i = J_i T, P'_0 = I, u_0 =
 
     J̃_i = J'_i P'_{i−1},  G_i = J̃_i J̃_iᵀ,  R_i = (G_i + μ²I)⁻¹,
     g_i = R_i(I + μ²R_i(I + …)) (k factors),  F_i = g_i G_i g_i = f(G_i)
-    u_i = u_{i−1} + a_i J̃_iᵀ F_i (ė*_i − J'_i u_{i−1}),  P'_i = P'_{i−1} − a_i J̃_iᵀ (F_i J̃_i)
+    u_i = u_{i−1} + s_i a_i J̃_iᵀ F_i (ė*_i − J'_i u_{i−1}),  P'_i = P'_{i−1} − a_i J̃_iᵀ (F_i J̃_i)
 
 and q̇ = T u_L (f and μ as in :mod:`.pinv`); the last level needs no projector and applies F
-to the residual only. The dense products are MX matrix products (compact C with loops, fast to
+to the residual only.
+
+The clamped level (the joint limits, :mod:`.limits`) is solved by elimination, not by one more
+projector: with C the clamped degrees of freedom at velocities v_C and F the free ones, the
+least W-norm q̇ with q̇_C = v_C is q̇_0 = (−W_FF⁻¹ W_FC v_C, v_C), and every task below then
+moves only F with the metric W_FF (the W-orthogonal complement of the clamped rows; the
+projection form of :mod:`.reference` gives the same q̇, the tests check it). In fixed
+dimensions, with D_C = diag(mask) and D_F = I − D_C: the tasks see J' = J D_F (the clamped
+columns zeroed), ė' = ė − J q̇_0 and W' = D_F W D_F + D_C (positive definite, block-diagonal:
+W_FF and the identity), and q̇ = q̇_0 + T' u_L. It costs products of O(M n + n²), and a second
+Cholesky factor of W' (n³/3) only in the weighted case.
+
+The dense products are MX matrix products (compact C with loops, fast to
 compile); the factorizations (Cholesky of W and its triangular inverse, (G + μ²I)⁻¹ per level)
 are small SX functions, inlined as straight-line C. A fully symbolic SX graph of the robot's
 stack has 8·10⁵ instructions (30 MB of C, minutes of gcc): measured, and not used.
@@ -60,6 +74,11 @@ LOG = logging.getLogger(__name__)
 
 FUNCTION_NAME: str = "tw_sot"
 """Name of the generated C function (and prefix of its helpers)."""
+
+OUTPUTS: tuple[str, str] = ("qdot", "qdot_levels")
+"""The generated function's outputs: q̇ (n,) and its parts [q̇_0, Δ_1, …, Δ_L] (n, L + 1),
+the clamped level's and each level's increment (they sum to q̇; :mod:`.limits` scales the
+levels into the speed limits with the ``scale`` input)."""
 
 SOURCE_SUBDIR: str = "sot"
 """Sub-directory of the build cache holding the generated C sources."""
@@ -154,8 +173,12 @@ class SolverStructure:
         n_dof: n, the number of generalized velocities.
         level_dims: m_1..m_L, highest priority first.
         weighted: True if the solver takes W of eq. (5) (else W = I).
-        limited: True if the solver clamps q̇ by joint limits (:mod:`.limits`).
+        limited: True if the solver takes the joint limits' clamped level (:mod:`.limits`).
         options: σ_min and the filter order (constants of the generated code).
+        level_thresholds: σ_min per level (L values), or () for ``options.rank_threshold``
+            on every level.
+        level_dampings: the damped least squares' λ per level (L values, 0: the exact
+            filter), or () for none.
     """
 
     n_dof: int
@@ -163,6 +186,8 @@ class SolverStructure:
     weighted: bool = False
     limited: bool = False
     options: PinvOptions = field(default_factory=PinvOptions)
+    level_thresholds: tuple[float, ...] = ()
+    level_dampings: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         """Normalize ``level_dims`` to a tuple of ints and check the sizes."""
@@ -172,6 +197,31 @@ class SolverStructure:
             raise DimensionError(
                 f"SolverStructure: need n ≥ 1 and levels of m ≥ 1, got n={self.n_dof}, dims={dims}"
             )
+        thresholds = tuple(float(t) for t in self.level_thresholds)
+        if thresholds and len(thresholds) != len(dims):
+            raise DimensionError(
+                f"SolverStructure: {len(thresholds)} level thresholds for {len(dims)} levels"
+            )
+        if all(t == self.options.rank_threshold for t in thresholds):
+            thresholds = ()  # the same structure as without them
+        object.__setattr__(self, "level_thresholds", thresholds)
+        dampings = tuple(float(d) for d in self.level_dampings)
+        if dampings and len(dampings) != len(dims):
+            raise DimensionError(
+                f"SolverStructure: {len(dampings)} dampings for {len(dims)} levels"
+            )
+        if all(d == 0.0 for d in dampings):
+            dampings = ()
+        object.__setattr__(self, "level_dampings", dampings)
+
+    def level_options(self) -> list[PinvOptions]:
+        """The pseudo-inverse's options of each level, highest priority first."""
+        n = len(self.level_dims)
+        thresholds = self.level_thresholds or (self.options.rank_threshold,) * n
+        dampings = self.level_dampings or (self.options.dls_damping,) * n
+        return [
+            PinvOptions(t, self.options.order, d) for t, d in zip(thresholds, dampings, strict=True)
+        ]
 
     @property
     def total_rows(self) -> int:
@@ -185,17 +235,12 @@ class SolverStructure:
             ("jacobian", (rows, n)),
             ("edot", (rows, 1)),
             ("activation", (len(self.level_dims), 1)),
+            ("scale", (len(self.level_dims), 1)),
         ]
         if self.weighted:
             shapes.append(("weight", (n, n)))
         if self.limited:
-            shapes += [
-                ("position", (n, 1)),
-                ("q_min", (n, 1)),
-                ("q_max", (n, 1)),
-                ("qdot_max", (n, 1)),
-                ("clamp", (2, 1)),
-            ]
+            shapes += [("clamp_mask", (n, 1)), ("clamp_qdot", (n, 1))]
         return shapes
 
     def key(self) -> str:
@@ -203,6 +248,10 @@ class SolverStructure:
         dims = "_".join(str(m) for m in self.level_dims)
         opts = f"s{self.options.rank_threshold:.3e}k{self.options.order}".replace(".", "p")
         flags = ("w" if self.weighted else "") + ("l" if self.limited else "")
+        if self.level_thresholds:
+            opts += "_t" + "_".join(f"{t:.1e}" for t in self.level_thresholds).replace(".", "p")
+        if self.level_dampings:
+            opts += "_d" + "_".join(f"{d:.1e}" for d in self.level_dampings).replace(".", "p")
         return f"n{self.n_dof}_{dims}_{flags or 'x'}_{opts}".replace("+", "").replace("-", "m")
 
 
@@ -261,22 +310,63 @@ def _regularized_inverse_function(m: int, damping2: float) -> ca.Function:
     return ca.Function(f"tw_sot_reg_inverse_{m}", [g], [ca.densify(ca.mtimes(inv_low.T, inv_low))])
 
 
+@functools.cache
+def _spd_inverse_function(m: int) -> ca.Function:
+    """``G (m, m) -> G⁻¹`` by Cholesky (G symmetric positive definite)."""
+    g = ca.SX.sym("G", m, m)
+    inv_low = _lower_inverse_sx(_cholesky_sx(g, m), m)
+    return ca.Function(f"tw_sot_spd_inverse_{m}", [g], [ca.densify(ca.mtimes(inv_low.T, inv_low))])
+
+
+def clamped_problem(
+    structure: SolverStructure, by_name: dict[str, ca.MX]
+) -> tuple[ca.MX, ca.MX | None, ca.MX | None]:
+    """(J', T', q̇_0) of the tasks below the clamped level (module docstring): the clamped
+    columns of J zeroed, T' = L'⁻ᵀ of W' = D_F W D_F + D_C = L'L'ᵀ, and q̇_0 (the clamped dofs
+    at v_C, the free ones at −W_FF⁻¹ W_FC v_C = −(W')⁻¹ D_F W v; the tasks then see
+    ė' = ė − J q̇_0); without limits (J, T, None). T' is None when not weighted."""
+    jac = by_name["jacobian"]
+    n = structure.n_dof
+    weight = by_name.get("weight")
+    if not structure.limited:
+        factor = None if weight is None else _weight_factor_function(n)(weight)
+        return jac, factor, None
+    mask = by_name["clamp_mask"]
+    free = 1.0 - mask
+    v = mask * by_name["clamp_qdot"]
+    factor = None
+    q0 = v
+    if weight is not None:
+        reduced = weight * ca.mtimes(free, free.T) + ca.diag(mask)
+        factor = _weight_factor_function(n)(reduced)  # (W')⁻¹ = T' T'ᵀ
+        q0 = v - ca.mtimes(factor, ca.mtimes(factor.T, free * ca.mtimes(weight, v)))
+    jac_free = jac * ca.repmat(free.T, structure.total_rows, 1)
+    return jac_free, factor, q0
+
+
 def build_function(structure: SolverStructure) -> ca.Function:
     """The CasADi Function of the whole hierarchy for ``structure`` (see the module)."""
     n = structure.n_dof
-    mu2 = structure.options.damping**2
-    order = structure.options.order
+    level_options = structure.level_options()
     inputs = [ca.MX.sym(name, *shape) for name, shape in structure.input_shapes()]
     by_name = {name: sym for (name, _), sym in zip(structure.input_shapes(), inputs, strict=True)}
-    jac_all, edot_all, act = by_name["jacobian"], by_name["edot"], by_name["activation"]
-    factor = _weight_factor_function(n)(by_name["weight"]) if structure.weighted else None
+    act = by_name["activation"]
+    jac_all, factor, q0 = clamped_problem(structure, by_name)
+    scale = by_name["scale"]
+    n_levels = len(structure.level_dims)
     u = ca.MX.zeros(n, 1)
+    increments: list[ca.MX] = []  # each level's part of u
     proj: ca.MX | None = None
     row = 0
-    last = len(structure.level_dims) - 1
+    last = n_levels - 1
     for level, m in enumerate(structure.level_dims):
+        dls = level_options[level].dls_damping
+        mu2 = level_options[level].damping ** 2
+        order = level_options[level].order
         jac = jac_all[row : row + m, :]
-        edot = edot_all[row : row + m]
+        edot = by_name["edot"][row : row + m]
+        if q0 is not None:
+            edot = edot - ca.mtimes(by_name["jacobian"][row : row + m, :], q0)
         row += m
         jac_u = jac if factor is None else ca.mtimes(jac, factor)
         limited = jac_u if proj is None else ca.mtimes(jac_u, proj)
@@ -284,32 +374,46 @@ def build_function(structure: SolverStructure) -> ca.Function:
         reg_inv = _regularized_inverse_function(m, mu2)(gram)
         residual = edot - ca.mtimes(jac_u, u)
 
-        def tikhonov(rhs: ca.MX, reg_inv: ca.MX = reg_inv) -> ca.MX:
+        def tikhonov(
+            rhs: ca.MX, reg_inv: ca.MX = reg_inv, mu2: float = mu2, order: int = order
+        ) -> ca.MX:
             """g(G) rhs by Horner: x ← R (rhs + μ² x), k times (g of .pinv)."""
             x = ca.mtimes(reg_inv, rhs)
             for _ in range(order - 1):
                 x = ca.mtimes(reg_inv, rhs + mu2 * x)
             return x
 
-        if level == last:  # only f(G) r = g G g r is needed: on the vector
-            x = tikhonov(ca.mtimes(gram, tikhonov(residual)))
-            u = u + act[level] * ca.mtimes(limited.T, x)  # J̃ᵀ applied last
+        damped = _regularized_inverse_function(m, dls**2)(gram) if dls > 0.0 else None
+        gain = act[level] * scale[level]
+        if level == last:  # only f(G) r is needed: on the vector
+            if damped is not None:
+                x = ca.mtimes(damped, residual)
+            else:
+                x = tikhonov(ca.mtimes(gram, tikhonov(residual)))
+            increments.append(gain * ca.mtimes(limited.T, x))  # J̃ᵀ applied last
+            u = u + increments[-1]
             break
         g_mat = tikhonov(ca.MX.eye(m))
         filt = ca.mtimes(g_mat, ca.mtimes(gram, g_mat))  # f(G) = g G g
-        u = u + act[level] * ca.mtimes(limited.T, ca.mtimes(filt, residual))
+        # The velocity through the damped inverse (if any), the projector through the exact
+        # one: the lower levels must not finish what the damping (or the scale) left undone.
+        vel_filt = filt if damped is None else damped
+        increments.append(gain * ca.mtimes(limited.T, ca.mtimes(vel_filt, residual)))
+        u = u + increments[-1]
         step = act[level] * ca.mtimes(limited.T, ca.mtimes(filt, limited))
         proj = (ca.MX.eye(n) - step) if proj is None else proj - step
-    qdot = u if factor is None else ca.mtimes(factor, u)
-    if structure.limited:
-        pos, lo, hi = by_name["position"], by_name["q_min"], by_name["q_max"]
-        vmax, clamp = by_name["qdot_max"], by_name["clamp"]
-        rate = clamp[1] / clamp[0]
-        low = ca.fmax(-vmax, rate * (lo - pos))
-        high = ca.fmin(vmax, rate * (hi - pos))
-        qdot = ca.fmin(ca.fmax(qdot, low), high)
+    parts = ca.horzcat(*increments)
+    columns = ca.horzcat(
+        q0 if q0 is not None else ca.MX.zeros(n, 1),
+        parts if factor is None else ca.mtimes(factor, parts),
+    )
+    qdot = ca.mtimes(columns, ca.MX.ones(n_levels + 1, 1))
     return ca.Function(
-        FUNCTION_NAME, inputs, [qdot], [n for n, _ in structure.input_shapes()], ["qdot"]
+        FUNCTION_NAME,
+        inputs,
+        [qdot, columns],
+        [n for n, _ in structure.input_shapes()],
+        list(OUTPUTS),
     )
 
 
@@ -324,6 +428,7 @@ class Solver(ABC):
         structure: what it solves.
         inputs: one contiguous float64 array per input (column-major for matrices), by name.
         output: q̇ (n,), overwritten by each :meth:`evaluate`.
+        columns: [q̇_0, Q_1, …, Q_L] (n, L + 1), column-major, overwritten likewise.
     """
 
     def __init__(self, structure: SolverStructure) -> None:
@@ -333,7 +438,11 @@ class Solver(ABC):
             name: np.zeros(shape, order="F") for name, shape in structure.input_shapes()
         }
         self.inputs["activation"][:] = 1.0
+        self.inputs["scale"][:] = 1.0
         self.output: FloatArray = np.zeros(structure.n_dof)
+        self.columns: FloatArray = np.zeros(
+            (structure.n_dof, len(structure.level_dims) + 1), order="F"
+        )
 
     @abstractmethod
     def evaluate(self) -> FloatArray:
@@ -368,6 +477,7 @@ class CompiledSolver(Solver):
             self._arg[i] = arr.ctypes.data_as(ptr)
         self._res = (ptr * n_res)()
         self._res[0] = self.output.ctypes.data_as(ptr)
+        self._res[1] = self.columns.ctypes.data_as(ptr)
         self._fn = getattr(lib, FUNCTION_NAME)
         self._fn.restype = ctypes.c_int
         self._fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
@@ -402,6 +512,7 @@ class CasadiSolver(Solver):
         for i, arr in enumerate(self.inputs.values()):
             self._buffer.set_arg(i, memoryview(arr.reshape(-1, order="F")))
         self._buffer.set_res(0, memoryview(self.output))
+        self._buffer.set_res(1, memoryview(self.columns.reshape(-1, order="F")))
 
     @property
     def backend(self) -> str:

@@ -31,6 +31,25 @@ of G + μ²I (m³/6, no pivoting: G + μ²I is positive definite for every J) an
 code-generable.
 The numpy reference (:mod:`.reference`) evaluates the same f spectrally (``eigh``), so the
 two implementations check each other.
+
+Damped least squares (``dls_damping`` = λ > 0). The filter above is exact down to about 2μ
+(μ ≈ σ_min / 10.6 for k = 6), so its largest gain is about 1/μ ≈ 10/σ_min: right for the feet
+and the CoM, which must be met exactly and are never driven out of reach, wrong for a task a
+person can pull out of the workspace, or one the higher tasks leave nearly no room (the head
+with its pitch joint at a limit): there the limited Jacobian's small singular values are
+inverted at high gain, times W^{-1/2} (large for the light wrist and gripper joints), and the
+residual the higher tasks leave becomes tens of rad/s. Such a task takes the classic damped
+inverse instead (Nakamura and Hanafusa 1986; Wampler 1986)::
+
+    f(s) = 1 / (s + λ²),   φ(σ) = σ / (σ² + λ²) ≤ 1 / (2λ),
+
+bounded, smooth, and within λ²/σ² of the exact inverse where σ ≫ λ (λ = 0.02 costs 0.7 % at
+σ = 0.24, the hands' smallest singular value in half-sitting). f(0) = 1/λ² lets round-off
+directions of the limited Jacobian (σ ≈ 1e-15) through at a gain of 1e-15/λ², harmless for
+λ ≥ 1e-3. The damped inverse gives the level's velocity only: its null-space projector
+(:mod:`.stack`) is still built with the exact filter, because I − J^#_λ J keeps the fraction
+λ²/(σ² + λ²) of each of the task's directions, which the lower tasks would then try to
+finish (measured: the posture under damped hands asked 100 rad/s).
 """
 
 from __future__ import annotations
@@ -54,17 +73,21 @@ EXACTNESS_TOLERANCE: float = 1e-12
 
 @dataclass(frozen=True)
 class PinvOptions:
-    """The pseudo-inverse's parameters: σ_min and the filter order k (see the module)."""
+    """The pseudo-inverse's parameters: σ_min and the filter order k, or the damped least
+    squares' λ = ``dls_damping`` if > 0 (see the module)."""
 
     rank_threshold: float = DEFAULT_RANK_THRESHOLD
     order: int = DEFAULT_FILTER_ORDER
+    dls_damping: float = 0.0
 
     def __post_init__(self) -> None:
-        """ValueError for σ_min ≤ 0 or k < 1."""
+        """ValueError for σ_min ≤ 0, k < 1 or λ < 0."""
         if not (self.rank_threshold > 0.0 and np.isfinite(self.rank_threshold)):
             raise ValueError(f"rank_threshold must be > 0, got {self.rank_threshold}")
         if self.order < 1:
             raise ValueError(f"the filter order must be ≥ 1, got {self.order}")
+        if not (self.dls_damping >= 0.0 and np.isfinite(self.dls_damping)):
+            raise ValueError(f"dls_damping must be ≥ 0, got {self.dls_damping}")
 
     @property
     def damping(self) -> float:
@@ -73,9 +96,11 @@ class PinvOptions:
 
 
 def gram_filter(eigenvalues: ArrayLike, options: PinvOptions) -> FloatArray:
-    """f(s) = s g(s)², g(s) = Σ_{j=1..k} μ^{2(j−1)} (s + μ²)^{−j}, of eigenvalues s ≥ 0 of
-    J W⁻¹ Jᵀ (negative round-off is clipped to 0)."""
+    """f(s) = s g(s)², g(s) = Σ_{j=1..k} μ^{2(j−1)} (s + μ²)^{−j} (or 1/(s + λ²) with
+    ``dls_damping``), of eigenvalues s ≥ 0 of J W⁻¹ Jᵀ (negative round-off clipped to 0)."""
     s = np.maximum(np.asarray(eigenvalues, dtype=np.float64), 0.0)
+    if options.dls_damping > 0.0:
+        return 1.0 / (s + options.dls_damping**2)
     mu2 = options.damping**2
     r = 1.0 / (s + mu2)
     tikhonov = r.copy()

@@ -10,7 +10,8 @@ rank-thresholded pseudo-inverse of eq. (5) (:mod:`.pinv`)::
     q̇_i = q̇_{i−1} + (J_i P_{i−1})^# (ė*_i − J_i q̇_{i−1}),
     P_i = P_{i−1} − (J_i P_{i−1})^# (J_i P_{i−1}),   i = 2..L,   q̇ = q̇_L,
 
-then clamped by the joint limits (:mod:`.limits`) if the stack has any; tasks in transition
+with the joint limits (:mod:`.limits`), if the stack has any, as a level above every task
+(the clamping loop); tasks in transition
 (activation 0 < a < 1) are blended by :func:`blend_activations` (see :mod:`.task`).
 
 Two solvers compute it: ``"numpy"`` (:mod:`.reference`) and ``"generated"`` (:mod:`.codegen`:
@@ -39,9 +40,9 @@ from sides.slave.sot.exceptions import (
     TaskNotFoundError,
 )
 from sides.slave.sot.feature import FloatArray
-from sides.slave.sot.limits import JointLimits
+from sides.slave.sot.limits import ClampResult, JointLimits, clamping_loop
 from sides.slave.sot.pinv import PinvOptions
-from sides.slave.sot.reference import solve_hierarchy
+from sides.slave.sot.reference import solve_hierarchy_limited
 from sides.slave.sot.task import Task
 
 LOG = logging.getLogger(__name__)
@@ -91,6 +92,9 @@ class Stack:
         self.compile_on_demand: bool = compile_on_demand
         self._tasks: list[Task] = []
         self._solvers: dict[SolverStructure, Solver] = {}
+        #: What the joint limits did in the last :meth:`solve` (the most clamped of its
+        #: blended solves), or None without limits.
+        self.last_clamp: ClampResult | None = None
 
     # --- ordering (sot-core's push / pop / up / down / remove) ------------------------------
 
@@ -168,7 +172,15 @@ class Stack:
             weighted=self.weighted,
             limited=self.limits is not None,
             options=self.options,
+            level_thresholds=tuple(
+                t.rank_threshold or self.options.rank_threshold for t in self._tasks
+            ),
+            level_dampings=tuple(t.damping or 0.0 for t in self._tasks),
         )
+
+    def level_options(self) -> list[PinvOptions]:
+        """The pseudo-inverse's options of each level (a task's own σ_min, or the stack's)."""
+        return self.structure().level_options()
 
     def prepare(self, structures: list[SolverStructure] | None = None) -> list[Solver]:
         """Build (or load from the cache) the generated solvers of ``structures``, by default
@@ -221,12 +233,15 @@ class Stack:
             raise DimensionError("Stack.solve: a stack with limits needs the position")
         jacobians, edots, acts = self.task_rows(state)
         w = weight if self.weighted else None
+        self.last_clamp = None
         if self.solver == "numpy":
 
             def run(binary: FloatArray) -> FloatArray:
-                return solve_hierarchy(
-                    jacobians, edots, binary, w, self.options, self.limits, position
+                result = solve_hierarchy_limited(
+                    jacobians, edots, binary, w, self.level_options(), self.limits, position
                 )
+                self._note_clamp(result)
+                return result.qdot
 
             return blend_activations(run, acts)
         solver = self.generated_solver()
@@ -236,22 +251,40 @@ class Stack:
             buf["jacobian"][row : row + jac.shape[0], :] = jac
             buf["edot"][row : row + jac.shape[0], 0] = edot
             row += jac.shape[0]
-        buf["activation"][:, 0] = acts
         if self.weighted:
             buf["weight"][:] = weight
-        if self.limits is not None:
-            lim = self.limits
-            buf["position"][:, 0] = position
-            buf["q_min"][:, 0] = lim.q_min
-            buf["q_max"][:, 0] = lim.q_max
-            buf["qdot_max"][:, 0] = lim.qdot_max
-            buf["clamp"][:, 0] = (lim.dt_s, lim.range_fraction)
+        limits = self.limits
 
         def run_generated(binary: FloatArray) -> FloatArray:
             buf["activation"][:, 0] = binary
-            return solver.evaluate().copy()
+            if limits is None:
+                return solver.evaluate().copy()
+
+            def clamped(mask: FloatArray, target: FloatArray, scales: FloatArray) -> FloatArray:
+                buf["clamp_mask"][:, 0] = mask
+                buf["clamp_qdot"][:, 0] = target
+                buf["scale"][:, 0] = scales
+                solver.evaluate()
+                return solver.columns
+
+            result = clamping_loop(clamped, limits, position, len(self._tasks))  # type: ignore[arg-type]
+            self._note_clamp(result)
+            return result.qdot
 
         return blend_activations(run_generated, acts)
+
+    def _note_clamp(self, result: ClampResult) -> None:
+        """Keep the most clamped result of this solve's blended solves."""
+        if self.limits is None:
+            return
+        last = self.last_clamp
+        if (
+            last is None
+            or result.clamped.sum() > last.clamped.sum()
+            or result.level_scales.min() < last.level_scales.min()
+            or not result.converged
+        ):
+            self.last_clamp = result
 
 
 def blend_activations(

@@ -29,6 +29,12 @@ fractional a) keeps the higher tasks exact and is continuous too, but P_i then s
 task's directions by (1 − a) instead of removing them, and the lower tasks invert that
 exactly: their velocity grows like 1/(1 − a) just before a = 1 (measured: a 60× spike of q̇).
 The cost of the blend is one more solve per task in transition.
+
+Rank threshold. A task may carry its own σ_min (``rank_threshold``, :mod:`.pinv`) instead of
+the stack's: a task a person can drive out of reach (the force-controlled hands) gets a larger
+one, so that near its singularity it is damped before its velocity grows like 1/σ, while the
+feet and the CoM above it keep the stack's small one and stay exact. Or it takes the damped
+least-squares inverse (``damping`` = λ, :mod:`.pinv`): bounded gain 1/(2λ), not exact.
 """
 
 from __future__ import annotations
@@ -54,6 +60,9 @@ class Task:
         name: the key of the task in a :class:`~.stack.Stack`.
         weights: the row weights ω (m,), or None (all 1).
         feedforward: ė_ff (m,), or None (zero).
+        rank_threshold: this task's σ_min, or None (the stack's).
+        damping: λ of the damped least-squares inverse for this task (:mod:`.pinv`), or None
+            (the exact, rank-thresholded one).
     """
 
     def __init__(
@@ -64,6 +73,8 @@ class Task:
         weights: ArrayLike | None = None,
         activation: float = 1.0,
         feedforward: ArrayLike | None = None,
+        rank_threshold: float | None = None,
+        damping: float | None = None,
     ) -> None:
         """``name`` defaults to the feature's class name; see the module for the others."""
         if gain_per_s < 0.0 or not np.isfinite(gain_per_s):
@@ -82,6 +93,14 @@ class Task:
         )
         self._activation: float = 1.0
         self.activation = activation
+        if rank_threshold is not None and not (
+            np.isfinite(rank_threshold) and rank_threshold > 0.0
+        ):
+            raise ValueError(f"Task {self.name!r}: rank_threshold must be > 0: {rank_threshold}")
+        self.rank_threshold: float | None = rank_threshold
+        if damping is not None and not (np.isfinite(damping) and damping > 0.0):
+            raise ValueError(f"Task {self.name!r}: damping must be > 0: {damping}")
+        self.damping: float | None = damping
 
     @property
     def dim(self) -> int:

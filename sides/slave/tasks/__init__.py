@@ -26,12 +26,13 @@ from sides.slave.tasks.frame import FEET_SITES, FeetFeature, FrameFeature, Pose,
 from sides.slave.tasks.gripper import GRIPPER_JOINTS, GripperFeature
 from sides.slave.tasks.hand_height import HandHeightFeature
 from sides.slave.tasks.head import HeadOrientationFeature
-from sides.slave.tasks.posture import ACTUATED_JOINTS, PostureFeature
+from sides.slave.tasks.posture import ACTUATED_JOINTS, BODY_JOINTS, PostureFeature
 from sides.slave.tasks.rotation import left_jacobian_inverse, quat_log
 from sides.slave.tasks.state import RobotState
 
 __all__ = [
     "ACTUATED_JOINTS",
+    "BODY_JOINTS",
     "FEET_SITES",
     "GRIPPER_JOINTS",
     "ComFeature",

@@ -17,10 +17,15 @@ from numpy.typing import ArrayLike
 
 from sides.slave.robot import HALF_SITTING, LIMB_JOINTS
 from sides.slave.sot import Feature
+from sides.slave.tasks.gripper import GRIPPER_JOINTS
 from sides.slave.tasks.state import FloatArray, RobotState, object_id
 
 ACTUATED_JOINTS: tuple[str, ...] = tuple(n for names in LIMB_JOINTS.values() for n in names)
 """The 30 actuated joints, in HRP-2's order."""
+
+BODY_JOINTS: tuple[str, ...] = tuple(n for n in ACTUATED_JOINTS if n not in GRIPPER_JOINTS)
+"""The 28 joints without the grippers: the posture of a stack that has a gripper task (its
+rows on the grippers would lie in that task's range, doing nothing but inflate the error)."""
 
 
 class PostureFeature(Feature):
