@@ -233,7 +233,10 @@ class Orchestrator:
                 outcome, failure = "failed", str(exc)
                 log.error("%s", exc)
                 self._finish("abort", failure)
-                self._salvage()
+                try:
+                    self._salvage()
+                except Exception:  # a bug here must not cost the outputs: logged in full
+                    log.exception("recording the failed run's last steps failed")
             except Exception as exc:  # a bug must still stop the sites safely (logged in full)
                 outcome, failure = "failed", f"internal error: {exc!r}"
                 log.exception("the orchestrator failed")
@@ -483,7 +486,9 @@ class Orchestrator:
         self._ingest()
         while self._recorded <= upto and self.collector.complete(self._recorded):
             k = self._recorded
-            self._write_step(k, self._own.pop(k) + self.collector.take(k), self._step_wall_s.pop(k))
+            # A step completed only while a failed run is salvaged has no wall time: NaN.
+            wall_s = self._step_wall_s.pop(k, float("nan"))
+            self._write_step(k, self._own.pop(k) + self.collector.take(k), wall_s)
             self._recorded += 1
 
     def _salvage(self) -> None:

@@ -155,9 +155,13 @@ def test_errors_zero_at_target(humanoid):
 
 
 def test_gripper_aperture_maps_to_the_joint_range(humanoid):
+    """Linearly, open (1) and closed (0) LIMIT_MARGIN_RAD inside the joint's stops."""
+    from sides.slave.tasks.gripper import LIMIT_MARGIN_RAD
+
     m = humanoid.model
     grip = GripperFeature(m, 1.0)
     lo, hi = humanoid.limbs["RHAND"].q_lower[0], humanoid.limbs["RHAND"].q_upper[0]
+    lo, hi = lo + LIMIT_MARGIN_RAD, hi - LIMIT_MARGIN_RAD
     np.testing.assert_allclose(grip.target, [lo, lo])
     grip.set_target((0.0, 0.5))
     np.testing.assert_allclose(grip.target, [hi, 0.5 * (lo + hi)])

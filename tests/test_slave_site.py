@@ -52,6 +52,118 @@ def test_the_robot_stands_holding_hands_with_the_collaborator() -> None:
     assert site.ctx.timing["sot_solve_ms"] > 0.0
 
 
+#: The collaborator's push-pull: a sine of the person's body (the leader), ramped in over
+#: the first seconds, with a stiff grip and the person's force capped at 30 N per hand (the
+#: issue's ±30 N; uncapped, the grip's spring gives 40–50 N spikes whenever a hand reaches
+#: the edge of its workspace).
+PUSH_PULL_AMPLITUDE_M = 0.15
+PUSH_PULL_FREQUENCY_HZ = 0.5
+PUSH_PULL_RAMP_S = 2.0
+PUSH_PULL_STIFFNESS_N_PER_M = 300.0
+PATH_SAMPLE_S = 0.05
+PUSH_PULL_FORCE_N = 30.0
+
+
+def _push_pull_site(duration_s: float) -> SlaveHrp2:
+    from sides.slave.collaborator import CollaboratorConfig
+    from sides.slave.config import SlaveSiteConfig
+
+    person = CollaboratorConfig(max_force_N=PUSH_PULL_FORCE_N)
+    return SlaveHrp2(
+        site_context("slave", _push_pull(duration_s)), SlaveSiteConfig(collaborator=person)
+    )
+
+
+def _push_pull(duration_s: float) -> Scenario:
+    """The robot site, the collaborator leading a push-pull along x (sampled as waypoints)."""
+    start = 1.0
+    path = [{"t": 0.0, "x": 0.0}]
+    for i in range(round((duration_s + 1.0) / PATH_SAMPLE_S)):
+        t = i * PATH_SAMPLE_S
+        ramp = min(1.0, t / PUSH_PULL_RAMP_S)
+        x = PUSH_PULL_AMPLITUDE_M * ramp * np.sin(2 * np.pi * PUSH_PULL_FREQUENCY_HZ * t)
+        path.append({"t": start + t, "x": float(x)})
+    doc = _scenario().to_data()
+    doc["duration_s"] = duration_s
+    doc["slave"]["collaborator"] = {
+        "role": "leader",
+        "stiffness_N_per_m": PUSH_PULL_STIFFNESS_N_PER_M,
+        "path": path,
+    }
+    return Scenario.model_validate(doc)
+
+
+def _stand(site: SlaveHrp2, duration_s: float, inbox_at_0: list | None = None) -> dict:
+    """Step the site; the balance and the tasks' worst errors (controller model) on the way."""
+    stats: dict = {"margin": np.inf, "tilt": 0.0, "f_min": 0.0, "f_max": 0.0, "error": {}}
+    for k in range(round(duration_s * NS_PER_S / STEP_NS)):
+        site.step(k * STEP_NS, STEP_NS, inbox_at_0 if (k == 0 and inbox_at_0) else [])
+        site.ctx.outbox.take()
+        stats["margin"] = min(stats["margin"], site.zmp_margin_m)
+        tilts = [foot_tilt_rad(site.robot, site.sim, f) for f in ("right", "left")]
+        stats["tilt"] = max(stats["tilt"], *tilts)
+        fx = [site.person_wrench[h][0] for h in ("right", "left")]
+        stats["f_min"], stats["f_max"] = min(stats["f_min"], *fx), max(stats["f_max"], *fx)
+        for task in site.stack.levels:
+            e = float(np.linalg.norm(task.feature.compute_error(site.state)))
+            stats["error"][task.name] = max(stats["error"].get(task.name, 0.0), e)
+        if site.fell:
+            break
+    stats["fell"] = site.fell
+    return stats
+
+
+def _assert_balanced(stats: dict) -> None:
+    assert not stats["fell"]
+    assert stats["margin"] >= ZMP_MARGIN_MIN_M, stats["margin"]
+    assert stats["tilt"] < FOOT_TILT_MAX_RAD, np.degrees(stats["tilt"])
+    assert stats["error"]["feet"] < 1e-4  # the feet task: exact (controller model)
+    assert stats["error"]["com"] < 1e-3
+
+
+def test_the_robot_stands_while_the_collaborator_pushes_and_pulls_at_30_n() -> None:
+    """12 s of the push-pull (the 30 s version is slow): ±30 N on each hand, balanced."""
+    site = _push_pull_site(12.0)
+    stats = _stand(site, 12.0)
+    assert stats["f_max"] >= 0.95 * PUSH_PULL_FORCE_N  # it does pull …
+    assert stats["f_min"] <= -0.95 * PUSH_PULL_FORCE_N  # … and push
+    _assert_balanced(stats)
+
+
+@pytest.mark.slow
+def test_the_robot_stands_30_s_while_the_collaborator_pushes_and_pulls_at_30_n() -> None:
+    """The issue's bound: 30 s, ±30 N, ZMP ≥ 1 cm inside the support polygon, feet < 1°."""
+    site = _push_pull_site(30.0)
+    stats = _stand(site, 30.0)
+    assert stats["f_max"] >= 0.95 * PUSH_PULL_FORCE_N
+    assert stats["f_min"] <= -0.95 * PUSH_PULL_FORCE_N
+    _assert_balanced(stats)
+
+
+def test_an_infeasible_stack_degrades_the_lower_tasks_never_the_feet_or_the_balance() -> None:
+    """The master pulls the right hand forward and the left one up at the saturated force (out
+    of reach) and asks the head to look straight down (past its pitch limit): the hands, the
+    head and the tasks below them degrade; the feet, the CoM, the waist and the chest stay
+    exact and the robot balanced."""
+    from sides.bus.messages import ArmReference, MasterOut
+    from sides.runtime import Inbound
+
+    site = SlaveHrp2(site_context("slave", _scenario()))
+    cap = site.config.max_reference_force_N
+    right = ArmReference(wrench=(cap, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=1.0)
+    left = ArmReference(wrench=(0.0, 0.0, cap, 0.0, 0.0, 0.0), gripper=1.0)
+    down = (float(np.sqrt(0.5)), 0.0, float(np.sqrt(0.5)), 0.0)  # 90° pitch
+    msg = MasterOut(t_ns=0, seq=1, right=right, left=left, head=down)
+    stats = _stand(site, 5.0, [Inbound("master/out", 0, msg, msg.encode())])
+    _assert_balanced(stats)
+    for name in ("waist", "chest"):
+        assert stats["error"][name] < 1e-3
+    assert stats["error"]["hand_right"] > 0.04 and stats["error"]["hand_left"] > 0.04
+    assert stats["error"]["head"] > 1.0
+    assert all(ref.saturated > 0 for ref in site.hand_reference.values())  # anti-windup on
+    assert site.joints_at_limit > 0
+
+
 def test_slave_out_carries_the_hands_and_the_waist() -> None:
     site = SlaveHrp2(site_context("slave", _scenario()))
     site.step(0, STEP_NS, [])
@@ -141,3 +253,27 @@ def test_both_sites_of_the_paper_run_together_over_the_link(tmp_path: Path) -> N
     assert 270.0 <= metrics["rtt_measured_ms"] <= 320.0
     assert metrics["ee_tracking_rms_m"] < 0.05  # in the worlds aligned at the start
     assert metrics["sot_solve_ms_p99"] > 0.0
+
+
+def test_the_hand_height_tasks_switch_on_and_off() -> None:
+    """z_r, z_l (the walking's tasks 3–4) are in the stack at activation 0 (exactly absent:
+    sides.slave.sot.task); ramped to 1 over 0.5 s toward 2 cm higher, the right hand rises
+    to it with the feet exact and the robot up; ramped back to 0, the hand is free again."""
+    site = SlaveHrp2(site_context("slave", _scenario()))
+    task = site.height_tasks["right"]
+    assert task.activation == 0.0 and "height_right" in site.stack
+    _steps(site, 0, 10)
+    hand = site.robot.hands["right"].grasp_site_id
+    z0 = float(site.sim.site_xpos[hand][2])
+    task.feature.set_target(z0 + 0.02)
+    for k in range(10, 60):  # 1 s: a 0.5 s ramp, then held
+        task.activation = min(1.0, (k - 10) * STEP_NS / NS_PER_S / 0.5)
+        site.step(k * STEP_NS, STEP_NS, [])
+        site.ctx.outbox.take()
+        assert np.linalg.norm(site.feet.compute_error(site.state)) < 1e-6
+    assert site.sim.site_xpos[hand][2] == pytest.approx(z0 + 0.02, abs=0.005)
+    for k in range(60, 86):
+        task.activation = max(0.0, 1.0 - (k - 60) * STEP_NS / NS_PER_S / 0.5)
+        site.step(k * STEP_NS, STEP_NS, [])
+        site.ctx.outbox.take()
+    assert task.activation == 0.0 and not site.fell

@@ -37,6 +37,9 @@ class TaskGains(BaseModel):
         gt=0,
         description="Waist and chest orientations (3 rows each): upright, the walking yaw.",
     )
+    hand_height_per_s: float = Field(
+        20.0, gt=0, description="Each hand's height z_r, z_l while walking (1 row each)."
+    )
     hands_per_s: float = Field(40.0, gt=0, description="Each hand toward its admittance pose.")
     head_per_s: float = Field(10.0, gt=0, description="Head orientation (3 rows).")
     gripper_per_s: float = Field(10.0, gt=0, description="Gripper apertures (2 rows).")

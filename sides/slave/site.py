@@ -8,18 +8,29 @@ Every 5 ms control step (the robot's loop; physics at 1 ms, DESIGN.md §2):
    f = the wrench measured at the wrist (the hand's weight tared) + the master's
    reference (saturated), and M = Λ = (J A⁻¹ Jᵀ)⁻¹, the hand's apparent inertia of
    eq. (7) from MuJoCo's joint-space inertia A; its output r, ṙ moves the hand task's
-   target (with ṙ as feed-forward);
-3. the stack — feet, CoM, right hand, left hand, head, grippers, posture (Sec. III-E) —
-   is solved with the weighted pseudo-inverse W = A of eq. (5)–(7), and q̇ integrated
-   into the joint references of the position servos;
-4. the collaborator (:mod:`sides.slave.collaborator`) pulls on the hands in the physics,
+   target (with ṙ as feed-forward), kept within reach of the hand by the anti-windup of
+   :mod:`sides.slave.hand_reference`;
+3. the balance stabilizer (:mod:`sides.slave.walking.stabilizer`) moves the CoM task's
+   target by the offset that keeps the ZMP measured at the ankles at the feet's centre,
+   against the hand wrenches measured (slowly: see ``STABILIZER_WRENCH_FILTER_S``);
+4. the stack is solved with the weighted pseudo-inverse W = A of eq. (5)–(7), the joint
+   limits above every task and the speed limits scaling the tasks top down
+   (:mod:`sides.slave.sot.limits`), and q̇ integrated into the joint references of the
+   position servos. The stack, highest first: feet, CoM (Sec. III-E tasks 1–2); the waist
+   and chest orientations (upright; the paper's pattern generator gives the waist's
+   attitude: without them the hands bent the chest into its 5° backward stop and drove
+   the knees straight); right hand, left hand (tasks 5, damped least squares near the
+   arm's singularity); head, grippers (tasks 6, 7); posture toward half-sitting. The hand
+   heights z_r, z_l (tasks 3–4) join while walking (the walking issue);
+5. the collaborator (:mod:`sides.slave.collaborator`) pulls on the hands in the physics,
    so the wrist sensors measure what the person does.
 
 At the link rate it publishes ``slave/out`` (both hand poses, the waist pose, the last
 master message applied), head-camera JPEGs at ``slave.cameras.rate_hz`` (rendered
 headless), telemetry (CoM, ZMP from the ankle sensors and its margin in the support
-polygon, task errors per level, ``fell``) and timing (``sot_solve_ms``, the slowest solve
-of the step). A fall (waist too low or tilted) is sticky: the servos hold, the report's
+polygon, task errors per level, the joints at a limit, the stabilizer's offset, ``fell``) and
+timing (``sot_solve_ms``, the slowest solve of the step, and ``sot_solves``, the most solves
+a limits loop took). A fall (waist too low or tilted) is sticky: the servos hold, the report's
 ``fell`` turns true and the run exits 1 (DESIGN.md §4).
 """
 
@@ -64,6 +75,7 @@ from sides.slave.tasks import (
     FeetFeature,
     FrameFeature,
     GripperFeature,
+    HandHeightFeature,
     HeadOrientationFeature,
     PostureFeature,
     RobotState,
@@ -176,6 +188,20 @@ class SlaveHrp2(Participant):
         self.chest = HeadOrientationFeature(m, self._site_pose("chest").quat, site="chest")
         self.gripper = GripperFeature(m, 1.0)
         self.posture = PostureFeature(m, joints=BODY_JOINTS)  # the gripper task has the grippers
+        # The paper's z_r, z_l (tasks 3–4): in the stack from the start, switched off
+        # (activation 0: exactly absent) until the walking turns them on, smoothly, with
+        # no new solver structure (sides.slave.sot.task).
+        self.height_tasks = {
+            h: Task(
+                HandHeightFeature(
+                    m, HAND_SITES[h], float(self._site_pose(HAND_SITES[h]).position[2])
+                ),
+                gain_per_s=g.hand_height_per_s,
+                name=f"height_{h}",
+                activation=0.0,
+            )
+            for h in HANDS
+        }
         self.hand_tasks = {
             h: Task(
                 self.hands[h],
@@ -192,6 +218,8 @@ class SlaveHrp2(Participant):
             self.com_task,
             Task(self.waist, gain_per_s=g.waist_per_s, name="waist"),
             Task(self.chest, gain_per_s=g.waist_per_s, name="chest"),
+            self.height_tasks["right"],
+            self.height_tasks["left"],
             self.hand_tasks["right"],
             self.hand_tasks["left"],
             Task(self.head, gain_per_s=g.head_per_s, name="head", damping=low),
@@ -491,6 +519,7 @@ class SlaveHrp2(Participant):
                 values["zmp_margin_m"] = float(margin)
         values["fell"] = 1.0 if self.fell else 0.0
         values["joints_at_limit"] = float(self.joints_at_limit)
+        values["stabilizer_offset"] = self.stabilizer.offset_m.tolist()
         values["limit_loop_unconverged"] = float(self.limit_loop_unconverged)
         for task in self.stack.levels:
             values[f"error_{task.name}"] = float(

@@ -2,12 +2,15 @@
 
     .venv/bin/python tests/benchmarks/bench_sot.py [--calls 10000]
 
-The stack is the slave robot's (n = 36: 6 free-flyer + 30 joints): feet 12, CoM 3, right and
-left hands 6 + 6, head 3, gripper 2, posture 30, weighted by a random SPD W (the inertia A in
+The stack is the slave robot's (n = 36: 6 free-flyer + 30 joints): feet 12, CoM 3, waist 3,
+chest 3, right and left hand heights 1 + 1 (on here; off while standing, which costs the same),
+right and left hands 6 + 6, head 3, gripper 2, posture 28 (the hands and the levels
+below them by damped least squares), weighted by a random SPD W (the inertia A in
 the robot), with joint limits as the top level. Each call is timed from filled buffers to q̇
 (the generated solver: one ctypes call; numpy: ``solve_hierarchy``). Random inputs change
 every call. Rows: the generated solver's one solve (no joint at a bound, the nominal case);
-the whole clamping loop with three joints at a limit (the loop's solves and its Python);
+the whole limits loop with three joints at a limit (its solves, clampings and speed
+scalings, and its Python);
 numpy. Prints p50 and p99 over ``--calls`` calls, and the largest |q̇_C − q̇_numpy|.
 Target: p99 ≤ 0.2 ms for the generated solver's solve.
 """
@@ -36,11 +39,23 @@ N_DOF = 36
 LEVELS: dict[str, int] = {
     "feet": 12,
     "com": 3,
+    "waist": 3,
+    "chest": 3,
+    "right_height": 1,
+    "left_height": 1,
     "right_hand": 6,
     "left_hand": 6,
     "head": 3,
     "gripper": 2,
-    "posture": 30,
+    "posture": 28,
+}
+#: λ of the levels solved by damped least squares, as the robot site's (0: exact).
+DAMPINGS: dict[str, float] = {
+    "right_hand": 0.02,
+    "left_hand": 0.02,
+    "head": 0.05,
+    "gripper": 0.05,
+    "posture": 0.05,
 }
 TARGET_P99_MS = 0.2
 INPUT_SETS = 64  # distinct random inputs cycled through
@@ -59,7 +74,9 @@ def main() -> int:
     args = parser.parse_args()
     dims = tuple(LEVELS.values())
     rng = np.random.default_rng(0)
-    structure = SolverStructure(N_DOF, dims, weighted=True, limited=True)
+    dampings = tuple(DAMPINGS.get(name, 0.0) for name in LEVELS)
+    structure = SolverStructure(N_DOF, dims, weighted=True, limited=True, level_dampings=dampings)
+    options = structure.level_options()
     start = time.perf_counter()
     solver = load_solver(structure)
     print(
@@ -71,7 +88,7 @@ def main() -> int:
     sets = []
     for _ in range(INPUT_SETS):
         jacs = [rng.normal(size=(m, N_DOF)) / np.sqrt(N_DOF) for m in dims]
-        jacs[-1] = np.eye(N_DOF)[6:]
+        jacs[-1] = np.eye(N_DOF)[8:]
         a = rng.normal(size=(N_DOF, N_DOF))
         sets.append((jacs, [rng.normal(size=m) for m in dims], a @ a.T / N_DOF + np.eye(N_DOF)))
     buf = solver.inputs
@@ -82,18 +99,22 @@ def main() -> int:
         buf["jacobian"][:] = jac
         buf["edot"][:, 0] = edot
         buf["weight"][:] = w
+        buf["clamp_mask"][:, 0] = 0.0
+        buf["scale"][:, 0] = 1.0
         t0 = time.perf_counter()
         out = solver.evaluate()
         times_c.append(time.perf_counter() - t0)
         if k < INPUT_SETS:
             jacs, edots, _ = sets[k]
-            ref = solve_hierarchy(jacs, edots, weight=w)  # nothing clamped
+            ref = solve_hierarchy(jacs, edots, weight=w, options=options)  # nothing clamped
             worst = max(worst, float(np.max(np.abs(out - ref))))
 
-    def solve(mask: np.ndarray, target: np.ndarray) -> np.ndarray:
+    def solve(mask: np.ndarray, target: np.ndarray, scales: np.ndarray) -> np.ndarray:
         buf["clamp_mask"][:, 0] = mask
         buf["clamp_qdot"][:, 0] = target
-        return solver.evaluate()
+        buf["scale"][:, 0] = scales
+        solver.evaluate()
+        return solver.columns
 
     at_limit = np.zeros(N_DOF)
     at_limit[[8, 20, 30]] = limits.q_max[[8, 20, 30]]  # three joints at their upper limit
@@ -104,17 +125,19 @@ def main() -> int:
         buf["edot"][:, 0] = edot
         buf["weight"][:] = w
         t0 = time.perf_counter()
-        result = clamping_loop(solve, limits, at_limit)
+        result = clamping_loop(solve, limits, at_limit, len(dims))
         times_loop.append(time.perf_counter() - t0)
         solves.append(result.solves)
         if k < INPUT_SETS:
             jacs, edots, _ = sets[k]
-            ref = solve_hierarchy(jacs, edots, weight=w, limits=limits, position=at_limit)
+            ref = solve_hierarchy(
+                jacs, edots, weight=w, options=options, limits=limits, position=at_limit
+            )
             worst = max(worst, float(np.max(np.abs(result.qdot - ref))))
     for k in range(args.calls):
         jacs, edots, w = sets[k % INPUT_SETS]
         t0 = time.perf_counter()
-        solve_hierarchy(jacs, edots, weight=w, limits=limits, position=at_limit)
+        solve_hierarchy(jacs, edots, weight=w, options=options, limits=limits, position=at_limit)
         times_np.append(time.perf_counter() - t0)
     print(f"stack {dict(LEVELS)} over n = {N_DOF}, weighted, limited; {args.calls} calls")
     rows = (

@@ -4,7 +4,11 @@ Each hand has one finger joint (``RHAND_JOINT0``, ``LHAND_JOINT0``; range −40�
 closes). The master sends an aperture a ∈ [0, 1] (0 closed, 1 fully open), mapped linearly to
 the joint range
 
-    q*(a) = q_closed + a (q_open − q_closed),    q_closed = upper limit, q_open = lower limit,
+    q*(a) = q_closed + a (q_open − q_closed),    q_closed = q_max − m,  q_open = q_min + m
+
+(m = ``LIMIT_MARGIN_RAD``: the fully open or closed gripper stops short of its mechanical stop,
+as a servo's soft limits do, so that holding it there does not keep the joint limits of the
+stack — :mod:`sides.slave.sot.limits` — clamping it every cycle)
 
 and the feature is, over the 2 gripper joints (right, left),
 
@@ -26,6 +30,8 @@ GRIPPER_JOINTS: Final[tuple[str, str]] = ("RHAND_JOINT0", "LHAND_JOINT0")
 """The finger joints, right then left."""
 APERTURE_CLOSED: Final[float] = 0.0
 APERTURE_OPEN: Final[float] = 1.0
+LIMIT_MARGIN_RAD: Final[float] = 0.02
+"""How far inside its range the fully open / closed gripper stops, rad."""
 
 
 class GripperFeature(Feature):
@@ -50,8 +56,8 @@ class GripperFeature(Feature):
         self.joints: tuple[str, ...] = tuple(joints)
         self.qpos_adr = model.jnt_qposadr[ids].copy()
         self.dof_adr = model.jnt_dofadr[ids].copy()
-        self.q_closed: FloatArray = model.jnt_range[ids, 1].copy()
-        self.q_open: FloatArray = model.jnt_range[ids, 0].copy()
+        self.q_closed: FloatArray = model.jnt_range[ids, 1] - LIMIT_MARGIN_RAD
+        self.q_open: FloatArray = model.jnt_range[ids, 0] + LIMIT_MARGIN_RAD
         self.aperture: FloatArray = np.zeros(self.dim)
         self.target: FloatArray = np.zeros(self.dim)
         self._error = np.zeros(self.dim)
