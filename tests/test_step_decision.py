@@ -1,0 +1,53 @@
+"""Tests of the step decision (sides/slave/walking/step_decision.py, paper Sec. III-D)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sides.slave.walking.step_decision import (
+    StepDecisionConfig,
+    decide_step,
+    hands_in_waist_frame,
+    wants_to_walk,
+)
+
+CONFIG = StepDecisionConfig()
+RIGHT = np.array([0.30, -0.2, 0.9])
+LEFT = np.array([0.30, 0.2, 0.9])
+
+
+def test_hands_at_their_reference_ask_for_no_step() -> None:
+    step = decide_step(RIGHT, LEFT, (0.0, 0.0), 0.0, CONFIG)
+    assert step == (0.0, 0.0, 0.0) and not wants_to_walk(step)
+
+
+def test_hands_pulled_forward_ask_for_a_forward_step_of_the_excess() -> None:
+    pull = np.array([0.25, 0.0, 0.0])
+    step = decide_step(RIGHT + pull, LEFT + pull, (0.0, 0.0), 0.0, CONFIG)
+    assert step[0] == pytest.approx(CONFIG.gain * (0.25 - CONFIG.dead_band_m))
+    assert step[1] == pytest.approx(0.0) and step[2] == pytest.approx(0.0)
+    small = np.array([0.04, 0.0, 0.0])  # inside the dead band
+    assert decide_step(RIGHT + small, LEFT + small, (0.0, 0.0), 0.0, CONFIG) == (0.0, 0.0, 0.0)
+
+
+def test_the_error_is_taken_in_the_waist_frame() -> None:
+    """A waist turned 90° left (facing +y): its left is world −x. Hands held in front of it
+    and 0.3 m to its left ask for a step to the left and no turn."""
+    yaw = math.pi / 2
+    right, left = np.array([0.2 - 0.3, 0.3, 0.9]), np.array([-0.2 - 0.3, 0.3, 0.9])
+    mid, heading = hands_in_waist_frame(right, left, (0.0, 0.0), yaw)
+    assert mid == pytest.approx([0.3, 0.3]) and heading == pytest.approx(0.0, abs=1e-12)
+    forward, lateral, turn = decide_step(right, left, (0.0, 0.0), yaw, CONFIG)
+    assert forward == pytest.approx(0.0, abs=1e-12) and turn == pytest.approx(0.0, abs=1e-12)
+    assert lateral == pytest.approx(CONFIG.gain * (0.3 - CONFIG.dead_band_m))
+
+
+def test_turned_hands_ask_for_a_turn_beyond_the_dead_band() -> None:
+    angle = 0.5
+    c, s = math.cos(angle), math.sin(angle)
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    step = decide_step(rot @ RIGHT, rot @ LEFT, (0.0, 0.0), 0.0, CONFIG)
+    assert step[2] == pytest.approx(CONFIG.gain * (angle - CONFIG.turn_dead_band_rad))
