@@ -1,12 +1,23 @@
 """The walking side of the humanoid (paper Sec. III-C/D).
 
-This package is meant to hold the pattern generator (CoM and ZMP references from the cart-table),
-the footsteps, the step decision that turns the hands' forces into steps, and the balance
-stabilizer. For now only the stabilizer (:mod:`.stabilizer`) is here. The standing robot uses
-it: it offsets the CoM reference so that the measured ZMP stays at the support polygon's centre
-while a person pushes and pulls the hands.
+- :mod:`.preview`: Kajita's ZMP preview control on the cart-table (the pattern generator's
+  CoM from the ZMP reference; its gains equal jrl-walkgen's, the generator the paper used);
+- :mod:`.footsteps`: footprints, the step limits and the planner mode's footprint queue;
+- :mod:`.swing`: the swing foot's trajectory between two footprints;
+- :mod:`.step_decision`: the next step from the hands' offset in the waist frame (Sec. III-D);
+- :mod:`.stabilizer`: the balance stabilizer on the CoM reference (measured ZMP and hand
+  wrenches), which the standing robot already uses.
 """
 
+from sides.slave.walking.footsteps import Footprint, FootstepQueue, StepLimits, clip_step
+from sides.slave.walking.preview import (
+    PreviewController,
+    PreviewGains,
+    SupportPoint,
+    cart_table,
+    preview_gains,
+    zmp_reference,
+)
 from sides.slave.walking.stabilizer import (
     DEFAULT_CONFIG,
     BalanceStabilizer,
@@ -14,11 +25,26 @@ from sides.slave.walking.stabilizer import (
     StabilizerConfig,
     wrench_com_offset,
 )
+from sides.slave.walking.step_decision import StepDecisionConfig, decide_step
+from sides.slave.walking.swing import swing_pose
 
 __all__ = [
     "DEFAULT_CONFIG",
     "BalanceStabilizer",
+    "Footprint",
+    "FootstepQueue",
     "HandWrench",
+    "PreviewController",
+    "PreviewGains",
     "StabilizerConfig",
+    "StepDecisionConfig",
+    "StepLimits",
+    "SupportPoint",
+    "cart_table",
+    "clip_step",
+    "decide_step",
+    "preview_gains",
+    "swing_pose",
     "wrench_com_offset",
+    "zmp_reference",
 ]
