@@ -4,12 +4,20 @@
   CoM from the ZMP reference; its gains equal jrl-walkgen's, the generator the paper used);
 - :mod:`.footsteps`: footprints, the step limits and the planner mode's footprint queue;
 - :mod:`.swing`: the swing foot's trajectory between two footprints;
+- :mod:`.planner`: the planner mode's pattern generator (footprint queue + preview → the
+  CoM and feet targets of the stack's top tasks);
 - :mod:`.step_decision`: the next step from the hands' offset in the waist frame (Sec. III-D);
 - :mod:`.stabilizer`: the balance stabilizer on the CoM reference (measured ZMP and hand
   wrenches), which the standing robot already uses.
 """
 
 from sides.slave.walking.footsteps import Footprint, FootstepQueue, StepLimits, clip_step
+from sides.slave.walking.planner import (
+    FootTarget,
+    PlannerPatternGenerator,
+    WalkingConfig,
+    WalkingReference,
+)
 from sides.slave.walking.preview import (
     PreviewController,
     PreviewGains,
@@ -31,15 +39,19 @@ from sides.slave.walking.swing import swing_pose
 __all__ = [
     "DEFAULT_CONFIG",
     "BalanceStabilizer",
+    "FootTarget",
     "Footprint",
     "FootstepQueue",
     "HandWrench",
+    "PlannerPatternGenerator",
     "PreviewController",
     "PreviewGains",
     "StabilizerConfig",
     "StepDecisionConfig",
     "StepLimits",
     "SupportPoint",
+    "WalkingConfig",
+    "WalkingReference",
     "cart_table",
     "clip_step",
     "decide_step",

@@ -1,0 +1,281 @@
+"""The planner mode's pattern generator (paper Sec. III-C): footprints in, CoM and feet out.
+
+Each control period it gives the Stack of Tasks its top targets — the feet (e_walk) and the
+CoM (e_com) — from a queue of footprints (:class:`~.footsteps.FootstepQueue`) and Kajita's
+preview control (:mod:`.preview`). Timing of a step j (footprint f_j touches down at t_j; P
+the step period, D = ``double_support_ratio`` · P the double support, S = P − D the single
+support):
+
+- the foot that goes to f_j lifts off f_{j−2} at t_{j−1} + D and touches down at t_j
+  (:func:`~.swing.swing_pose`), while the other foot, on f_{j−1}, supports;
+- the ZMP reference is on f_{j−1} from t_{j−1} + D and moves to f_j during [t_j, t_j + D];
+- before the first step, the ZMP goes from where the robot stands to the first support foot
+  during the double support that ends at the first lift-off; after the last step, to the
+  middle of the two last footprints (plus the CoM's offset from the feet's centre when the
+  robot started, so that a robot at rest stays at rest).
+
+A walk starts when :meth:`PlannerPatternGenerator.request` asks for a step while standing:
+the first footprint is planted ``preview_s`` + P later, so that the preview sees the ZMP's
+first motion a whole horizon ahead. While the requests go on, a footprint is appended each
+time fewer than ``queue_length`` are planned (the paper: "a new footprint is then added each
+time one step has been executed"); footprints inside ``window_s`` never change. When the
+requests stop, one closing step brings the feet side by side, and the walk ends.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike
+from pydantic import BaseModel, ConfigDict, Field
+
+from sides.master.poses import quat_multiply
+from sides.slave.walking.footsteps import Footprint, FootstepQueue, Side, StepLimits, other
+from sides.slave.walking.preview import (
+    DEFAULT_PREVIEW_S,
+    DEFAULT_Q_ZMP,
+    DEFAULT_R_JERK,
+    PreviewController,
+    SupportPoint,
+    preview_gains,
+    zmp_reference,
+)
+from sides.slave.walking.swing import swing_pose, yaw_quat
+
+XY = slice(0, 2)
+
+
+class WalkingConfig(BaseModel):
+    """The planner mode's parameters (paper Sec. III-C; DESIGN.md §8)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    step_period_s: float = Field(0.8, gt=0, description="P, one step, s (the paper's 0.8 s).")
+    double_support_ratio: float = Field(
+        0.2, gt=0, lt=1, description="D / P, the share of a step both feet are down."
+    )
+    step_height_m: float = Field(0.05, gt=0, description="Peak height of the swing foot, m.")
+    window_s: float = Field(
+        3.2, ge=0, description="Footprints closer than this in time never change, s."
+    )
+    queue_length: int = Field(4, ge=1, description="Footprints the generator is given ahead.")
+    preview_s: float = Field(DEFAULT_PREVIEW_S, gt=0, description="The preview horizon, s.")
+    q_zmp: float = Field(DEFAULT_Q_ZMP, gt=0, description="Q of the preview control.")
+    r_jerk: float = Field(DEFAULT_R_JERK, gt=0, description="R of the preview control.")
+    limits: StepLimits = Field(default_factory=StepLimits)
+
+
+@dataclass
+class FootTarget:
+    """A foot's target: sole position (3,) m, orientation (w, x, y, z), twist (linear,
+    angular; (6,), world) and whether it is on the floor."""
+
+    position: np.ndarray
+    quat: np.ndarray
+    twist: np.ndarray
+    in_contact: bool
+
+
+@dataclass
+class WalkingReference:
+    """One period's targets: the CoM (3,) and its velocity, the ZMP reference (2,), the
+    feet, and whether the robot is walking."""
+
+    com_m: np.ndarray
+    com_velocity_m_s: np.ndarray
+    zmp_m: np.ndarray
+    feet: dict[Side, FootTarget]
+    walking: bool
+
+
+class PlannerPatternGenerator:
+    """Footprints → CoM and feet references, one control period at a time (module)."""
+
+    def __init__(
+        self,
+        right: Footprint,
+        left: Footprint,
+        com_m: ArrayLike,
+        feet_quats: dict[Side, ArrayLike],
+        sole_height_m: float,
+        dt_s: float,
+        gravity_m_s2: float,
+        config: WalkingConfig,
+    ) -> None:
+        """Standing on ``right`` and ``left`` with the CoM at ``com_m`` (3,); ``feet_quats``
+        the soles' orientations then (the footprints' yaws turn them about z)."""
+        self.config = config
+        self.dt_s = float(dt_s)
+        com = np.asarray(com_m, dtype=np.float64)
+        self.com_height_m = float(com[2])
+        gains = preview_gains(
+            self.dt_s,
+            self.com_height_m,
+            gravity_m_s2,
+            config.preview_s,
+            config.q_zmp,
+            config.r_jerk,
+        )
+        self.preview = PreviewController(gains, com[XY])
+        self.queue = FootstepQueue(
+            right, left, config.step_period_s, config.window_s, config.queue_length, config.limits
+        )
+        self.width_m = math.hypot(left.x_m - right.x_m, left.y_m - right.y_m)
+        self.sole_height_m = float(sole_height_m)
+        centre = np.array([(right.x_m + left.x_m) / 2.0, (right.y_m + left.y_m) / 2.0])
+        self.rest_offset_m = com[XY] - centre  # the CoM's offset from the feet at rest
+        self._quat0 = {s: np.asarray(q, dtype=np.float64) for s, q in feet_quats.items()}
+        self._yaw0 = {"right": right.yaw_rad, "left": left.yaw_rad}
+        self._standing = {"right": right, "left": left}
+        self.t_s = 0.0
+        self._support: list[SupportPoint] = [SupportPoint(0.0, *com[XY])]
+        self._first_lift_s: float | None = None
+        self._end_s: float | None = None
+        self._steps: list[Footprint] = []  # the footprints of this walk's steps
+
+    # -- footprints -------------------------------------------------------------------------
+
+    @property
+    def double_support_s(self) -> float:
+        """D, s."""
+        return self.config.double_support_ratio * self.config.step_period_s
+
+    @property
+    def walking(self) -> bool:
+        """True from the first weight shift to the end of the last step."""
+        if self._first_lift_s is None:
+            return False
+        started = self.t_s >= self._first_lift_s - self.config.step_period_s
+        return started and (self._end_s is None or self.t_s < self._end_s)
+
+    def request(self, forward_m: float, left_m: float, turn_rad: float) -> None:
+        """The step decision's wish for the body's next displacement (0, 0, 0: none)."""
+        moving = any(v != 0.0 for v in (forward_m, left_m, turn_rad))
+        if self._end_s is not None and self.t_s >= self._end_s:  # the last walk is over
+            self._restart()
+        if self._first_lift_s is None:
+            if not moving:
+                return
+            self._start(forward_m, left_m, turn_rad)
+            return
+        if self._end_s is not None:  # closing: the last step is planned
+            return
+        if not self.queue.wants_step(self.t_s):
+            return
+        if moving:
+            self._append(forward_m, left_m, turn_rad)
+        else:
+            self._close()
+
+    def _lateral(self, side: Side, left_m: float) -> float:
+        """The swing foot's lateral placement from the support foot for a body shift."""
+        sign = 1.0 if side == "left" else -1.0
+        return sign * self.width_m + left_m
+
+    def _append(self, forward_m: float, left_m: float, turn_rad: float) -> Footprint:
+        side = other(self.queue.last.side)
+        foot = self.queue.propose(forward_m, self._lateral(side, left_m), turn_rad)
+        self._steps.append(foot)
+        self._support.append(SupportPoint(foot.t_s + self.double_support_s, foot.x_m, foot.y_m))
+        return foot
+
+    def _start(self, forward_m: float, left_m: float, turn_rad: float) -> None:
+        cfg = self.config
+        first_touchdown = self.t_s + cfg.preview_s + cfg.step_period_s
+        lift = first_touchdown - (cfg.step_period_s - self.double_support_s)
+        # The first step is taken by the foot on the side of the lateral wish (or the right).
+        stepping: Side = "left" if left_m > 0.0 else "right"
+        support = self._standing[other(stepping)]
+        self.queue = FootstepQueue(
+            self._standing["right"],
+            self._standing["left"],
+            cfg.step_period_s,
+            cfg.window_s,
+            cfg.queue_length,
+            cfg.limits,
+        )
+        # The queue's last footprint must be the support foot, planted one period before.
+        others = self._standing[stepping]
+        self.queue.footprints = [
+            replace(others, t_s=lift - 2 * cfg.step_period_s),
+            replace(support, t_s=lift - self.double_support_s),
+        ]
+        here = self.preview.zmp_m
+        self._support = [
+            SupportPoint(self.t_s, *here),
+            SupportPoint(lift - cfg.step_period_s, *here),
+            SupportPoint(lift, support.x_m, support.y_m),
+        ]
+        self._first_lift_s = lift
+        self._end_s = None
+        self._append(forward_m, left_m, turn_rad)
+
+    def _close(self) -> None:
+        """One step that brings the swing foot beside the support foot; then the walk ends."""
+        last = self.queue.last
+        side = other(last.side)
+        foot = self.queue.propose(0.0, self._lateral(side, 0.0), 0.0)
+        self._steps.append(foot)
+        centre = np.array([(foot.x_m + last.x_m) / 2.0, (foot.y_m + last.y_m) / 2.0])
+        c, s = math.cos(foot.yaw_rad), math.sin(foot.yaw_rad)
+        offset = np.array([[c, -s], [s, c]]) @ self.rest_offset_m
+        self._support.append(SupportPoint(foot.t_s + self.double_support_s, *(centre + offset)))
+        self._end_s = foot.t_s + self.double_support_s
+
+    def _restart(self) -> None:
+        """Standing again after a walk: the last two footprints are the standing feet."""
+        for f in self.queue.footprints[-2:]:
+            self._standing[f.side] = f
+        self._first_lift_s = None
+        self._end_s = None
+        self._steps = []
+        self._support = [SupportPoint(self.t_s, *self._support[-1][1:])]
+
+    # -- the references ---------------------------------------------------------------------
+
+    def step(self) -> WalkingReference:
+        """Advance one period; the references at the new time."""
+        n = self.preview.reference_length
+        ref = zmp_reference(
+            self._support,
+            self.t_s,
+            dt_s=self.dt_s,
+            n_samples=n,
+            double_support_ratio=self.config.double_support_ratio,
+        )
+        com, com_vel, _, _ = self.preview.step(ref)
+        self.t_s += self.dt_s
+        feet = {side: self._foot(side) for side in ("right", "left")}
+        return WalkingReference(
+            np.array([com[0], com[1], self.com_height_m]),
+            np.array([com_vel[0], com_vel[1], 0.0]),
+            ref[1].copy(),
+            feet,
+            self.walking,
+        )
+
+    def _foot(self, side: Side) -> FootTarget:
+        """Where the ``side`` foot is at ``t_s``: on its footprint, or swinging to the next."""
+        prints = [f for f in self._steps if f.side == side]
+        t = self.t_s
+        landed = [f for f in prints if f.t_s <= t]
+        current = landed[-1] if landed else self._standing[side]
+        upcoming = [f for f in prints if f.t_s > t]
+        if upcoming:
+            target = upcoming[0]
+            single = self.config.step_period_s - self.double_support_s
+            lift = target.t_s - single
+            if t >= lift:
+                p, yaw, v, yaw_rate = swing_pose(
+                    current, target, t, lift, single, self.config.step_height_m, self.sole_height_m
+                )
+                twist = np.concatenate([v, [0.0, 0.0, yaw_rate]])
+                return FootTarget(p, self._quat(side, yaw), twist, False)
+        p = np.array([current.x_m, current.y_m, self.sole_height_m])
+        return FootTarget(p, self._quat(side, current.yaw_rad), np.zeros(6), True)
+
+    def _quat(self, side: Side, yaw_rad: float) -> np.ndarray:
+        """The sole's orientation: its standing orientation turned by the footprint's yaw."""
+        return quat_multiply(yaw_quat(yaw_rad - self._yaw0[side]), self._quat0[side])

@@ -1,0 +1,83 @@
+"""Tests of the planner mode's pattern generator (sides/slave/walking/planner.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sides.slave.walking.footsteps import Footprint
+from sides.slave.walking.planner import PlannerPatternGenerator, WalkingConfig
+
+DT_S = 0.005
+G = 9.81
+CONFIG = WalkingConfig()
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+COM0 = (0.005, 0.0, 0.81)
+
+
+def _generator() -> PlannerPatternGenerator:
+    return PlannerPatternGenerator(
+        Footprint(0.0, -0.095, 0.0, "right", 0.0),
+        Footprint(0.0, 0.095, 0.0, "left", 0.0),
+        COM0,
+        {"right": IDENTITY, "left": IDENTITY},
+        0.0,
+        DT_S,
+        G,
+        CONFIG,
+    )
+
+
+def _run(pg: PlannerPatternGenerator, duration_s: float, wish, until_s: float):
+    out = []
+    for k in range(round(duration_s / DT_S)):
+        t = k * DT_S
+        pg.request(*(wish if t < until_s else (0.0, 0.0, 0.0)))
+        out.append(pg.step())
+    return out
+
+
+def test_standing_without_a_request_nothing_moves() -> None:
+    refs = _run(_generator(), 3.0, (0.0, 0.0, 0.0), 0.0)
+    com = np.array([r.com_m for r in refs])
+    assert np.abs(com - COM0).max() < 1e-9
+    assert not any(r.walking for r in refs)
+    assert all(r.feet["right"].in_contact and r.feet["left"].in_contact for r in refs)
+
+
+def test_a_walk_forward_steps_alternately_and_ends_at_rest_on_the_last_footprints() -> None:
+    stride = 0.2
+    refs = _run(_generator(), 12.0, (stride, 0.0, 0.0), 4.5)
+    right = np.array([r.feet["right"].position for r in refs])
+    left = np.array([r.feet["left"].position for r in refs])
+    com = np.array([r.com_m for r in refs])
+    # the feet move smoothly: at most the minimum-jerk peak speed (1.875 Δ/S) per period
+    single_s = CONFIG.step_period_s * (1 - CONFIG.double_support_ratio)
+    peak = 1.875 * 2 * stride / single_s * DT_S
+    assert np.abs(np.diff(right, axis=0)).max() <= peak * 1.01
+    assert np.abs(np.diff(left, axis=0)).max() <= peak * 1.01
+    # never both feet in the air; the swing foot rises to the step height
+    assert all(r.feet["right"].in_contact or r.feet["left"].in_contact for r in refs)
+    assert max(right[:, 2].max(), left[:, 2].max()) == pytest.approx(CONFIG.step_height_m)
+    # at rest at the end: side by side, the CoM over them (plus its offset at the start)
+    assert right[-1][:2] == pytest.approx([left[-1][0], -0.095], abs=1e-9)
+    assert left[-1][1] == pytest.approx(0.095)
+    assert right[-1][0] > 1.0  # walked
+    centre = (right[-1][:2] + left[-1][:2]) / 2 + np.array(COM0[:2])
+    assert com[-1][:2] == pytest.approx(centre, abs=1e-3)
+    assert not refs[-1].walking
+    # the CoM's model ZMP (cart-table) follows the reference within 2 cm
+    acc = np.gradient(np.gradient(com[:, :2], DT_S, axis=0), DT_S, axis=0)
+    zmp_model = com[:, :2] - COM0[2] / G * acc
+    zmp_ref = np.array([r.zmp_m for r in refs])
+    assert np.abs(zmp_model[5:-5] - zmp_ref[5:-5]).max() < 0.02
+
+
+def test_the_first_step_comes_a_whole_preview_after_the_request() -> None:
+    refs = _run(_generator(), 4.0, (0.2, 0.0, 0.0), 4.0)
+    lifted = [
+        i
+        for i, r in enumerate(refs)
+        if not (r.feet["right"].in_contact and r.feet["left"].in_contact)
+    ]
+    assert lifted and lifted[0] * DT_S >= CONFIG.preview_s
