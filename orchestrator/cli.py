@@ -251,9 +251,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_site(args: argparse.Namespace) -> int:
+    import faulthandler
+
     from sides.logs import setup_logging
     from sides.runtime import Runtime
 
+    faulthandler.enable()  # a native crash (MuJoCo, an FMU) leaves its stack in the site's log
     setup_logging(args.role, args.log_level)
     return Runtime(
         args.role,

@@ -64,6 +64,8 @@ REALTIME_POLL_S = 0.01
 #: After a failure, how long the recorder still waits for messages already on their way
 #: (a step's reports can arrive before the messages they count).
 SALVAGE_GRACE_S = 0.5
+#: How long a lost site's process may take to be reaped, for its exit status in the error.
+EXIT_STATUS_WAIT_S = 0.3
 DONE_PREFIX = "clock/done/"
 #: The sites whose step runs first, in parallel; the network's step follows theirs.
 SITES_BEFORE_NETWORK = ("master", "slave")
@@ -362,6 +364,22 @@ class Orchestrator:
                     + (f"; its log ends with:\n{site.log_tail()}" if site.log_tail() else "")
                 )
 
+    def _disappeared(self, role: str) -> str:
+        """Why a site's liveliness token is gone, with its exit status if it is local (a
+        process that died takes a moment to be reaped after its token vanishes)."""
+        reason = f"the {role} site disappeared (its liveliness token is gone)"
+        site = self.sites.get(role)
+        if site is None or not site.local:
+            return reason
+        deadline = time.monotonic() + EXIT_STATUS_WAIT_S
+        while (code := site.exit_code()) is None and time.monotonic() < deadline:
+            time.sleep(DRAIN_POLL_S)
+        if code is None:
+            return reason
+        how = f"killed by signal {-code}" if code < 0 else f"exited with code {code}"
+        tail = site.log_tail()
+        return f"{reason}: it {how}" + (f"; its log ends with:\n{tail}" if tail else "")
+
     def _poll(self, timeout_s: float, started: bool = True) -> Message | None:
         """Handle one item from the bus queue; returns a valid site message if it was one."""
         try:
@@ -378,9 +396,7 @@ class Orchestrator:
             elif role in self.alive:
                 self.alive.discard(role)
                 if role in ROLES:
-                    raise RunFailedError(
-                        f"the {role} site disappeared (its liveliness token is gone)"
-                    )
+                    raise RunFailedError(self._disappeared(role))
             return None
         suffix = self.space.suffix(key)
         if suffix is None:
