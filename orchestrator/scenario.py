@@ -476,6 +476,11 @@ class Slave(_Model):
     pattern_generator: Literal["preview", "mpc"] = Field(
         "preview", description="Walking pattern generator: Kajita preview control or online MPC."
     )
+    walking: bool = Field(
+        False,
+        description="Whether the robot steps when its hands are pulled out of their workspace "
+        "(the step decision of Sec. III-D); false: it stands.",
+    )
     hand_admittance: HandAdmittance = Field(
         default_factory=HandAdmittance, description="Eq. (4) damping."
     )

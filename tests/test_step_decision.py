@@ -14,7 +14,7 @@ from sides.slave.walking.step_decision import (
     wants_to_walk,
 )
 
-CONFIG = StepDecisionConfig()
+CONFIG = StepDecisionConfig(hands_reference_m=(0.30, 0.0))
 RIGHT = np.array([0.30, -0.2, 0.9])
 LEFT = np.array([0.30, 0.2, 0.9])
 

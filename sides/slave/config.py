@@ -11,7 +11,9 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.slave.collaborator import CollaboratorConfig
+from sides.slave.walking.planner import WalkingConfig
 from sides.slave.walking.stabilizer import StabilizerConfig
+from sides.slave.walking.step_decision import StepDecisionConfig
 
 STABILIZER_WRENCH_FILTER_S = 2.0
 """The stabilizer's feed-forward filter T, s. The cart-table from the CoM to the ZMP,
@@ -109,6 +111,15 @@ class SlaveSiteConfig(BaseModel):
         ),
         description="The balance stabilizer on the CoM reference (sides.slave.walking), slow "
         "on purpose: see STABILIZER_WRENCH_FILTER_S.",
+    )
+    walking: WalkingConfig = Field(
+        default_factory=WalkingConfig, description="The planner mode (slave.walking: true)."
+    )
+    step_decision: StepDecisionConfig = Field(
+        default_factory=StepDecisionConfig, description="When to step (Sec. III-D)."
+    )
+    hand_height_switch_s: float = Field(
+        0.4, gt=0, description="How long the hand-height tasks take to switch on or off, s."
     )
     collaborator: CollaboratorConfig = Field(default_factory=CollaboratorConfig)
 

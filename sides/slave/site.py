@@ -57,6 +57,7 @@ from sides.bus import keys
 from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
 from sides.master.operator import cap_norm
 from sides.master.poses import Pose as RigidPose
+from sides.master.poses import quat_yaw
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
@@ -81,7 +82,16 @@ from sides.slave.tasks import (
     RobotState,
 )
 from sides.slave.tasks.frame import Pose as TaskPose
-from sides.slave.walking import BalanceStabilizer, HandWrench
+from sides.slave.walking import (
+    BalanceStabilizer,
+    Footprint,
+    HandWrench,
+    PlannerPatternGenerator,
+    StepDecisionConfig,
+    WalkingReference,
+    decide_step,
+)
+from sides.slave.walking.step_decision import hands_in_waist_frame
 
 NS_PER_S = 1_000_000_000
 HANDS = ("right", "left")
@@ -150,6 +160,9 @@ class SlaveHrp2(Participant):
         soles = [self._site_pose(s).position for s in ("rsole", "lsole")]
         self.zmp_ref = (soles[0][:2] + soles[1][:2]) / 2.0  # the feet's centre
         self.hand_wrenches: list[HandWrench] = []
+        self.walker = self._walker(config) if ctx.scenario.slave.walking else None
+        self.step_decision = self._step_decision(config)
+        self.walk_ref: WalkingReference | None = None
         self.f_ref = {h: np.zeros(6) for h in HANDS}
         self.saturated = dict.fromkeys(HANDS, 0)
         self.last_master = (-1, -1)
@@ -179,6 +192,7 @@ class SlaveHrp2(Participant):
     def _build_stack(self) -> None:
         g, m, st = self.config.gains, self.model, self.state
         self.feet = FeetFeature.holding(st)
+        self.feet_task = Task(self.feet, gain_per_s=g.feet_per_s, name="feet")
         self.com = ComFeature(m, self._com_now())
         self.hands = {h: FrameFeature(m, HAND_SITES[h]) for h in HANDS}
         for h in HANDS:
@@ -214,7 +228,7 @@ class SlaveHrp2(Participant):
         self.com_task = Task(self.com, gain_per_s=g.com_per_s, name="com")
         low = self.config.low_task_damping
         tasks = (
-            Task(self.feet, gain_per_s=g.feet_per_s, name="feet"),
+            self.feet_task,
             self.com_task,
             Task(self.waist, gain_per_s=g.waist_per_s, name="waist"),
             Task(self.chest, gain_per_s=g.waist_per_s, name="chest"),
@@ -351,15 +365,85 @@ class SlaveHrp2(Participant):
         mujoco.mju_mat2Quat(q, self.state.data.site_xmat[sid])
         return TaskPose(self.state.data.site_xpos[sid].copy(), q)
 
+    def _walker(self, config: SlaveSiteConfig) -> PlannerPatternGenerator:
+        """The planner mode's pattern generator, standing where the robot stands now."""
+        if self.ctx.scenario.slave.pattern_generator != "preview":
+            raise ValueError(
+                "slave.pattern_generator: only 'preview' (the paper's planner mode) walks "
+                f"so far, got {self.ctx.scenario.slave.pattern_generator!r}"
+            )
+        soles = {"right": self._site_pose("rsole"), "left": self._site_pose("lsole")}
+        prints = {
+            side: Footprint(float(p.position[0]), float(p.position[1]), quat_yaw(p.quat), side, 0.0)
+            for side, p in soles.items()
+        }
+        return PlannerPatternGenerator(
+            prints["right"],
+            prints["left"],
+            self.com_start,
+            {side: p.quat for side, p in soles.items()},
+            float(soles["right"].position[2]),
+            self.control_dt_s,
+            float(-self.model.opt.gravity[2]),
+            config.walking,
+        )
+
+    def _step_decision(self, config: SlaveSiteConfig) -> StepDecisionConfig:
+        """The step decision's settings, its hands' reference where the hands are now."""
+        if config.step_decision.hands_reference_m is not None:
+            return config.step_decision
+        waist = self.sim.site_xpos[self.robot.waist_site_id]
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, self.sim.site_xmat[self.robot.waist_site_id])
+        hands = [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
+        mid, _ = hands_in_waist_frame(hands[0], hands[1], waist[:2], quat_yaw(q))
+        reference = (float(mid[0]), float(mid[1]))
+        return config.step_decision.model_copy(update={"hands_reference_m": reference})
+
+    def _walk(self) -> tuple[np.ndarray, np.ndarray]:
+        """The pattern generator's period (when walking is on): the step decision from the
+        hands (Sec. III-D), the feet targets, the hand heights' activation; returns the CoM
+        reference and its velocity."""
+        assert self.walker is not None
+        waist = self.sim.site_xpos[self.robot.waist_site_id]
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, self.sim.site_xmat[self.robot.waist_site_id])
+        hands = [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
+        wish = decide_step(hands[0], hands[1], waist[:2], quat_yaw(q), self.step_decision)
+        was_walking = self.walker.walking
+        self.walker.request(*wish)
+        ref = self.walker.step()
+        self.walk_ref = ref
+        feet = ref.feet
+        self.feet.set_target(
+            TaskPose(feet["right"].position, feet["right"].quat),
+            TaskPose(feet["left"].position, feet["left"].quat),
+        )
+        self.feet_task.feedforward = np.concatenate([feet["right"].twist, feet["left"].twist])
+        self.zmp_ref = ref.zmp_m.copy()
+        if ref.walking and not was_walking:  # hold the hands at their height while walking
+            for hand in HANDS:
+                z = self._controller_hand_pose(hand).position[2]
+                self.height_tasks[hand].feature.set_target(float(z))  # type: ignore[attr-defined]
+        rate = self.control_dt_s / self.config.hand_height_switch_s
+        for task in self.height_tasks.values():
+            goal = 1.0 if ref.walking else 0.0
+            task.activation = float(
+                np.clip(task.activation + np.sign(goal - task.activation) * rate, 0.0, 1.0)
+            )
+        return ref.com_m, ref.com_velocity_m_s
+
     def _stabilize(self) -> None:
-        """The CoM reference: the standing CoM plus the stabilizer's offset (x, y), with the
-        offset's rate as feed-forward (:mod:`sides.slave.walking.stabilizer`)."""
+        """The CoM reference: the standing CoM (or the pattern generator's, when walking is
+        on) plus the stabilizer's offset (x, y), with the offset's rate (and the generator's
+        CoM velocity) as feed-forward (:mod:`sides.slave.walking.stabilizer`)."""
+        base, velocity = (self.com_start, np.zeros(3)) if self.walker is None else self._walk()
         zmp = np.asarray(zmp_from_ankle_sensors(self.robot, self.sim))
         offset, rate = self.stabilizer.update(self.zmp_ref, zmp, self.hand_wrenches)
-        target = self.com_start.copy()
+        target = np.array(base, dtype=float)
         target[:2] += offset
         self.com.set_target(target)
-        self.com_task.feedforward = np.array([rate[0], rate[1], 0.0])
+        self.com_task.feedforward = velocity + np.array([rate[0], rate[1], 0.0])
 
     def _holding_person(self, config: SlaveSiteConfig, scenario: Any) -> Collaborator:
         """The collaborator, holding the robot's hands where they are at t = 0.

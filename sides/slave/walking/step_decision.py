@@ -34,10 +34,10 @@ class StepDecisionConfig(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    hands_reference_m: tuple[float, float] = Field(
-        (0.30, 0.0),
+    hands_reference_m: tuple[float, float] | None = Field(
+        None,
         description="Where the hands' midpoint should be in the waist's horizontal frame "
-        "(x forward, y left), m.",
+        "(x forward, y left), m; None: where it is when the robot starts (the site sets it).",
     )
     dead_band_m: float = Field(
         0.05, ge=0, description="Below this offset of the hands no step is asked for, m."
@@ -86,6 +86,8 @@ def decide_step(
     """The body displacement the next step should make, (forward m, left m, turn rad), in
     the waist's frame (module docstring); (0, 0, 0) inside the dead bands."""
     mid, heading = hands_in_waist_frame(right_m, left_m, waist_xy_m, waist_yaw_rad)
+    if config.hands_reference_m is None:
+        raise ValueError("decide_step: config.hands_reference_m is not set")
     error = mid - np.asarray(config.hands_reference_m)
     forward = config.gain * _beyond(float(error[0]), config.dead_band_m)
     lateral = config.gain * _beyond(float(error[1]), config.dead_band_m)
