@@ -277,3 +277,34 @@ def test_the_hand_height_tasks_switch_on_and_off() -> None:
         site.step(k * STEP_NS, STEP_NS, [])
         site.ctx.outbox.take()
     assert task.activation == 0.0 and not site.fell
+
+
+def test_the_robot_walks_forward_in_the_planner_mode(monkeypatch: pytest.MonkeyPatch) -> None:
+    """slave.walking: true, the step decision replaced by a scripted wish (0.1 m forward for
+    3.5 s, then none): the pattern generator's steps carry the robot about 0.8 m forward in
+    MuJoCo and it stops, upright, the feet task exact. (The walking issue's balance bounds —
+    ZMP ≥ 1 cm inside, feet < 1° — need its stabilizer and are not asserted here.)"""
+    import sides.slave.site as site_module
+
+    doc = _scenario().to_data()
+    doc["slave"]["walking"] = True
+    site = SlaveHrp2(site_context("slave", Scenario.model_validate(doc)))
+    clock = {"t": 0.0}
+
+    def scripted(*_args: object) -> tuple[float, float, float]:
+        return (0.1, 0.0, 0.0) if 0.5 <= clock["t"] < 4.0 else (0.0, 0.0, 0.0)
+
+    monkeypatch.setattr(site_module, "decide_step", scripted)
+    waist0 = site.sim.site_xpos[site.robot.waist_site_id].copy()
+    walked = False
+    for k in range(round(11.0 * NS_PER_S / STEP_NS)):
+        clock["t"] = k * STEP_NS / NS_PER_S
+        site.step(k * STEP_NS, STEP_NS, [])
+        site.ctx.outbox.take()
+        walked |= bool(site.walk_ref is not None and site.walk_ref.walking)
+        assert np.linalg.norm(site.feet.compute_error(site.state)) < 5e-3
+        assert not site.fell
+    assert walked and not site.walk_ref.walking  # type: ignore[union-attr]
+    travel = site.sim.site_xpos[site.robot.waist_site_id][0] - waist0[0]
+    assert 0.5 < travel < 1.1
+    assert max(site.height_tasks[h].activation for h in ("right", "left")) == 0.0

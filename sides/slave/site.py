@@ -392,11 +392,11 @@ class SlaveHrp2(Participant):
         """The step decision's settings, its hands' reference where the hands are now."""
         if config.step_decision.hands_reference_m is not None:
             return config.step_decision
-        waist = self.sim.site_xpos[self.robot.waist_site_id]
-        q = np.empty(4)
-        mujoco.mju_mat2Quat(q, self.sim.site_xmat[self.robot.waist_site_id])
+        if self.walker is None:
+            return config.step_decision
+        centre, yaw = self.walker.feet_frame()
         hands = [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
-        mid, _ = hands_in_waist_frame(hands[0], hands[1], waist[:2], quat_yaw(q))
+        mid, _ = hands_in_waist_frame(hands[0], hands[1], centre, yaw)
         reference = (float(mid[0]), float(mid[1]))
         return config.step_decision.model_copy(update={"hands_reference_m": reference})
 
@@ -405,11 +405,12 @@ class SlaveHrp2(Participant):
         hands (Sec. III-D), the feet targets, the hand heights' activation; returns the CoM
         reference and its velocity."""
         assert self.walker is not None
-        waist = self.sim.site_xpos[self.robot.waist_site_id]
-        q = np.empty(4)
-        mujoco.mju_mat2Quat(q, self.sim.site_xmat[self.robot.waist_site_id])
+        # The hands are taken in the frame of the feet's centre (the last two footprints),
+        # not of the waist, which sways by ±5 cm each step and would turn that into lateral
+        # steps; standing, the two frames are the same up to the waist's offset.
+        centre, yaw = self.walker.feet_frame()
         hands = [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
-        wish = decide_step(hands[0], hands[1], waist[:2], quat_yaw(q), self.step_decision)
+        wish = decide_step(hands[0], hands[1], centre, yaw, self.step_decision)
         was_walking = self.walker.walking
         self.walker.request(*wish)
         ref = self.walker.step()

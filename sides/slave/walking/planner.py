@@ -32,7 +32,14 @@ from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.master.poses import quat_multiply
-from sides.slave.walking.footsteps import Footprint, FootstepQueue, Side, StepLimits, other
+from sides.slave.walking.footsteps import (
+    Footprint,
+    FootstepQueue,
+    Side,
+    StepLimits,
+    other,
+    wrap_angle,
+)
 from sides.slave.walking.preview import (
     DEFAULT_PREVIEW_S,
     DEFAULT_Q_ZMP,
@@ -232,6 +239,22 @@ class PlannerPatternGenerator:
         self._end_s = None
         self._steps = []
         self._support = [SupportPoint(self.t_s, *self._support[-1][1:])]
+
+    def feet_frame(self) -> tuple[np.ndarray, float]:
+        """The horizontal frame of the last two footprints (planted or planned): their centre
+        (x, y) and mean yaw — where the walk is heading, steadier than the swaying waist."""
+        prints = self._steps[-2:] if len(self._steps) >= 2 else None
+        if prints is None:
+            ordered = [self._standing["right"], self._standing["left"]]
+            prints = (
+                ordered
+                if not self._steps
+                else [self._standing[other(self._steps[-1].side)], self._steps[-1]]
+            )
+        a, b = prints
+        centre = np.array([(a.x_m + b.x_m) / 2.0, (a.y_m + b.y_m) / 2.0])
+        yaw = a.yaw_rad + wrap_angle(b.yaw_rad - a.yaw_rad) / 2.0
+        return centre, wrap_angle(yaw)
 
     # -- the references ---------------------------------------------------------------------
 
