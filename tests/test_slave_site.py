@@ -282,8 +282,8 @@ def test_the_hand_height_tasks_switch_on_and_off() -> None:
 def test_the_robot_walks_forward_in_the_planner_mode(monkeypatch: pytest.MonkeyPatch) -> None:
     """slave.walking: true, the step decision replaced by a scripted wish (0.1 m forward for
     3.5 s, then none): the pattern generator's steps carry the robot about 0.8 m forward in
-    MuJoCo and it stops, upright, the feet task exact. (The walking issue's balance bounds —
-    ZMP ≥ 1 cm inside, feet < 1° — need its stabilizer and are not asserted here.)"""
+    MuJoCo and it stops, the feet task exact, the measured ZMP at least 1 cm inside the
+    support polygon (one foot in single support) and the feet under 1° throughout."""
     import sides.slave.site as site_module
 
     doc = _scenario().to_data()
@@ -297,6 +297,7 @@ def test_the_robot_walks_forward_in_the_planner_mode(monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(site_module, "decide_step", scripted)
     waist0 = site.sim.site_xpos[site.robot.waist_site_id].copy()
     walked = False
+    margin, tilt = np.inf, 0.0
     for k in range(round(11.0 * NS_PER_S / STEP_NS)):
         clock["t"] = k * STEP_NS / NS_PER_S
         site.step(k * STEP_NS, STEP_NS, [])
@@ -304,6 +305,9 @@ def test_the_robot_walks_forward_in_the_planner_mode(monkeypatch: pytest.MonkeyP
         walked |= bool(site.walk_ref is not None and site.walk_ref.walking)
         assert np.linalg.norm(site.feet.compute_error(site.state)) < 5e-3
         assert not site.fell
+        margin = min(margin, site.zmp_margin_m)
+        tilt = max(tilt, *(foot_tilt_rad(site.robot, site.sim, f) for f in ("right", "left")))
+    assert margin >= ZMP_MARGIN_MIN_M and tilt < FOOT_TILT_MAX_RAD
     assert walked and not site.walk_ref.walking  # type: ignore[union-attr]
     travel = site.sim.site_xpos[site.robot.waist_site_id][0] - waist0[0]
     assert 0.5 < travel < 1.1
