@@ -43,6 +43,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless cameras; must precede MuJo
 import base64
 import io
 import time
+from collections import deque
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -91,7 +92,7 @@ from sides.slave.walking import (
     WalkingReference,
     decide_step,
 )
-from sides.slave.walking.step_decision import hands_in_waist_frame
+from sides.slave.walking.step_decision import hands_in_waist_frame, worth_starting
 
 NS_PER_S = 1_000_000_000
 HANDS = ("right", "left")
@@ -161,6 +162,8 @@ class SlaveHrp2(Participant):
         self.zmp_ref = (soles[0][:2] + soles[1][:2]) / 2.0  # the feet's centre
         self.hand_wrenches: list[HandWrench] = []
         self.walker = self._walker(config) if ctx.scenario.slave.walking else None
+        history = round(config.walking.step_period_s / self.control_dt_s)
+        self._hands_history: deque[np.ndarray] = deque(maxlen=history)
         self.step_decision = self._step_decision(config)
         self.walk_ref: WalkingReference | None = None
         self.f_ref = {h: np.zeros(6) for h in HANDS}
@@ -410,7 +413,13 @@ class SlaveHrp2(Participant):
         # steps; standing, the two frames are the same up to the waist's offset.
         centre, yaw = self.walker.feet_frame()
         hands = [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
-        wish = decide_step(hands[0], hands[1], centre, yaw, self.step_decision)
+        # Averaged over the last step period: the body's sway carries the hands ±5 cm
+        # sideways at the step frequency, which must not read as a wish to step sideways.
+        self._hands_history.append(np.array(hands))
+        right, left = np.mean(self._hands_history, axis=0)
+        wish = decide_step(right, left, centre, yaw, self.step_decision)
+        if self.walker.idle and not worth_starting(wish, self.step_decision):
+            wish = (0.0, 0.0, 0.0)
         was_walking = self.walker.walking
         self.walker.request(*wish)
         ref = self.walker.step()

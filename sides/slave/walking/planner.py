@@ -157,6 +157,12 @@ class PlannerPatternGenerator:
         started = self.t_s >= self._first_lift_s - self.config.step_period_s
         return started and (self._end_s is None or self.t_s < self._end_s)
 
+    @property
+    def idle(self) -> bool:
+        """True while no walk is planned or under way (the robot just stands)."""
+        over = self._end_s is not None and self.t_s >= self._end_s
+        return self._first_lift_s is None or over
+
     def request(self, forward_m: float, left_m: float, turn_rad: float) -> None:
         """The step decision's wish for the body's next displacement (0, 0, 0: none)."""
         moving = any(v != 0.0 for v in (forward_m, left_m, turn_rad))

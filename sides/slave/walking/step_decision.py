@@ -45,6 +45,13 @@ class StepDecisionConfig(BaseModel):
     turn_dead_band_rad: float = Field(
         0.12, ge=0, description="Below this heading error of the hands no turn, rad (7°)."
     )
+    min_start_step_m: float = Field(
+        0.05,
+        ge=0,
+        description="A walk starts only for a step at least this long (or a turn of at "
+        "least the turn dead band): the first footprints are frozen in the planner's window, "
+        "and a wish that has only just crossed the dead band would freeze tiny steps, m.",
+    )
     gain: float = Field(
         0.8,
         gt=0,
@@ -98,3 +105,9 @@ def decide_step(
 def wants_to_walk(step: tuple[float, float, float]) -> bool:
     """True if the decided step moves or turns the body at all."""
     return any(v != 0.0 for v in step)
+
+
+def worth_starting(step: tuple[float, float, float], config: StepDecisionConfig) -> bool:
+    """True if ``step`` is large enough to start a walk from standing (``min_start_step_m``)."""
+    forward, lateral, turn = step
+    return math.hypot(forward, lateral) >= config.min_start_step_m or turn != 0.0
