@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from sides.slave.walking import Footprint, PlannerPatternGenerator, WalkingConfig  # noqa: E402
+from sides.slave.walking.mpc import MpcWalkingGenerator, support_schedule  # noqa: E402
 
 DT_S = 0.005
 GRAVITY_M_S2 = 9.81
@@ -58,16 +59,53 @@ def planner_cycles(cycles: int) -> list[float]:
     return times
 
 
+def mpc_solves(cycles: int) -> tuple[list[float], int]:
+    """The QP solve times of the online generator over a walk of 0.2 m steps (standing 1.6 s
+    first), re-solved every cycle; and how many QPs were infeasible."""
+    config = WalkingConfig()
+    double = config.double_support_ratio * config.step_period_s
+    width = 0.19
+    prints = [
+        Footprint(0.0, -width / 2, 0.0, "right", 0.0),
+        Footprint(0.0, width / 2, 0.0, "left", config.preview_s - double),
+    ]
+    side = "right"
+    n_steps = max(2, round(cycles * DT_S / config.step_period_s))
+    for i in range(n_steps):
+        t = prints[-1].t_s + config.step_period_s
+        prints.append(
+            Footprint((i + 1) * STRIDE_M, width / 2 * (1 if side == "left" else -1), 0.0, side, t)
+        )
+        side = "left" if side == "right" else "right"
+    gen = MpcWalkingGenerator(np.array(COM_M[:2]), COM_M[2], GRAVITY_M_S2)
+    end_s = cycles * DT_S
+    gen.set_supports(
+        support_schedule(
+            prints, 0.0, config.step_period_s, config.double_support_ratio, end_s + 2.0
+        )
+    )
+    for k in range(cycles):
+        gen.step(k * DT_S)
+    return list(gen.solve_times_s), gen.infeasible_count
+
+
 def main() -> int:
     """Run the benchmark; exit status 0 (the numbers are the result)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=4000)
     args = parser.parse_args()
-    rows = [("planner mode (preview), one cycle", planner_cycles(args.cycles))]
+    qp, infeasible = mpc_solves(args.cycles)
+    rows = [
+        ("planner mode (preview), one cycle", planner_cycles(args.cycles)),
+        ("online MPC, one QP solve (DAQP)", qp),
+    ]
     print(f"walking pattern generators, {args.cycles} control cycles of {DT_S * 1e3:.0f} ms")
     for label, samples in rows:
         p50, p99 = percentiles_ms(samples)
         print(f"  {label:40s} p50 {p50:.3f} ms   p99 {p99:.3f} ms")
+    p99_qp = percentiles_ms(qp)[1]
+    verdict = "meets" if p99_qp <= TARGET_QP_P99_MS else "misses"
+    print(f"  QP target p99 ≤ {TARGET_QP_P99_MS} ms: {verdict}; infeasible QPs: {infeasible}")
     return 0
 
 

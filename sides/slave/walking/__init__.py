@@ -4,6 +4,8 @@
   CoM from the ZMP reference; its gains equal jrl-walkgen's, the generator the paper used);
 - :mod:`.footsteps`: footprints, the step limits and the planner mode's footprint queue;
 - :mod:`.swing`: the swing foot's trajectory between two footprints;
+- :mod:`.mpc`: the online generator (beyond the paper): linear MPC of the CoM with the ZMP
+  in the support rectangles, a DAQP QP re-solved every control cycle from the state;
 - :mod:`.planner`: the planner mode's pattern generator (footprint queue + preview → the
   CoM and feet targets of the stack's top tasks);
 - :mod:`.step_decision`: the next step from the hands' offset in the waist frame (Sec. III-D);
@@ -12,6 +14,13 @@
 """
 
 from sides.slave.walking.footsteps import Footprint, FootstepQueue, StepLimits, clip_step
+from sides.slave.walking.mpc import (
+    MpcConfig,
+    MpcWalkingGenerator,
+    SupportRectangle,
+    prediction_matrices,
+    support_schedule,
+)
 from sides.slave.walking.planner import (
     FootTarget,
     PlannerPatternGenerator,
@@ -43,6 +52,8 @@ __all__ = [
     "Footprint",
     "FootstepQueue",
     "HandWrench",
+    "MpcConfig",
+    "MpcWalkingGenerator",
     "PlannerPatternGenerator",
     "PreviewController",
     "PreviewGains",
@@ -50,12 +61,15 @@ __all__ = [
     "StepDecisionConfig",
     "StepLimits",
     "SupportPoint",
+    "SupportRectangle",
     "WalkingConfig",
     "WalkingReference",
     "cart_table",
     "clip_step",
     "decide_step",
+    "prediction_matrices",
     "preview_gains",
+    "support_schedule",
     "swing_pose",
     "wrench_com_offset",
     "zmp_reference",
