@@ -279,15 +279,20 @@ def test_the_hand_height_tasks_switch_on_and_off() -> None:
     assert task.activation == 0.0 and not site.fell
 
 
-def test_the_robot_walks_forward_in_the_planner_mode(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("generator", ["preview", "mpc"])
+def test_the_robot_walks_forward_in_the_planner_mode(
+    monkeypatch: pytest.MonkeyPatch, generator: str
+) -> None:
     """slave.walking: true, the step decision replaced by a scripted wish (0.1 m forward for
-    3.5 s, then none): the pattern generator's steps carry the robot about 0.8 m forward in
-    MuJoCo and it stops, the feet task exact, the measured ZMP at least 1 cm inside the
-    support polygon (one foot in single support) and the feet under 1° throughout."""
+    3.5 s, then none): the footprints carry the robot 0.8–1 m forward in MuJoCo, with the CoM
+    from the preview control or from the online MPC, and it stops, the feet task exact, the
+    measured ZMP at least 1 cm inside the support polygon (one foot in single support) and the
+    feet under 1° throughout."""
     import sides.slave.site as site_module
 
     doc = _scenario().to_data()
     doc["slave"]["walking"] = True
+    doc["slave"]["pattern_generator"] = generator
     site = SlaveHrp2(site_context("slave", Scenario.model_validate(doc)))
     clock = {"t": 0.0}
 
@@ -310,5 +315,5 @@ def test_the_robot_walks_forward_in_the_planner_mode(monkeypatch: pytest.MonkeyP
     assert margin >= ZMP_MARGIN_MIN_M and tilt < FOOT_TILT_MAX_RAD
     assert walked and not site.walk_ref.walking  # type: ignore[union-attr]
     travel = site.sim.site_xpos[site.robot.waist_site_id][0] - waist0[0]
-    assert 0.5 < travel < 1.1
+    assert 0.5 < travel < 1.3  # the MPC starts sooner (no preview): one step more
     assert max(site.height_tasks[h].activation for h in ("right", "left")) == 0.0

@@ -370,11 +370,6 @@ class SlaveHrp2(Participant):
 
     def _walker(self, config: SlaveSiteConfig) -> PlannerPatternGenerator:
         """The planner mode's pattern generator, standing where the robot stands now."""
-        if self.ctx.scenario.slave.pattern_generator != "preview":
-            raise ValueError(
-                "slave.pattern_generator: only 'preview' (the paper's planner mode) walks "
-                f"so far, got {self.ctx.scenario.slave.pattern_generator!r}"
-            )
         soles = {"right": self._site_pose("rsole"), "left": self._site_pose("lsole")}
         prints = {
             side: Footprint(float(p.position[0]), float(p.position[1]), quat_yaw(p.quat), side, 0.0)
@@ -388,7 +383,9 @@ class SlaveHrp2(Participant):
             float(soles["right"].position[2]),
             self.control_dt_s,
             float(-self.model.opt.gravity[2]),
-            config.walking,
+            config.walking.model_copy(
+                update={"generator": self.ctx.scenario.slave.pattern_generator}
+            ),
         )
 
     def _step_decision(self, config: SlaveSiteConfig) -> StepDecisionConfig:

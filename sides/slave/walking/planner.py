@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -40,6 +41,7 @@ from sides.slave.walking.footsteps import (
     other,
     wrap_angle,
 )
+from sides.slave.walking.mpc import MpcConfig, MpcWalkingGenerator, support_schedule
 from sides.slave.walking.preview import (
     DEFAULT_PREVIEW_S,
     DEFAULT_Q_ZMP,
@@ -52,6 +54,11 @@ from sides.slave.walking.preview import (
 from sides.slave.walking.swing import swing_pose, yaw_quat
 
 XY = slice(0, 2)
+MPC_SAFETY_MARGIN_M = 0.045
+"""How far inside the soles the online generator keeps its (cart-table) ZMP, m. In MuJoCo the
+robot's measured ZMP is 5–7 cm RMS off the cart-table's while walking (the swing leg, the
+arms: what the paper's second stage corrects, not built yet); with the MPC's default 1 cm the
+measured margin fell to 1–2 mm, with 4.5 cm it stays above 1 cm for 0.1–0.2 m steps."""
 
 
 class WalkingConfig(BaseModel):
@@ -72,6 +79,22 @@ class WalkingConfig(BaseModel):
     q_zmp: float = Field(DEFAULT_Q_ZMP, gt=0, description="Q of the preview control.")
     r_jerk: float = Field(DEFAULT_R_JERK, gt=0, description="R of the preview control.")
     limits: StepLimits = Field(default_factory=StepLimits)
+    generator: Literal["preview", "mpc"] = Field(
+        "preview",
+        description="The CoM from the ZMP: Kajita's preview control (the paper) or the online "
+        "MPC (:mod:`.mpc`, its conclusion's future work).",
+    )
+    mpc: MpcConfig = Field(
+        default_factory=lambda: MpcConfig(safety_margin_m=MPC_SAFETY_MARGIN_M),
+        description="The online generator's QP.",
+    )
+    mpc_start_delay_s: float = Field(
+        0.8,
+        gt=0,
+        description="With the MPC, the first footprint is planted this plus one step period "
+        "after the first request (it needs no preview, only a double support to shift the "
+        "CoM), s.",
+    )
 
 
 @dataclass
@@ -126,6 +149,10 @@ class PlannerPatternGenerator:
             config.r_jerk,
         )
         self.preview = PreviewController(gains, com[XY])
+        self.mpc: MpcWalkingGenerator | None = None
+        if config.generator == "mpc":
+            mpc_config = config.mpc.model_copy(update={"control_period_s": self.dt_s})
+            self.mpc = MpcWalkingGenerator(com[XY], self.com_height_m, gravity_m_s2, mpc_config)
         self.queue = FootstepQueue(
             right, left, config.step_period_s, config.window_s, config.queue_length, config.limits
         )
@@ -196,7 +223,8 @@ class PlannerPatternGenerator:
 
     def _start(self, forward_m: float, left_m: float, turn_rad: float) -> None:
         cfg = self.config
-        first_touchdown = self.t_s + cfg.preview_s + cfg.step_period_s
+        lead = cfg.preview_s if self.mpc is None else cfg.mpc_start_delay_s
+        first_touchdown = self.t_s + lead + cfg.step_period_s
         lift = first_touchdown - (cfg.step_period_s - self.double_support_s)
         # The first step is taken by the foot on the side of the lateral wish (or the right).
         stepping: Side = "left" if left_m > 0.0 else "right"
@@ -266,6 +294,8 @@ class PlannerPatternGenerator:
 
     def step(self) -> WalkingReference:
         """Advance one period; the references at the new time."""
+        if self.mpc is not None:
+            return self._step_mpc()
         n = self.preview.reference_length
         ref = zmp_reference(
             self._support,
@@ -281,6 +311,43 @@ class PlannerPatternGenerator:
             np.array([com[0], com[1], self.com_height_m]),
             np.array([com_vel[0], com_vel[1], 0.0]),
             ref[1].copy(),
+            feet,
+            self.walking,
+        )
+
+    def _footprints_for_mpc(self) -> list[Footprint]:
+        """The footprints in the MPC's convention: the standing pair first (the second
+        planted one double support before the first lift-off), then the steps."""
+        if self.idle or not self._steps:
+            right, left = self._standing["right"], self._standing["left"]
+            far = self.t_s + self.config.mpc.n_samples * self.config.mpc.mpc_period_s
+            return [replace(right, t_s=far), replace(left, t_s=far + self.dt_s)]
+        return list(self.queue.footprints)
+
+    def _step_mpc(self) -> WalkingReference:
+        """One period of the online generator: the support rectangles of the footprints over
+        its horizon, one QP, the state advanced by dt."""
+        assert self.mpc is not None
+        cfg = self.config
+        horizon = cfg.mpc.n_samples * cfg.mpc.mpc_period_s
+        schedule = support_schedule(
+            self._footprints_for_mpc(),
+            self.t_s,
+            cfg.step_period_s,
+            cfg.double_support_ratio,
+            horizon,
+            sole_length_m=cfg.mpc.sole_length_m,
+            sole_width_m=cfg.mpc.sole_width_m,
+        )
+        self.mpc.set_supports(schedule)
+        out = self.mpc.step(self.t_s)
+        self.t_s += self.dt_s
+        centre, _ = self.mpc.rectangles_at(self.t_s)
+        feet = {side: self._foot(side) for side in ("right", "left")}
+        return WalkingReference(
+            np.array([out.com_m[0], out.com_m[1], self.com_height_m]),
+            np.array([out.com_vel_m_s[0], out.com_vel_m_s[1], 0.0]),
+            np.asarray(centre, dtype=np.float64).reshape(-1, 2)[0].copy(),
             feet,
             self.walking,
         )
