@@ -196,7 +196,17 @@ class SlaveHrp2(Participant):
         g, m, st = self.config.gains, self.model, self.state
         self.feet = FeetFeature.holding(st)
         self.feet_task = Task(self.feet, gain_per_s=g.feet_per_s, name="feet")
-        self.com = ComFeature(m, self._com_now())
+        # The legs and the waist keep the CoM; the arms, grippers and head may not
+        # (sides.slave.tasks.com: otherwise one hand's motion drags the other arm).
+        upper = [
+            d
+            for limb in ("RARM", "LARM", "RHAND", "LHAND", "HEAD")
+            for d in self.robot.limbs[limb].dof_adr
+        ]
+        self.com = ComFeature(m, self._com_now(), excluded_dofs=upper)
+        self._upper_dofs = np.asarray(upper, dtype=int)
+        self._com_jacobian = np.zeros((3, self.nv))
+        self._last_qdot = np.zeros(self.nv)
         self.hands = {h: FrameFeature(m, HAND_SITES[h]) for h in HANDS}
         for h in HANDS:
             self.hands[h].set_target(self._site_pose(HAND_SITES[h]))
@@ -347,6 +357,7 @@ class SlaveHrp2(Participant):
             self.limit_solves = max(self.limit_solves, clamp.solves)
             if not clamp.converged:
                 self.limit_loop_unconverged += 1
+        self._last_qdot = qdot
         self.state.integrate(qdot, self.control_dt_s)
         # The servos get the new references as a ramp over the control period (as a
         # robot's servo layer interpolates): a 200 Hz staircase would shake the stiff
@@ -440,6 +451,15 @@ class SlaveHrp2(Participant):
             )
         return ref.com_m, ref.com_velocity_m_s
 
+    def _upper_com_velocity(self) -> np.ndarray:
+        """The CoM velocity the arms, grippers and head gave it last period: the CoM task,
+        which may not use them, compensates it as a feed-forward (one period late)."""
+        mujoco.mj_jacSubtreeCom(
+            self.model, self.state.data, self._com_jacobian, self.robot.waist_body_id
+        )
+        upper = self._upper_dofs
+        return self._com_jacobian[:, upper] @ self._last_qdot[upper]
+
     def _stabilize(self) -> None:
         """The CoM reference: the standing CoM (or the pattern generator's, when walking is
         on) plus the stabilizer's offset (x, y), with the offset's rate (and the generator's
@@ -450,7 +470,9 @@ class SlaveHrp2(Participant):
         target = np.array(base, dtype=float)
         target[:2] += offset
         self.com.set_target(target)
-        self.com_task.feedforward = velocity + np.array([rate[0], rate[1], 0.0])
+        self.com_task.feedforward = (
+            velocity + np.array([rate[0], rate[1], 0.0]) - self._upper_com_velocity()
+        )
 
     def _holding_person(self, config: SlaveSiteConfig, scenario: Any) -> Collaborator:
         """The collaborator, holding the robot's hands where they are at t = 0.
