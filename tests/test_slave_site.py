@@ -317,3 +317,23 @@ def test_the_robot_walks_forward_in_the_planner_mode(
     travel = site.sim.site_xpos[site.robot.waist_site_id][0] - waist0[0]
     assert 0.5 < travel < 1.3  # the MPC starts sooner (no preview): one step more
     assert max(site.height_tasks[h].activation for h in ("right", "left")) == 0.0
+
+
+def test_both_hands_pulled_out_of_reach_stop_at_their_reach_side_by_side() -> None:
+    """The master pulls both hands forward at 30 N: both stop at the arms' reach, mirrored.
+    (Before the CoM task left the arms alone, its projector coupled them: one hand's increment
+    dragged the other arm, and once that hand's level was speed-limited the lower-priority
+    hand flew out to 0.83 m sideways.)"""
+    from sides.bus.messages import ArmReference, MasterOut
+    from sides.runtime import Inbound
+
+    site = SlaveHrp2(site_context("slave", _scenario()))
+    pull = ArmReference(wrench=(30.0, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=1.0)
+    msg = MasterOut(t_ns=0, seq=1, right=pull, left=pull, head=(1.0, 0.0, 0.0, 0.0))
+    stats = _stand(site, 1.5, [Inbound("master/out", 0, msg, msg.encode())])
+    assert not stats["fell"] and stats["margin"] >= ZMP_MARGIN_MIN_M
+    right = site.sim.site_xpos[site.robot.hands["right"].grasp_site_id]
+    left = site.sim.site_xpos[site.robot.hands["left"].grasp_site_id]
+    assert right[0] > 0.25 and left[0] > 0.25  # reached forward
+    assert abs(right[1] + left[1]) < 0.03 and abs(right[2] - left[2]) < 0.03  # mirrored
+    assert abs(left[1]) < 0.45  # not flung out sideways
