@@ -205,7 +205,6 @@ class SlaveHrp2(Participant):
         ]
         self.com = ComFeature(m, self._com_now(), excluded_dofs=upper)
         self._upper_dofs = np.asarray(upper, dtype=int)
-        self._com_jacobian = np.zeros((3, self.nv))
         self._last_qdot = np.zeros(self.nv)
         self.hands = {h: FrameFeature(m, HAND_SITES[h]) for h in HANDS}
         for h in HANDS:
@@ -399,14 +398,16 @@ class SlaveHrp2(Participant):
             ),
         )
 
+    def _grasp_positions(self) -> list[np.ndarray]:
+        """The right and left grasp points in the physics (views, world)."""
+        return [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
+
     def _step_decision(self, config: SlaveSiteConfig) -> StepDecisionConfig:
         """The step decision's settings, its hands' reference where the hands are now."""
-        if config.step_decision.hands_reference_m is not None:
-            return config.step_decision
-        if self.walker is None:
+        if config.step_decision.hands_reference_m is not None or self.walker is None:
             return config.step_decision
         centre, yaw = self.walker.feet_frame()
-        hands = [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
+        hands = self._grasp_positions()
         mid, _ = hands_in_waist_frame(hands[0], hands[1], centre, yaw)
         reference = (float(mid[0]), float(mid[1]))
         return config.step_decision.model_copy(update={"hands_reference_m": reference})
@@ -420,7 +421,7 @@ class SlaveHrp2(Participant):
         # not of the waist, which sways by ±5 cm each step and would turn that into lateral
         # steps; standing, the two frames are the same up to the waist's offset.
         centre, yaw = self.walker.feet_frame()
-        hands = [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
+        hands = self._grasp_positions()
         # Averaged over the last step period: the body's sway carries the hands ±5 cm
         # sideways at the step frequency, which must not read as a wish to step sideways.
         self._hands_history.append(np.array(hands))
@@ -452,13 +453,11 @@ class SlaveHrp2(Participant):
         return ref.com_m, ref.com_velocity_m_s
 
     def _upper_com_velocity(self) -> np.ndarray:
-        """The CoM velocity the arms, grippers and head gave it last period: the CoM task,
-        which may not use them, compensates it as a feed-forward (one period late)."""
-        mujoco.mj_jacSubtreeCom(
-            self.model, self.state.data, self._com_jacobian, self.robot.waist_body_id
-        )
+        """The CoM velocity the arms, grippers and head gave it last period (the CoM task,
+        which may not use them, compensates it as a feed-forward, one period late), from the
+        CoM feature's Jacobian of that period."""
         upper = self._upper_dofs
-        return self._com_jacobian[:, upper] @ self._last_qdot[upper]
+        return self.com.full_jacobian[:, upper] @ self._last_qdot[upper]
 
     def _stabilize(self) -> None:
         """The CoM reference: the standing CoM (or the pattern generator's, when walking is

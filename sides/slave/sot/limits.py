@@ -128,11 +128,6 @@ class JointLimits:
             hi = np.minimum(self.qdot_max, rate * (self.q_max - pos))
         return lo, hi
 
-    def clamp(self, qdot: ArrayLike, q: ArrayLike) -> FloatArray:
-        """q̇ clipped into [q̇_lo, q̇_hi] at ``q`` (the upper bound wins if they cross)."""
-        lo, hi = self.velocity_bounds(q)
-        return np.minimum(np.maximum(np.asarray(qdot, dtype=np.float64), lo), hi)
-
 
 @dataclass
 class ClampResult:

@@ -86,10 +86,9 @@ from sides.slave.walking.preview import (
     XY_DIM,
     FloatArray,
     _finite_array,
-    _positive,
     cart_table,
 )
-from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2
+from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2, check_positive
 
 LOGGER = logging.getLogger(__name__)
 
@@ -184,8 +183,8 @@ def prediction_matrices(
         raise ValueError(f"intervals_s must be a non-empty 1-D array, got {intervals_s!r}")
     if not np.all(np.isfinite(intervals) & (intervals > 0.0)):
         raise ValueError(f"intervals_s must be finite and > 0, got {intervals}")
-    _positive(com_height_m, "com_height_m")
-    _positive(gravity_m_s2, "gravity_m_s2")
+    check_positive(com_height_m, "com_height_m")
+    check_positive(gravity_m_s2, "gravity_m_s2")
     m = intervals.size
     phi = np.eye(STATE_DIM)
     jerk_map = np.zeros((STATE_DIM, m))
@@ -271,13 +270,13 @@ def support_schedule(
         raise ValueError("footprints must have yaw_rad 0 (world-axis-aligned rectangles only)")
     if not np.isfinite(t_s):
         raise ValueError(f"t_s must be finite, got {t_s!r}")
-    period = _positive(step_period_s, "step_period_s")
+    period = check_positive(step_period_s, "step_period_s")
     ratio = float(double_support_ratio)
     if not (np.isfinite(ratio) and 0.0 <= ratio <= 1.0):
         raise ValueError(f"double_support_ratio must be in [0, 1], got {double_support_ratio!r}")
-    horizon = _positive(horizon_s, "horizon_s")
-    half_l = HALF * _positive(sole_length_m, "sole_length_m")
-    half_w = HALF * _positive(sole_width_m, "sole_width_m")
+    horizon = check_positive(horizon_s, "horizon_s")
+    half_l = HALF * check_positive(sole_length_m, "sole_length_m")
+    half_w = HALF * check_positive(sole_width_m, "sole_width_m")
     double_s = ratio * period
     if np.any(np.diff(times[1:]) < double_s) or times[1] < times[0]:
         raise ValueError(
@@ -328,8 +327,8 @@ class MpcWalkingGenerator:
         if not isinstance(config, MpcConfig):
             raise ValueError(f"config must be an MpcConfig, got {type(config).__name__}")
         self.config = config
-        self.com_height_m = _positive(com_height_m, "com_height_m")
-        self.gravity_m_s2 = _positive(gravity_m_s2, "gravity_m_s2")
+        self.com_height_m = check_positive(com_height_m, "com_height_m")
+        self.gravity_m_s2 = check_positive(gravity_m_s2, "gravity_m_s2")
         self._state = np.zeros((STATE_DIM, XY_DIM))
         self._state[POS] = _finite_array(com_xy_m, (XY_DIM,), "com_xy_m")
 

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
-from sides.master.poses import quat_multiply
+from sides.master.poses import quat_from_yaw, quat_multiply
 from sides.slave.walking.footsteps import (
     Footprint,
     FootstepQueue,
@@ -51,7 +51,7 @@ from sides.slave.walking.preview import (
     preview_gains,
     zmp_reference,
 )
-from sides.slave.walking.swing import swing_pose, yaw_quat
+from sides.slave.walking.swing import swing_pose
 
 XY = slice(0, 2)
 MPC_SAFETY_MARGIN_M = 0.045
@@ -374,4 +374,4 @@ class PlannerPatternGenerator:
 
     def _quat(self, side: Side, yaw_rad: float) -> np.ndarray:
         """The sole's orientation: its standing orientation turned by the footprint's yaw."""
-        return quat_multiply(yaw_quat(yaw_rad - self._yaw0[side]), self._quat0[side])
+        return quat_multiply(quat_from_yaw(yaw_rad - self._yaw0[side]), self._quat0[side])

@@ -69,7 +69,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2
+from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2, check_positive
 
 FloatArray = NDArray[np.float64]
 """A float64 numpy array."""
@@ -97,17 +97,6 @@ POS, VEL, ACC = 0, 1, 2
 """Indices of the state's rows."""
 FOOTPRINT_FIELDS: int = 3
 """A support point is (time_s, x_m, y_m)."""
-
-
-def _positive(value: float, name: str) -> float:
-    """``value`` as a float, or ValueError naming ``name`` if it is not finite and > 0."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}") from error
-    if not (np.isfinite(number) and number > 0.0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return number
 
 
 def _finite_array(value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
@@ -142,9 +131,9 @@ def cart_table(
 
     Returns ``(A, B, C)`` with shapes (3, 3), (3,), (3,).
     """
-    t = _positive(dt_s, "dt_s")
-    zc = _positive(com_height_m, "com_height_m")
-    g = _positive(gravity_m_s2, "gravity_m_s2")
+    t = check_positive(dt_s, "dt_s")
+    zc = check_positive(com_height_m, "com_height_m")
+    g = check_positive(gravity_m_s2, "gravity_m_s2")
     a = np.array([[1.0, t, t * t / 2.0], [0.0, 1.0, t], [0.0, 0.0, 1.0]])
     b = np.array([t**3 / 6.0, t * t / 2.0, t])
     c = np.array([1.0, 0.0, -zc / g])
@@ -181,7 +170,7 @@ class PreviewGains:
 
 def preview_samples(dt_s: float, preview_s: float) -> int:
     """N = round(preview_s / dt_s), the number of previewed samples (at least 1)."""
-    n = round(_positive(preview_s, "preview_s") / _positive(dt_s, "dt_s"))
+    n = round(check_positive(preview_s, "preview_s") / check_positive(dt_s, "dt_s"))
     if n < 1:
         raise ValueError(f"preview_s must cover at least one dt_s, got {preview_s!r}")
     return n
@@ -218,8 +207,8 @@ def preview_gains(
     Gd(j) = (R + B̃ᵀPB̃)⁻¹ B̃ᵀ X_{j−1}, X_j = Ãcᵀ X_{j−1}, Ãc = Ã − B̃K.
     ``com_height_m`` should come from the robot model (≈ 0.81 m for HRP-2).
     """
-    q = _positive(q_zmp, "q_zmp")
-    r = _positive(r_jerk, "r_jerk")
+    q = check_positive(q_zmp, "q_zmp")
+    r = check_positive(r_jerk, "r_jerk")
     n = preview_samples(dt_s, preview_s)
     a, b, c = cart_table(dt_s, com_height_m, gravity_m_s2)
     a_aug, b_aug, i_aug = augmented_system(a, b, c)
@@ -389,7 +378,7 @@ def zmp_reference(
         raise ValueError(f"footprints times must increase strictly, got {times}")
     if not np.isfinite(t_s):
         raise ValueError(f"t_s must be finite, got {t_s!r}")
-    dt = _positive(dt_s, "dt_s")
+    dt = check_positive(dt_s, "dt_s")
     if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer) or n_samples < 1:
         raise ValueError(f"n_samples must be an integer >= 1, got {n_samples!r}")
     ratio = float(double_support_ratio)

@@ -175,9 +175,12 @@ def _vector(value: ArrayLike, size: int, name: str) -> FloatArray:
     return array
 
 
-def _positive(value: float, name: str) -> float:
+def check_positive(value: float, name: str) -> float:
     """``value`` as a float if it is finite and > 0; ValueError naming ``name`` otherwise."""
-    number = float(value)
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}") from error
     if not (math.isfinite(number) and number > 0.0):
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return number
@@ -245,7 +248,7 @@ def wrench_com_offset(
     """
     p_ref = np.zeros(SPACE_DIM)
     p_ref[:XY_DIM] = _vector(zmp_ref_xy_m, XY_DIM, "zmp_ref_xy_m")
-    weight = _positive(mass_kg, "mass_kg") * _positive(gravity_m_s2, "gravity_m_s2")
+    weight = check_positive(mass_kg, "mass_kg") * check_positive(gravity_m_s2, "gravity_m_s2")
     moment = np.zeros(SPACE_DIM)
     for wrench in _checked_wrenches(wrenches):
         moment += np.cross(wrench.point_m - p_ref, wrench.force_N) + wrench.torque_Nm
@@ -287,10 +290,10 @@ class BalanceStabilizer:
                 (zmp_integral_gain_per_s ≥ zmp_filter_time_s · g / com_height_m).
         """
         self.config: StabilizerConfig = config
-        self.mass_kg: float = _positive(mass_kg, "mass_kg")
-        self.com_height_m: float = _positive(com_height_m, "com_height_m")
-        self.dt_s: float = _positive(dt_s, "dt_s")
-        self.gravity_m_s2: float = _positive(gravity_m_s2, "gravity_m_s2")
+        self.mass_kg: float = check_positive(mass_kg, "mass_kg")
+        self.com_height_m: float = check_positive(com_height_m, "com_height_m")
+        self.dt_s: float = check_positive(dt_s, "dt_s")
+        self.gravity_m_s2: float = check_positive(gravity_m_s2, "gravity_m_s2")
         self.omega_squared_per_s2: float = self.gravity_m_s2 / self.com_height_m
         """ω² = g / z_c [1/s²] of the cart-table."""
         cfg = self.config

@@ -16,8 +16,6 @@ its footprint.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from sides.slave.walking.footsteps import Footprint, wrap_angle
@@ -67,8 +65,3 @@ def swing_pose(
     velocity = rate * np.array([dsigma * dx, dsigma * dy, step_height_m * dz])
     yaw = wrap_angle(start.yaw_rad + sigma * dyaw)
     return position, yaw, velocity, rate * dsigma * dyaw
-
-
-def yaw_quat(yaw_rad: float) -> np.ndarray:
-    """The quaternion (w, x, y, z) of a rotation by ``yaw_rad`` about the vertical."""
-    return np.array([math.cos(yaw_rad / 2.0), 0.0, 0.0, math.sin(yaw_rad / 2.0)])
