@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from sides.slave.walking.footsteps import Footprint
+from sides.slave.walking.footsteps import Footprint, footprint_after, other
 from sides.slave.walking.mpc import (
+    MAX_SUPPORT_EDGES,
     MpcConfig,
     MpcWalkingGenerator,
+    SupportPolygon,
     SupportRectangle,
+    convex_hull,
+    hull_polygon,
     prediction_matrices,
+    rectangle_polygon,
     support_schedule,
 )
 from sides.slave.walking.preview import cart_table
@@ -20,6 +28,12 @@ PERIOD, RATIO, WIDTH, STRIDE = 0.8, 0.2, 0.19, 0.2
 INITIAL_DS = 1.6
 SETTLE = 3.0
 DT = 0.005
+HALF_L, HALF_W = 0.2172 / 2, 0.138 / 2
+TURN_STEP_RAD = 0.3
+QUARTER_TURN_RAD = math.pi / 2
+ARC_FORWARD_M, ARC_TURN_RAD, ARC_STEPS = 0.15, 0.2, 8
+MARGIN = MpcConfig().safety_margin_m
+SIDEWAYS_PUSH_M_S = 0.18  # its capture point, 5.2 cm out, is within the turned sole
 
 
 def walk_footprints() -> list[Footprint]:
@@ -37,8 +51,34 @@ def walk_footprints() -> list[Footprint]:
     return prints
 
 
-def run_walk(config: MpcConfig, push_at_s: float | None = None, push_m_s: float = 0.0):
-    prints = walk_footprints()
+def turning_footprints(steps: list[tuple[float, float]]) -> list[Footprint]:
+    """The initial stance, then one footprint per (forward m, turn rad) of ``steps`` placed
+    as the planner does (the width to the side of the previous foot, turned by ``turn`` from
+    it; a left turn starts with the left foot), then a closing step beside the last one."""
+    double = RATIO * PERIOD
+    first: str = "left" if sum(turn for _, turn in steps) > 0.0 else "right"
+    stance = {
+        "right": Footprint(0.0, -WIDTH / 2, 0.0, "right", 0.0),
+        "left": Footprint(0.0, WIDTH / 2, 0.0, "left", 0.0),
+    }
+    prints = [stance[first], replace(stance[other(first)], t_s=INITIAL_DS - double)]
+    for forward, turn in [*steps, (0.0, 0.0)]:
+        support = prints[-1]
+        left = WIDTH if support.side == "right" else -WIDTH
+        prints.append(footprint_after(support, forward, left, turn, support.t_s + PERIOD))
+    return prints
+
+
+def run_walk(
+    config: MpcConfig,
+    push_at_s: float | None = None,
+    push_m_s: float = 0.0,
+    prints: list[Footprint] | None = None,
+):
+    """Walk ``prints`` (default :func:`walk_footprints`) with the generator; the worst
+    excursion [m] of its model ZMP beyond the margin-shrunk polygon in force, over the
+    feasible cycles (≤ 0 when inside)."""
+    prints = walk_footprints() if prints is None else prints
     end = prints[-1].t_s + SETTLE
     gen = MpcWalkingGenerator([0.0, 0.0], ZC, G, config)
     gen.set_supports(support_schedule(prints, 0.0, PERIOD, RATIO, end))
@@ -49,15 +89,20 @@ def run_walk(config: MpcConfig, push_at_s: float | None = None, push_m_s: float 
         if k == push_k:
             vel = gen.state[1] + np.array([push_m_s, 0.0])
         out = gen.step(k * DT, measured_com_vel_xy=vel)
-        # the model ZMP from the generator's state, against the rectangle in force now
+        # the model ZMP from the generator's state, against the polygon in force now
         zmp = gen.state[0] - ZC / G * gen.state[2]
         assert np.allclose(zmp, out.zmp_m)
-        centre, half = gen.rectangles_at((k + 1) * DT)
+        _, planes = gen.regions_at((k + 1) * DT)
         if gen.last_feasible:
-            worst = max(worst, float(np.max(np.abs(zmp - centre[0]) - half[0])))
+            worst = max(worst, -float(planes.margins_m(zmp)[0]))
         outputs.append(out)
         feasible.append(gen.last_feasible)
     return gen, prints, outputs, worst, feasible
+
+
+def final_centre(prints: list[Footprint]) -> np.ndarray:
+    """The midpoint of the two last footprints."""
+    return np.array([(prints[-1].x_m + prints[-2].x_m) / 2, (prints[-1].y_m + prints[-2].y_m) / 2])
 
 
 def test_prediction_matrices_match_forward_simulation():
@@ -91,12 +136,11 @@ def test_standing_in_double_support_stays_at_rest():
 def test_walk_keeps_zmp_in_supports_and_ends_over_feet(constrain):
     gen, prints, outputs, worst, feasible = run_walk(MpcConfig(constrain_control_sample=constrain))
     assert all(feasible) and gen.infeasible_count == 0
-    assert worst < 1e-3, f"ZMP left its rectangle by {worst} m"
-    final_centre = np.array([(prints[-1].x_m + prints[-2].x_m) / 2, 0.0])
-    assert np.linalg.norm(outputs[-1].com_m - final_centre) < 0.02
+    assert worst < 1e-3, f"ZMP left its polygon by {worst} m"
+    assert np.linalg.norm(outputs[-1].com_m - final_centre(prints)) < 0.02
     coms = np.array([o.com_m for o in outputs])
     assert np.all(np.isfinite(coms)) and np.max(np.abs(coms[:, 1])) < WIDTH / 2
-    assert np.max(coms[:, 0]) < final_centre[0] + 0.05  # no overshoot / divergence
+    assert np.max(coms[:, 0]) < final_centre(prints)[0] + 0.05  # no overshoot / divergence
     times = np.array(gen.solve_times_s) * 1e6
     p50, p99 = np.percentile(times, [50, 99])
     print(
@@ -106,13 +150,94 @@ def test_walk_keeps_zmp_in_supports_and_ends_over_feet(constrain):
     assert gen.last_solve_s > 0.0
 
 
+@pytest.mark.parametrize(
+    "steps",
+    [
+        # 90° on the spot: 0.3 rad steps, the remainder last
+        [(0.0, TURN_STEP_RAD)] * 5 + [(0.0, QUARTER_TURN_RAD - 5 * TURN_STEP_RAD)],
+        [(0.0, -TURN_STEP_RAD)] * 5 + [(0.0, -(QUARTER_TURN_RAD - 5 * TURN_STEP_RAD))],
+        [(ARC_FORWARD_M, ARC_TURN_RAD)] * ARC_STEPS,  # an arc
+    ],
+    ids=["turn-left-90", "turn-right-90", "arc"],
+)
+def test_turning_walk_keeps_zmp_in_the_turned_support_polygons(steps):
+    prints = turning_footprints(steps)
+    total_turn = sum(turn for _, turn in steps)
+    assert prints[-1].yaw_rad == pytest.approx(total_turn)
+    gen, prints, outputs, worst, feasible = run_walk(MpcConfig(), prints=prints)
+    assert all(feasible) and gen.infeasible_count == 0
+    assert worst < 1e-6, f"ZMP left its polygon by {worst} m"
+    assert np.linalg.norm(outputs[-1].com_m - final_centre(prints)) < 0.02
+    # the schedule did use turned soles and hulls of feet of different yaws
+    schedule = support_schedule(prints, 0.0, PERIOD, RATIO, prints[-1].t_s + SETTLE)
+    assert max(len(r.offsets_m) for r in schedule) > 4
+    normals = np.vstack([np.asarray(r.normals) for r in schedule])
+    assert np.any(np.abs(normals) > 0.05) and np.any(np.abs(normals) < 0.95)
+
+
+def test_a_turned_sole_constrains_along_its_own_axes():
+    """By hand: the single support on a right sole at (1, 2) turned 0.3 rad; points given
+    in the sole's frame."""
+    yaw, centre = 0.3, np.array([1.0, 2.0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    left = centre + rot @ [0.0, WIDTH]
+    prints = [
+        Footprint(*left, yaw, "left", 0.0),
+        Footprint(*centre, yaw, "right", 0.5),
+        Footprint(*(left + rot @ [STRIDE, 0.0]), yaw, "left", 1.5),
+    ]
+    sole = support_schedule(prints, 0.0, 1.0, 0.2, 2.0)[1]
+    assert (sole.t_start_s, sole.t_end_s) == pytest.approx((0.7, 1.5))
+    assert len(sole.offsets_m) == 4 and (sole.centre_x_m, sole.centre_y_m) == pytest.approx(centre)
+    inside = centre + rot @ [0.1, 0.06]  # 8.6 mm from the toe edge, 9 mm from the side
+    assert sole.margin_m(inside) == pytest.approx(HALF_L - 0.1)
+    assert sole.contains(inside) and not sole.contains(inside, margin_m=0.01)
+    outside = centre + rot @ [0.1, 0.075]  # 6 mm beyond the side edge
+    assert sole.margin_m(outside) == pytest.approx(HALF_W - 0.075)
+    # (0.1, 0.06) along the world axes is 0.1133 m along the sole: inside the unturned
+    # rectangle, outside the turned one
+    world = centre + np.array([0.1, 0.06])
+    assert SupportRectangle(0.0, 1.0, *centre, HALF_L, HALF_W).contains(world)
+    assert sole.margin_m(world) == pytest.approx(HALF_L - (0.1 * c + 0.06 * s))
+    assert not sole.contains(world)
+    # the generator's rows: the same polygon, shrunk by the safety margin
+    gen = MpcWalkingGenerator(centre, ZC, G)
+    gen.set_supports([sole])
+    refs, planes = gen.regions_at([0.5])
+    assert refs[0] == pytest.approx(centre)
+    assert planes.margins_m(inside)[0] == pytest.approx(HALF_L - 0.1 - MARGIN)
+    assert planes.margins_m(world)[0] < 0.0
+    assert planes.normals.shape == (1, MAX_SUPPORT_EDGES, 2)
+    assert np.all(planes.offsets_m[0, 4:] == np.inf)  # the void padding rows
+
+
+def test_a_sideways_push_on_a_turned_sole_holds_the_zmp_on_its_turned_edge():
+    """Standing on a sole turned 0.5 rad, pushed along world y: the ZMP runs to the turned
+    long edge (beyond where the unturned sole's edge would be) and stays on it."""
+    yaw = 0.5
+    sole = rectangle_polygon(0.0, 100.0, (0.0, 0.0), yaw, HALF_L, HALF_W)
+    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen.set_supports([sole])
+    gen.step(0.0, measured_com_vel_xy=[0.0, SIDEWAYS_PUSH_M_S])
+    margins, ys = [], []
+    for k in range(1, round(2.0 / DT)):
+        out = gen.step(k * DT)
+        if gen.last_feasible:
+            margins.append(sole.margin_m(out.zmp_m))
+            ys.append(out.zmp_m[1])
+    assert gen.infeasible_count == 0
+    assert min(margins) >= MARGIN - 1e-6  # never past the shrunk edge …
+    assert min(margins) == pytest.approx(MARGIN, abs=1e-4)  # … but on it (active)
+    assert max(ys) > HALF_W - MARGIN + 1e-3  # past the unturned sole's shrunk edge
+
+
 def test_push_mid_walk_is_absorbed_or_reported():
     gen, prints, outputs, worst, feasible = run_walk(MpcConfig(), push_at_s=3.0, push_m_s=0.3)
     assert gen.infeasible_count == feasible.count(False)
     assert worst < 1e-3
     if gen.infeasible_count == 0:
-        final_centre = np.array([(prints[-1].x_m + prints[-2].x_m) / 2, 0.0])
-        assert np.linalg.norm(outputs[-1].com_m - final_centre) < 0.02
+        assert np.linalg.norm(outputs[-1].com_m - final_centre(prints)) < 0.02
 
 
 def test_unrecoverable_push_is_counted_not_raised(caplog):
@@ -131,20 +256,56 @@ def test_unrecoverable_push_is_counted_not_raised(caplog):
     assert any("infeasible" in r.message for r in caplog.records)
 
 
-def test_support_schedule_rectangles():
+def test_support_schedule_polygons():
     prints = walk_footprints()
     sched = support_schedule(prints, 0.0, PERIOD, RATIO, 1.6)
     assert len(sched) == 1 and sched[0].t_end_s == pytest.approx(INITIAL_DS)
-    assert sched[0].half_width_m == pytest.approx(WIDTH / 2 + 0.138 / 2)
+    stance = sched[0]  # feet side by side: the hull is their bounding box
+    assert len(stance.offsets_m) == 4
+    assert stance.margin_m((0.0, WIDTH / 2 + HALF_W - 0.01)) == pytest.approx(0.01)
+    assert stance.margin_m((0.0, -WIDTH / 2 - HALF_W - 0.01)) == pytest.approx(-0.01)
     sched = support_schedule(prints, 1.7, PERIOD, RATIO, 1.0)
     single = sched[0]
     assert (single.centre_x_m, single.centre_y_m) == pytest.approx((0.0, WIDTH / 2))
-    assert single.half_length_m == pytest.approx(0.2172 / 2)
+    assert single.margin_m((0.0, WIDTH / 2)) == pytest.approx(HALF_W)
+    assert single.contains((HALF_L - 1e-3, WIDTH / 2)) and not single.contains((HALF_L + 1e-3, 0.1))
     double = sched[1]
     assert double.t_start_s == pytest.approx(INITIAL_DS + PERIOD - RATIO * PERIOD)
     assert double.centre_x_m == pytest.approx(STRIDE / 2)
     assert double.t_end_s - double.t_start_s == pytest.approx(RATIO * PERIOD)
+    # staggered feet: a hexagon, without the bounding box's far corners
+    assert len(double.offsets_m) == 6
+    assert double.contains((STRIDE + HALF_L - 1e-3, -WIDTH / 2)) and double.contains(
+        (-HALF_L + 1e-3, WIDTH / 2)
+    )
+    assert not double.contains((-HALF_L + 1e-3, -WIDTH / 2 - HALF_W + 1e-3))
     assert sched[-1].t_end_s >= 2.7 - 1e-12
+
+
+def test_convex_hull_of_two_turned_soles():
+    right = Footprint(0.0, -WIDTH / 2, -0.35, "right", 0.0)
+    left = Footprint(0.05, WIDTH / 2, 0.35, "left", 1.0)
+    sched = support_schedule([right, left], 0.0, PERIOD, RATIO, 2.0)
+    (hull,) = sched
+    assert len(hull.offsets_m) <= MAX_SUPPORT_EDGES
+    rng = np.random.default_rng(1)
+    # every point of either sole is inside, and the hull is convex and counter-clockwise
+    for foot in (right, left):
+        sole = rectangle_polygon(0.0, 1.0, (foot.x_m, foot.y_m), foot.yaw_rad, HALF_L, HALF_W)
+        c, s = math.cos(foot.yaw_rad), math.sin(foot.yaw_rad)
+        rot = np.array([[c, -s], [s, c]])
+        for local in rng.uniform(-1.0, 1.0, size=(50, 2)) * [HALF_L, HALF_W]:
+            point = np.array([foot.x_m, foot.y_m]) + rot @ local
+            assert sole.contains(point, tol_m=1e-12) and hull.contains(point, tol_m=1e-12)
+    vertices = convex_hull(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5], [0.5, 0.0]]))
+    assert vertices.tolist() == [[0, 0], [1, 0], [1, 1], [0, 1]]  # inner and collinear out
+    square = hull_polygon(0.0, 1.0, (0.5, 0.5), vertices)
+    assert square.margin_m((0.5, 0.5)) == pytest.approx(0.5)
+    assert square.margin_m((1.5, 0.5)) == pytest.approx(-0.5)
+
+
+def _polygon(edges: int) -> SupportPolygon:
+    return SupportPolygon(0.0, 1.0, 0.0, 0.0, ((1.0, 0.0),) * edges, (0.1,) * edges)
 
 
 @pytest.mark.parametrize(
@@ -167,14 +328,19 @@ def test_support_schedule_rectangles():
         (lambda: support_schedule(walk_footprints(), 0.0, PERIOD, RATIO, 0.0), "horizon_s"),
         (
             lambda: support_schedule(
-                [Footprint(0, 0, 0.3, "right", 0), Footprint(0, 0.2, 0, "left", 1)],
+                [Footprint(0, 0, math.nan, "right", 0), Footprint(0, 0.2, 0, "left", 1)],
                 0.0,
                 PERIOD,
                 RATIO,
                 1.0,
             ),
-            "yaw_rad",
+            "footprints",
         ),
+        (lambda: rectangle_polygon(0.0, 1.0, (0.0, 0.0), 0.0, -0.1, 0.1), "half_length_m"),
+        (lambda: rectangle_polygon(0.0, 1.0, (0.0, 0.0), math.inf, 0.1, 0.1), "yaw_rad"),
+        (lambda: rectangle_polygon(0.0, 1.0, (0.0,), 0.0, 0.1, 0.1), "centre_xy_m"),
+        (lambda: convex_hull([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), "points_m"),
+        (lambda: convex_hull([0.0, 1.0]), "points_m"),
     ],
 )
 def test_bad_inputs_raise_value_error_naming_argument(call, name):
@@ -188,6 +354,16 @@ def test_bad_step_and_schedule_inputs():
         gen.set_supports([])
     with pytest.raises(ValueError, match="schedule"):
         gen.set_supports([SupportRectangle(1.0, 0.5, 0.0, 0.0, 0.1, 0.1)])
+    with pytest.raises(ValueError, match="schedule"):
+        gen.set_supports([SupportRectangle(0.0, 0.5, 0.0, 0.0, -0.1, 0.1)])
+    for edges in (2, MAX_SUPPORT_EDGES + 1):
+        with pytest.raises(ValueError, match="schedule"):
+            gen.set_supports([_polygon(edges)])
+    with pytest.raises(ValueError, match="schedule"):
+        gen.set_supports([SupportPolygon(0.0, 1.0, 0.0, 0.0, ((2.0, 0.0),) * 3, (0.1,) * 3)])
+    for offset in (math.nan, math.inf):
+        with pytest.raises(ValueError, match="schedule"):
+            gen.set_supports([_polygon(3)._replace(offsets_m=(0.1, 0.1, offset))])
     with pytest.raises(RuntimeError, match="set_supports"):
         gen.step(0.0)
     gen.set_supports([SupportRectangle(0.0, 1.0, 0.0, 0.0, 0.1, 0.1)])

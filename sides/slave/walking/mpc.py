@@ -1,4 +1,4 @@
-"""Linear model predictive control of the CoM with the ZMP in the support rectangles.
+"""Linear model predictive control of the CoM with the ZMP in the support polygons.
 
 The online pattern generator of the paper's future work: instead of tracking a ZMP reference
 fixed in advance (:mod:`.preview`), a quadratic program (QP) is re-solved every control cycle
@@ -26,37 +26,80 @@ Sampling. The MPC samples are N = 16 intervals of T_mpc = 0.1 s (a 1.6 s horizon
 m = N jerks per axis. Only u_0 is applied, over the control period dt = 5 ms, before the next
 re-solve. With ``MpcConfig.constrain_control_sample`` (the default) the ZMP at the next
 control instant t + dt — reached by holding u_0 over dt, exactly what is executed — is one
-more constrained row (p(t + dt) = C A_dt x̂ + C B_dt u_0, the cart-table of period dt);
+more constrained sample (p(t + dt) = C A_dt x̂ + C B_dt u_0, the cart-table of period dt);
 without it (Wieber's original) the ZMP at the 5 ms instants between the 0.1 s samples is not
-constrained. Without that row the QP is always feasible in exact arithmetic (P_zu
-invertible, one box per jerk); with it, p(t + dt) and p(t + T) both depend on u_0 alone and
-a strong perturbation can make the two boxes incompatible: DAQP then reports infeasibility.
-(Prepending a free dt-long jerk instead diverges: the optimizer defers all effort to the
-later, 20× more effective jerks and the applied one stays about 0.)
+constrained. Without that sample the QP is always feasible in exact arithmetic (P_zu
+invertible, one polygon per sample); with it, p(t + dt) and p(t + T) both depend on u_0
+alone and a strong perturbation can make the two polygons incompatible: DAQP then reports
+infeasibility. (Prepending a free dt-long jerk instead diverges: the optimizer defers all
+effort to the later, 20× more effective jerks and the applied one stays about 0.)
 
-QP per control cycle
-====================
-Over the 2m jerks U = (U_x, U_y):
+Support polygons as half-planes
+===============================
+The support area in force at a constrained sample s is a convex polygon given by K =
+``MAX_SUPPORT_EDGES`` = 8 half-planes, outward unit normals n_{s,i} and offsets b_{s,i}:
+
+    { p : n_{s,i} · p ≤ b_{s,i},  i = 1 … K } .
+
+Shrinking every offset by the safety margin μ, b_{s,i} − μ, keeps exactly the points at
+least μ from every edge line: for a convex polygon, the points at least μ inside it.
+Polygons with fewer edges are padded with void rows (n = 0, b = +∞: −∞ ≤ 0 ≤ +∞, never
+active), so that every sample has K rows and the QP keeps one shape.
+
+- Single support: the sole rectangle (``sole_length_m`` × ``sole_width_m``) around the
+  support foot's centre, rotated by the footprint's yaw ψ: its normals ±(cos ψ, sin ψ),
+  ±(−sin ψ, cos ψ), offsets n · c + half length or half width (4 edges).
+- Double support: the convex hull of the two rotated soles (:func:`convex_hull`), at most
+  8 edges (the hull of two quadrilaterals has at most their 8 corners as vertices). This is
+  the support polygon of two flat feet itself — the set of ZMPs the two soles can produce —
+  so the constraint is exact. The alternative, a rectangle in the mean-yaw frame bounding
+  both soles (4 rows), is a superset: for staggered feet (any step forward) and for turned
+  feet (a 0.3 rad step) its corners lie centimetres outside the hull, where the real robot
+  would tip — margin the planner's 4.5 cm safety margin would be spent on. The hull costs
+  4 more rows per sample; the solve stays within the 0.5 ms budget thanks to the
+  formulation below (tests/benchmarks/bench_walking.py).
+
+The ZMP reference of a sample is the centre of its area's feet: the support foot's centre
+in single support, the two feet's midpoint in double support (both inside the polygon).
+
+QP per control cycle: the samples' ZMPs as the variables
+=========================================================
+P_zu is invertible, so the N samples' ZMPs Z (per axis) are as good variables as the jerks
+(Dimitrov et al., "An optimized linear model predictive control solver for online walking
+motion generation", ICRA 2009): with f = P_zx x̂ (the ZMPs with zero jerk) and Q = P_zu⁻¹,
+
+    U = Q (Z − f),
+
+and over Z = (Z_x, Z_y) the QP of Wieber's cost
 
     minimize   ½ α ‖U‖² + ½ γ ‖Z − Z_ref‖²        (per axis, summed over x and y)
-    subject to lo_k ≤ Z_k ≤ hi_k,  every sample k, both axes,
+    subject to n_{s,i} · p_s ≤ b_{s,i} − μ          (every constrained instant s, every i)
 
-with Z_ref the centres of the support rectangles at the sample times and [lo, hi] those
-rectangles shrunk by the safety margin (α = 1e-6, γ = 1: the preview controller's R and Q,
-so the ZMP tracks the rectangle centres as the preview does). Substituting Z:
+is, per axis (x shown),
 
-    H = blockdiag(α I + γ P_zuᵀ P_zu, same),     g = γ [P_zuᵀ (P_zx x̂_x − Z_ref,x); … y],
-    A = blockdiag(P_zu, P_zu),   lba = lo − P_zx x̂,   uba = hi − P_zx x̂ .
+    H = blockdiag(α QᵀQ + γ I, same),     g_x = −(α QᵀQ f_x + γ Z_ref,x),
 
-H and A are constant (built once); g, lba and uba follow the measured state every cycle. It is
-solved with DAQP through ``casadi.conic(..., "daqp", ...)``.
+with Z_ref the areas' centres at the sample times (α = 1e-6, γ = 1: the preview controller's
+R and Q, so the ZMP tracks the feet's centres as the preview does). The constrained
+instants' ZMPs are affine in Z:
 
-Support areas
-=============
-World-axis-aligned rectangles (footprint yaw 0 only in this first version). Single support:
-the sole rectangle (``sole_length_m`` × ``sole_width_m``) around the support foot's centre.
-Double support: the bounding box of both soles — a superset of their convex hull when the
-feet are staggered, accepted here; its centre (the feet's midpoint) is the ZMP reference.
+- the sample k: p = Z[k] itself;
+- the control instant t + dt: u_0 = (Z[0] − f[0]) / P_zu[0, 0] (P_zu lower triangular), so
+  p(t + dt) = C A_dt x̂ + C B_dt u_0 = D x̂ + r Z[0], r = C B_dt / P_zu[0, 0],
+  D = C A_dt − r P_zx[0].
+
+So, with p_s = D_s x̂ + r_s Z[σ(s)] (D_s = 0, r_s = 1, σ(s) = k for the sample k), the row
+(s, i) of A is r_s n_{s,i,x} at the column of Z_x[σ(s)] and r_s n_{s,i,y} at that of
+Z_y[σ(s)] (2 nonzeros), and
+
+    lba = −∞,   uba[(s, i)] = b_{s,i} − μ − n_{s,i} · (D_s x̂_x, D_s x̂_y) .
+
+H is constant (built once, well conditioned: γ I dominates); A follows the polygons' normals
+(the footprints' yaws), g and uba the measured state, every cycle. A's shape and sparsity
+never change, as ``casadi.conic(..., "daqp", ...)`` requires; the QP is passed through
+CasADi's buffers (no conversion to DM per cycle: for the ~600 numbers of A, g and the bounds
+it would cost more than DAQP). The jerks applied are then U = Q (Z* − f). With the yaws 0 and
+the feet side by side the rows reduce to the former boxes lo ≤ Z_x, Z_y ≤ hi.
 
 Starting from rest needs an initial double support at least as long as the horizon, or the
 first single support cannot be prepared for (DESIGN §8).
@@ -68,11 +111,13 @@ import logging
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import replace
+from functools import lru_cache
 from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from sides.slave.walking.footsteps import Footprint
@@ -106,8 +151,22 @@ HRP2_SOLE_WIDTH_M: float = 0.138
 """Width of HRP-2's sole rectangle (along the foot's y) [m]."""
 DEFAULT_SAFETY_MARGIN_M: float = 0.01
 """The ZMP is kept this far inside the support rectangles [m]."""
-YAW_TOLERANCE_RAD: float = 1e-6
-"""Footprints must have |yaw| below this (world-axis-aligned rectangles only) [rad]."""
+RECTANGLE_EDGES: int = 4
+"""Edges of a sole rectangle."""
+MAX_SUPPORT_EDGES: int = 2 * RECTANGLE_EDGES
+"""K, the half-planes per constrained sample: the convex hull of two soles has at most their
+8 corners as vertices. Polygons with fewer edges are padded with void rows."""
+TIME_TOL_S: float = 1e-9
+"""An area starting this close after an instant is in force at it (t + dt, summed in floating
+point, would otherwise miss a change at exactly t + dt) [s]."""
+MIN_POLYGON_EDGES: int = 3
+"""The fewest edges of a bounded polygon."""
+HULL_TOL_M2: float = 1e-12
+"""Corners turning by less than this cross product are collinear: dropped from hulls [m²]."""
+UNIT_NORMAL_TOL: float = 1e-9
+"""Support polygons' normals must have a norm within this of 1."""
+REGION_CACHE_SIZE: int = 256
+"""Support polygons of footprints remembered (the planner asks every cycle for the same)."""
 
 DAQP_SUCCESS_MIN_STATUS: int = 1
 """DAQP's exit flags: 1 optimal, 2 soft optimal; ≤ 0 infeasible, cycling, unbounded, ...."""
@@ -200,7 +259,12 @@ def prediction_matrices(
 
 
 class SupportRectangle(NamedTuple):
-    """A world-axis-aligned support area over [t_start_s, t_end_s): centre ± half extents."""
+    """A world-axis-aligned support area over [t_start_s, t_end_s): centre ± half extents.
+
+    Kept for hand-made schedules (:meth:`MpcWalkingGenerator.set_supports` takes it and
+    converts it with :meth:`to_polygon`); :func:`support_schedule` gives
+    :class:`SupportPolygon`.
+    """
 
     t_start_s: float
     t_end_s: float
@@ -217,23 +281,162 @@ class SupportRectangle(NamedTuple):
             and abs(y - self.centre_y_m) <= max(self.half_width_m - margin_m, 0.0) + tol_m
         )
 
+    def to_polygon(self) -> SupportPolygon:
+        """The same area as a :class:`SupportPolygon` (4 axis-aligned half-planes)."""
+        values = np.array(self[2:], dtype=np.float64)
+        if not (np.all(np.isfinite(values)) and np.all(values[2:] >= 0.0)):
+            raise ValueError(
+                f"schedule rectangles must have finite centres and extents >= 0, got {self}"
+            )
+        return rectangle_polygon(
+            self.t_start_s,
+            self.t_end_s,
+            (self.centre_x_m, self.centre_y_m),
+            0.0,
+            self.half_length_m,
+            self.half_width_m,
+        )
 
-def _bounding_box(
-    t_start_s: float, t_end_s: float, feet: Sequence[Footprint], half_l: float, half_w: float
-) -> SupportRectangle:
-    """The rectangle over [t_start_s, t_end_s) covering the soles of ``feet``."""
-    lo_x = min(f.x_m for f in feet) - half_l
-    hi_x = max(f.x_m for f in feet) + half_l
-    lo_y = min(f.y_m for f in feet) - half_w
-    hi_y = max(f.y_m for f in feet) + half_w
-    return SupportRectangle(
-        t_start_s,
-        t_end_s,
-        HALF * (lo_x + hi_x),
-        HALF * (lo_y + hi_y),
-        HALF * (hi_x - lo_x),
-        HALF * (hi_y - lo_y),
+
+class SupportPolygon(NamedTuple):
+    """A convex support area over [t_start_s, t_end_s): {p : nᵢ · p ≤ bᵢ}, and its ZMP
+    reference (centre_x_m, centre_y_m).
+
+    ``normals`` are the outward unit normals (nᵢₓ, nᵢᵧ) of its edges, ``offsets_m`` the bᵢ
+    [m] (world frame), at most ``MAX_SUPPORT_EDGES`` of them.
+    """
+
+    t_start_s: float
+    t_end_s: float
+    centre_x_m: float
+    centre_y_m: float
+    normals: tuple[tuple[float, float], ...]
+    offsets_m: tuple[float, ...]
+
+    def margin_m(self, xy_m: ArrayLike) -> float:
+        """minᵢ (bᵢ − nᵢ · p) [m]: inside, the distance of ``xy_m`` to the boundary;
+        outside, minus its largest distance beyond an edge line (negative)."""
+        point = np.asarray(xy_m, dtype=np.float64)
+        return float(np.min(np.asarray(self.offsets_m) - np.asarray(self.normals) @ point))
+
+    def contains(self, xy_m: ArrayLike, margin_m: float = 0.0, tol_m: float = 0.0) -> bool:
+        """True if ``xy_m`` is inside the polygon shrunk by ``margin_m``, within ``tol_m``."""
+        return self.margin_m(xy_m) >= margin_m - tol_m
+
+
+Support = SupportRectangle | SupportPolygon
+"""A support area :meth:`MpcWalkingGenerator.set_supports` accepts."""
+
+
+def rectangle_polygon(
+    t_start_s: float,
+    t_end_s: float,
+    centre_xy_m: ArrayLike,
+    yaw_rad: float,
+    half_length_m: float,
+    half_width_m: float,
+) -> SupportPolygon:
+    """The rectangle centre ± (half_length_m, half_width_m) along its axes, turned by
+    ``yaw_rad`` about its centre: normals ±(cos ψ, sin ψ), ±(−sin ψ, cos ψ), offsets
+    n · centre + the half extent along n."""
+    centre = _finite_array(centre_xy_m, (XY_DIM,), "centre_xy_m")
+    if not math.isfinite(yaw_rad):
+        raise ValueError(f"yaw_rad must be finite, got {yaw_rad!r}")
+    for value, name in ((half_length_m, "half_length_m"), (half_width_m, "half_width_m")):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    axes = np.array([[c, s], [-s, c], [-c, -s], [s, -c]])
+    halves = np.array([half_length_m, half_width_m, half_length_m, half_width_m])
+    offsets = axes @ centre + halves
+    return SupportPolygon(
+        float(t_start_s),
+        float(t_end_s),
+        float(centre[0]),
+        float(centre[1]),
+        tuple((float(n[0]), float(n[1])) for n in axes),
+        tuple(float(b) for b in offsets),
     )
+
+
+def _cross(o: FloatArray, a: FloatArray, b: FloatArray) -> float:
+    """z of (a − o) × (b − o): > 0 if o → a → b turns left."""
+    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+
+
+def convex_hull(points_m: ArrayLike) -> FloatArray:
+    """The vertices (h, 2) of the convex hull of ``points_m`` (n, 2), counter-clockwise,
+    collinear and repeated points dropped (Andrew's monotone chain)."""
+    points = np.asarray(points_m, dtype=np.float64)
+    if points.ndim != XY_DIM or points.shape[1] != XY_DIM or not np.all(np.isfinite(points)):
+        raise ValueError(f"points_m must be finite, of shape (n, 2), got {points_m!r}")
+    ordered = points[np.lexsort((points[:, 1], points[:, 0]))]
+    chains: list[list[FloatArray]] = []
+    for sweep in (ordered, ordered[::-1]):  # the lower chain, then the upper one
+        chain: list[FloatArray] = []
+        for point in sweep:
+            while len(chain) >= XY_DIM and _cross(chain[-2], chain[-1], point) <= HULL_TOL_M2:
+                chain.pop()
+            chain.append(point)
+        chains.append(chain[:-1])  # each chain's last point starts the other
+    hull = np.array(chains[0] + chains[1])
+    if len(hull) < MIN_POLYGON_EDGES:
+        raise ValueError(f"points_m must span an area, got {points_m!r}")
+    return hull
+
+
+def hull_polygon(
+    t_start_s: float, t_end_s: float, centre_xy_m: ArrayLike, points_m: ArrayLike
+) -> SupportPolygon:
+    """The convex hull of ``points_m`` (n, 2) over [t_start_s, t_end_s) as half-planes: for
+    each counter-clockwise edge v_j → v_{j+1}, the outward normal n = (d_y, −d_x)/‖d‖ of
+    d = v_{j+1} − v_j and the offset b = n · v_j."""
+    centre = _finite_array(centre_xy_m, (XY_DIM,), "centre_xy_m")
+    vertices = convex_hull(points_m)
+    edges = np.roll(vertices, -1, axis=0) - vertices
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    offsets = np.einsum("ij,ij->i", normals, vertices)
+    return SupportPolygon(
+        float(t_start_s),
+        float(t_end_s),
+        float(centre[0]),
+        float(centre[1]),
+        tuple((float(n[0]), float(n[1])) for n in normals),
+        tuple(float(b) for b in offsets),
+    )
+
+
+def sole_corners(footprint: Footprint, half_length_m: float, half_width_m: float) -> FloatArray:
+    """The 4 corners (4, 2) [m] of the sole rectangle on ``footprint`` (turned by its yaw)."""
+    c, s = math.cos(footprint.yaw_rad), math.sin(footprint.yaw_rad)
+    local = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]) * [
+        half_length_m,
+        half_width_m,
+    ]
+    return local @ np.array([[c, s], [-s, c]]) + [footprint.x_m, footprint.y_m]
+
+
+@lru_cache(maxsize=REGION_CACHE_SIZE)
+def _feet_region(
+    feet: tuple[Footprint, ...], half_length_m: float, half_width_m: float
+) -> SupportPolygon:
+    """The support polygon of ``feet`` (one: its rotated sole; two: the hull of both), over
+    [0, 0) — the caller sets the times. Cached: the planner asks again every cycle."""
+    centre = np.mean([(f.x_m, f.y_m) for f in feet], axis=0)
+    if len(feet) == 1:
+        (foot,) = feet
+        return rectangle_polygon(0.0, 0.0, centre, foot.yaw_rad, half_length_m, half_width_m)
+    corners = np.vstack([sole_corners(f, half_length_m, half_width_m) for f in feet])
+    return hull_polygon(0.0, 0.0, centre, corners)
+
+
+def _region(
+    t_start_s: float, t_end_s: float, feet: Sequence[Footprint], half_l: float, half_w: float
+) -> SupportPolygon:
+    """The support polygon of ``feet`` over [t_start_s, t_end_s)."""
+    key = tuple(replace(f, t_s=0.0) for f in feet)  # the area does not depend on the time
+    return _feet_region(key, half_l, half_w)._replace(t_start_s=t_start_s, t_end_s=t_end_s)
 
 
 def support_schedule(
@@ -245,8 +448,8 @@ def support_schedule(
     *,
     sole_length_m: float = HRP2_SOLE_LENGTH_M,
     sole_width_m: float = HRP2_SOLE_WIDTH_M,
-) -> list[SupportRectangle]:
-    """The support rectangles (unshrunk soles) covering [t_s, t_s + horizon_s).
+) -> list[SupportPolygon]:
+    """The support polygons (unshrunk soles) covering [t_s, t_s + horizon_s).
 
     ``footprints`` are in planting order (``Footprint.t_s`` non-decreasing); the first two are
     the initial stance. With D = ``double_support_ratio`` · ``step_period_s``:
@@ -256,8 +459,8 @@ def support_schedule(
       then double support on footprints i−1 and i over [t_i, t_i + D);
     - the last double support (the final stance) lasts at least until t_s + horizon_s.
 
-    Single support: the sole rectangle around the support foot's centre; double support: the
-    bounding box of both soles. Only yaw 0 is supported (ValueError otherwise).
+    Single support: the sole rectangle around the support foot's centre, turned by its yaw;
+    double support: the convex hull of both turned soles (module docstring). Any yaws.
     """
     prints = list(footprints)
     if len(prints) < XY_DIM or not all(isinstance(f, Footprint) for f in prints):
@@ -266,8 +469,6 @@ def support_schedule(
     coords = np.array([(f.x_m, f.y_m, f.yaw_rad) for f in prints], dtype=np.float64)
     if not (np.all(np.isfinite(times)) and np.all(np.isfinite(coords))):
         raise ValueError("footprints must be finite")
-    if np.any(np.abs(coords[:, 2]) > YAW_TOLERANCE_RAD):
-        raise ValueError("footprints must have yaw_rad 0 (world-axis-aligned rectangles only)")
     if not np.isfinite(t_s):
         raise ValueError(f"t_s must be finite, got {t_s!r}")
     period = check_positive(step_period_s, "step_period_s")
@@ -283,17 +484,37 @@ def support_schedule(
             "footprints times must be in order, later ones at least the double support apart"
         )
 
-    rects = [_bounding_box(min(t_s, times[0]), times[1] + double_s, prints[:2], half_l, half_w)]
-    for i in range(2, len(prints)):
-        support = prints[i - 1]
-        rects.append(_bounding_box(times[i - 1] + double_s, times[i], [support], half_l, half_w))
-        rects.append(
-            _bounding_box(times[i], times[i] + double_s, prints[i - 1 : i + 1], half_l, half_w)
-        )
-    last = rects[-1]
-    rects[-1] = last._replace(t_end_s=max(last.t_end_s, t_s + horizon))
     t_end = t_s + horizon
-    return [r for r in rects if r.t_end_s > r.t_start_s and r.t_end_s > t_s and r.t_start_s < t_end]
+    regions = [_region(min(t_s, times[0]), times[1] + double_s, prints[:2], half_l, half_w)]
+    for i in range(2, len(prints)):
+        if times[i - 1] + double_s >= t_end:  # beyond the horizon: not needed
+            break
+        regions.append(
+            _region(times[i - 1] + double_s, times[i], prints[i - 1 : i], half_l, half_w)
+        )
+        regions.append(
+            _region(times[i], times[i] + double_s, prints[i - 1 : i + 1], half_l, half_w)
+        )
+    last = regions[-1]
+    if last.t_start_s < t_end:
+        regions[-1] = last._replace(t_end_s=max(last.t_end_s, t_end))
+    return [
+        r for r in regions if r.t_end_s > r.t_start_s and r.t_end_s > t_s and r.t_start_s < t_end
+    ]
+
+
+class HalfPlanes(NamedTuple):
+    """The margin-shrunk support polygons at n instants: nᵢ · p ≤ bᵢ for every i."""
+
+    normals: FloatArray
+    """(n, K, 2) outward unit normals (zero in the void padding rows)."""
+    offsets_m: FloatArray
+    """(n, K) offsets bᵢ − μ [m] (+∞ in the void padding rows)."""
+
+    def margins_m(self, xy_m: ArrayLike) -> FloatArray:
+        """(n,) minᵢ (bᵢ − μ − nᵢ · p) [m] of the points ``xy_m`` (n, 2): ≥ 0 inside."""
+        points = np.asarray(xy_m, dtype=np.float64).reshape(-1, XY_DIM)
+        return np.min(self.offsets_m - np.einsum("nkj,nj->nk", self.normals, points), axis=1)
 
 
 class MpcOutput(NamedTuple):
@@ -341,34 +562,72 @@ class MpcWalkingGenerator:
         m = self.intervals_s.size
         self.n_jerks = m
         pzu = self.matrices.pzu
-        block = config.jerk_weight * np.eye(m) + config.zmp_weight * pzu.T @ pzu
+        # The decision variables are the samples' ZMPs Z (module docstring): U = Q (Z − f).
+        self._pzu_inv = np.linalg.inv(pzu)
+        qtq = self._pzu_inv.T @ self._pzu_inv
+        self._jerk_cost = config.jerk_weight * qtq  # α QᵀQ
+        block = self._jerk_cost + config.zmp_weight * np.eye(m)
         zeros = np.zeros((m, m))
         self._h = ca.DM(np.block([[block, zeros], [zeros, block]]))
-        # Constraint rows per axis: (the ZMP at t + dt from u_0, then) the N samples' ZMPs.
-        self._constraint_zx, self._constraint_zu = self.matrices.pzx, pzu
+        # The constrained samples s: p_s = D_s x̂ + r_s Z[σ(s)] — (the ZMP at t + dt, from
+        # u_0 = (Z_0 − f_0) / P_zu[0, 0], then) the N samples' ZMPs themselves.
+        self._sample_of_row = np.arange(m)
+        self._row_scale = np.ones(m)
+        self._row_state = np.zeros((m, STATE_DIM))
         self._constraint_offsets_s = self._sample_offsets_s
         if config.constrain_control_sample:
-            first_row = np.zeros((1, m))
-            first_row[0, 0] = self._c @ self._b_dt
-            self._constraint_zx = np.vstack([self._c @ self._a_dt, self.matrices.pzx])
-            self._constraint_zu = np.vstack([first_row, pzu])
+            scale = float(self._c @ self._b_dt) / pzu[0, 0]
+            self._sample_of_row = np.concatenate([[0], self._sample_of_row])
+            self._row_scale = np.concatenate([[scale], self._row_scale])
+            control_row = self._c @ self._a_dt - scale * self.matrices.pzx[0]
+            self._row_state = np.vstack([control_row, self._row_state])
             self._constraint_offsets_s = np.concatenate(
                 [[config.control_period_s], self._sample_offsets_s]
             )
-        rows = np.zeros_like(self._constraint_zu)
-        self._a = ca.DM(np.block([[self._constraint_zu, rows], [rows, self._constraint_zu]]))
+        n_samples = self._sample_of_row.size
+        self.n_constraint_rows = n_samples * MAX_SUPPORT_EDGES
+        """S · K rows of A: K half-planes per constrained sample."""
+        # A's nonzeros: row (s, i) has r_s n_x at column σ(s) and r_s n_y at m + σ(s).
+        rows = np.repeat(np.arange(self.n_constraint_rows), XY_DIM)
+        columns = np.repeat(self._sample_of_row, MAX_SUPPORT_EDGES * XY_DIM)
+        columns = columns + np.tile([0, m], self.n_constraint_rows)
+        self._a_sparsity = ca.Sparsity.triplet(
+            self.n_constraint_rows, XY_DIM * m, rows.tolist(), columns.tolist()
+        )
+        self._a_order = np.lexsort((rows, columns))  # (s, i, axis) order → CasADi's (CCS)
         self._solver = ca.conic(
             "mpc",
             "daqp",
-            {"h": self._h.sparsity(), "a": self._a.sparsity()},
+            {"h": self._h.sparsity(), "a": self._a_sparsity},
             {"error_on_fail": False},
         )
-        self._schedule: list[SupportRectangle] = []
+        # Called through CasADi's buffers (nonzeros read and written in place): converting
+        # the ~600 numbers of A, g and the bounds to DM each cycle would cost more than DAQP.
+        self._qp_buffer, self._qp_evaluate = self._solver.buffer()
+        self._qp_in = {
+            name: np.zeros(self._solver.nnz_in(i)) for i, name in enumerate(self._solver.name_in())
+        }
+        self._qp_out = {
+            name: np.zeros(self._solver.nnz_out(i))
+            for i, name in enumerate(self._solver.name_out())
+        }
+        self._qp_in["h"][:] = np.asarray(self._h.nonzeros())
+        self._qp_in["lba"][:] = -np.inf
+        self._qp_in["lbx"][:] = -np.inf
+        self._qp_in["ubx"][:] = np.inf
+        for i, array in enumerate(self._qp_in.values()):
+            self._qp_buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(self._qp_out.values()):
+            self._qp_buffer.set_res(i, memoryview(array))
+        self._schedule: list[SupportPolygon] = []
         self._starts_s = np.zeros(0)
+        self._centres = np.zeros((0, XY_DIM))
+        self._normals = np.zeros((0, MAX_SUPPORT_EDGES, XY_DIM))
+        self._offsets = np.zeros((0, MAX_SUPPORT_EDGES))
         self._plan: FloatArray | None = None
         self._plan_t_s = 0.0
         self.last_solve_s = math.nan
-        """Wall time of the last QP call (conversion + DAQP) [s]."""
+        """Wall time of the last QP call (A from the normals, the buffers, DAQP) [s]."""
         self.solve_times_s: list[float] = []
         """Wall time of every QP call [s]."""
         self.infeasible_count = 0
@@ -388,69 +647,105 @@ class MpcWalkingGenerator:
         """The model ZMP c − (z_c/g) c̈ (2,) [m] of the current state."""
         return self._c @ self._state
 
-    def set_supports(self, schedule: Sequence[SupportRectangle]) -> None:
-        """Set the support rectangles (ordered by start time; e.g. :func:`support_schedule`).
+    def set_supports(self, schedule: Sequence[Support]) -> None:
+        """Set the support areas (ordered by start time; e.g. :func:`support_schedule`):
+        :class:`SupportPolygon` of 3 to ``MAX_SUPPORT_EDGES`` edges, or
+        :class:`SupportRectangle` (converted).
 
-        A sample time is given the last rectangle started at or before it: the first holds
+        A sample time is given the last area started at or before it: the first holds
         before the schedule starts, the last after it ends.
         """
-        rects = list(schedule)
-        if not rects or not all(isinstance(r, SupportRectangle) for r in rects):
-            raise ValueError(f"schedule must be a non-empty list of SupportRectangle, got {rects}")
-        values = np.array(rects, dtype=np.float64)
-        if not np.all(np.isfinite(values[:, 2:])) or np.any(values[:, 4:] < 0.0):
-            raise ValueError("schedule rectangles must have finite centres and extents >= 0")
-        if np.any(values[:, 1] <= values[:, 0]) or np.any(np.diff(values[:, 0]) < 0.0):
-            raise ValueError("schedule rectangles must have t_end_s > t_start_s, ordered by start")
-        self._schedule = rects
-        self._starts_s = values[:, 0]
+        areas = list(schedule)
+        if not areas or not all(isinstance(r, SupportRectangle | SupportPolygon) for r in areas):
+            raise ValueError(
+                f"schedule must be a non-empty list of SupportPolygon or SupportRectangle, "
+                f"got {areas}"
+            )
+        polygons = [a.to_polygon() if isinstance(a, SupportRectangle) else a for a in areas]
+        n = len(polygons)
+        times = np.array([(p.t_start_s, p.t_end_s) for p in polygons], dtype=np.float64)
+        centres = np.array([(p.centre_x_m, p.centre_y_m) for p in polygons], dtype=np.float64)
+        normals = np.zeros((n, MAX_SUPPORT_EDGES, XY_DIM))
+        offsets = np.full((n, MAX_SUPPORT_EDGES), np.inf)
+        real = np.zeros((n, MAX_SUPPORT_EDGES), dtype=bool)  # not a void padding row
+        for j, polygon in enumerate(polygons):
+            edges = len(polygon.offsets_m)
+            if not (MIN_POLYGON_EDGES <= edges <= MAX_SUPPORT_EDGES) or np.shape(
+                polygon.normals
+            ) != (edges, XY_DIM):
+                raise ValueError(
+                    f"schedule polygons must have {MIN_POLYGON_EDGES} to {MAX_SUPPORT_EDGES} "
+                    f"normals (x, y) and as many offsets, got {polygon}"
+                )
+            normals[j, :edges] = polygon.normals
+            offsets[j, :edges] = polygon.offsets_m
+            real[j, :edges] = True
+        finite = np.all(np.isfinite(centres)) and np.all(np.isfinite(normals))
+        if not (finite and np.all(np.isfinite(offsets[real]))):
+            raise ValueError("schedule polygons must have finite centres, normals and offsets")
+        if not np.allclose(np.linalg.norm(normals[real], axis=1), 1.0, atol=UNIT_NORMAL_TOL):
+            raise ValueError("schedule polygons' normals must be unit vectors")
+        if not np.all(np.isfinite(times)):
+            raise ValueError("schedule polygons must have finite times")
+        if np.any(times[:, 1] <= times[:, 0]) or np.any(np.diff(times[:, 0]) < 0.0):
+            raise ValueError("schedule areas must have t_end_s > t_start_s, ordered by start")
+        self._schedule = polygons
+        self._starts_s = times[:, 0]
+        self._centres, self._normals, self._offsets = centres, normals, offsets
 
-    def rectangles_at(self, times_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """Centres (n, 2) and margin-shrunk half extents (n, 2) [m] at ``times_s``."""
+    def _indices(self, times_s: ArrayLike) -> NDArray[np.intp]:
+        """The schedule's area in force at each of ``times_s``."""
         if not self._schedule:
             raise RuntimeError("set_supports() must be called before using the generator")
-        times = np.atleast_1d(np.asarray(times_s, dtype=np.float64))
-        idx = np.clip(np.searchsorted(self._starts_s, times, side="right") - 1, 0, None)
-        values = np.array(self._schedule, dtype=np.float64)[idx]
-        half = np.maximum(values[:, 4:6] - self.config.safety_margin_m, 0.0)
-        return values[:, 2:4], half
+        times = np.atleast_1d(np.asarray(times_s, dtype=np.float64)) + TIME_TOL_S
+        return np.clip(np.searchsorted(self._starts_s, times, side="right") - 1, 0, None)
 
-    def rectangle_at(self, t_s: float) -> SupportRectangle:
-        """The support rectangle (unshrunk) in force at ``t_s``."""
-        if not self._schedule:
-            raise RuntimeError("set_supports() must be called before using the generator")
-        idx = max(int(np.searchsorted(self._starts_s, t_s, side="right")) - 1, 0)
-        return self._schedule[idx]
+    def regions_at(self, times_s: ArrayLike) -> tuple[FloatArray, HalfPlanes]:
+        """The ZMP references (n, 2) [m] (the areas' centres) and the margin-shrunk support
+        polygons (:class:`HalfPlanes`) at ``times_s``."""
+        idx = self._indices(times_s)
+        shrunk = self._offsets[idx] - self.config.safety_margin_m  # +∞ stays +∞
+        return self._centres[idx], HalfPlanes(self._normals[idx], shrunk)
+
+    rectangles_at = regions_at
+    """The former name of :meth:`regions_at` (its first element, the centres, unchanged)."""
+
+    def region_at(self, t_s: float) -> SupportPolygon:
+        """The support polygon (unshrunk) in force at ``t_s``."""
+        return self._schedule[int(self._indices(t_s)[0])]
+
+    rectangle_at = region_at
+    """The former name of :meth:`region_at`."""
 
     def _solve(self, t_s: float) -> FloatArray | None:
         """The 2m jerks (x then y) of the QP at ``t_s``, or None if DAQP failed."""
-        mats, cfg = self.matrices, self.config
-        centres = self.rectangles_at(t_s + self._sample_offsets_s)[0]
-        free = mats.pzx @ self._state  # (N, 2): the samples' ZMPs with zero jerk
-        gradient = cfg.zmp_weight * mats.pzu.T @ (free - centres)
-        box_centres, half = self.rectangles_at(t_s + self._constraint_offsets_s)
-        box_free = self._constraint_zx @ self._state
-        lower = box_centres - half - box_free
-        upper = box_centres + half - box_free
+        cfg = self.config
+        centres = self._centres[self._indices(t_s + self._sample_offsets_s)]
+        free = self.matrices.pzx @ self._state  # (N, 2) f: the samples' ZMPs with zero jerk
+        gradient = -(self._jerk_cost @ free + cfg.zmp_weight * centres)
+        _, planes = self.regions_at(t_s + self._constraint_offsets_s)
+        normals = planes.normals  # (S, K, 2)
+        state_part = self._row_state @ self._state  # (S, 2): D_s x̂
+        upper = planes.offsets_m - np.einsum("skj,sj->sk", normals, state_part)
         start = time.perf_counter()
+        qp = self._qp_in
+        values = (self._row_scale[:, None, None] * normals).ravel()
+        qp["uba"][:] = upper.ravel()
+        np.take(values, self._a_order, out=qp["a"])
+        qp["g"][:] = gradient.T.ravel()
         try:
-            result = self._solver(
-                h=self._h,
-                a=self._a,
-                g=gradient.T.ravel(),
-                lba=lower.T.ravel(),
-                uba=upper.T.ravel(),
-            )
-            status = int(self._solver.stats()["return_status"])
+            self._qp_evaluate()
+            status = int(self._qp_buffer.stats()["return_status"])
         except RuntimeError as error:  # CasADi's ill-posed-problem checks
             LOGGER.warning("MPC QP at t = %.3f s raised: %s", t_s, error)
-            result, status = None, 0
+            status = 0
         self.last_solve_s = time.perf_counter() - start
         self.solve_times_s.append(self.last_solve_s)
         self.last_status = status
-        if result is None or status < DAQP_SUCCESS_MIN_STATUS:
+        if status < DAQP_SUCCESS_MIN_STATUS:
             return None
-        jerks = np.asarray(result["x"], dtype=np.float64).ravel()
+        zmps = self._qp_out["x"].reshape(XY_DIM, self.n_jerks).T
+        jerks = (self._pzu_inv @ (zmps - free)).T.ravel()  # U = Q (Z − f), x then y
         return jerks if np.all(np.isfinite(jerks)) else None
 
     def _shifted_plan_jerk(self, t_s: float) -> FloatArray:
