@@ -1,0 +1,357 @@
+"""Walking patterns in MuJoCo with both pattern generators; prints one table row per run.
+
+    .venv/bin/python tests/benchmarks/bench_walk_patterns.py
+        [--patterns forward-back sideways turn arc] [--generators preview mpc]
+
+The robot site runs alone, in-process, with ``slave.walking: true`` and the CoM from Kajita's
+preview control (``preview``) or the online MPC (``mpc``); the step decision is replaced by a
+scripted wish, as in ``tests/test_slave_site.py`` (from ``WISH_FROM_S``; the wish is the
+body's displacement, (forward m, left m, turn rad) in the feet frame). Each wish is the
+displacement that remains from the planner's feet frame (its planned — with the MPC, frozen
+— footprints, not the swaying waist) to the pattern's goal, clipped to the pattern's step
+(:class:`ScriptedWalk`), so that the footprints cover the pattern exactly:
+
+- ``forward-back``: ``FORWARD_STEP_M`` steps to ``FORWARD_DISTANCE_M`` ahead, then
+  ``BACKWARD_STEP_M`` steps back to the start;
+- ``sideways``: ``LATERAL_STEP_M`` to the left per step, to ``LATERAL_DISTANCE_M``;
+- ``turn``: a quarter turn to the left on the spot, ``TURN_STEP_RAD`` per step;
+- ``arc``: a quarter of a circle to the left, ``ARC_FORWARD_M`` forward and ``ARC_TURN_RAD``
+  of turn per step.
+
+Then the wish stops (the planner closes the walk with one step) and the robot stands
+``SETTLE_S``. Each row: the pattern, the generator, whether the robot fell, the smallest
+margin of the measured ZMP (ankle sensors) inside the support polygon (``site.zmp_margin_m``),
+the largest tilt of a sole, the RMS distance (x, y) of the physics' CoM (the subtree of the
+root body, the waist) to the walker's CoM reference (``site.walk_ref.com_m``, "the plan") and
+to the CoM task's target (``site.com.target``: the plan plus the stabilizer's offset), the
+MPC's infeasible QPs, what was achieved (the waist's displacement and turn), simulated and
+wall seconds. The issue's bounds: no fall, ZMP margin ≥ 1 cm, feet < 1°, CoM within 2 cm RMS
+of the plan (the ``bounds`` column; ``tests/test_walk_patterns.py`` asserts them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+from unittest import mock
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+import sides.slave.site as site_module  # noqa: E402
+from orchestrator.scenario import Scenario  # noqa: E402
+from sides.slave.robot import foot_tilt_rad  # noqa: E402
+from sides.slave.site import SlaveHrp2  # noqa: E402
+from tests.conftest import site_context  # noqa: E402
+from tests.test_slave_site import (  # noqa: E402
+    FOOT_TILT_MAX_RAD,
+    NS_PER_S,
+    STEP_NS,
+    ZMP_MARGIN_MIN_M,
+    _scenario,
+)
+
+Generator = Literal["preview", "mpc"]
+Pattern = Literal["forward-back", "sideways", "turn", "arc"]
+Wish = tuple[float, float, float]
+
+GENERATORS: tuple[Generator, ...] = ("preview", "mpc")
+PATTERNS: tuple[Pattern, ...] = ("forward-back", "sideways", "turn", "arc")
+
+STEP_S = STEP_NS / NS_PER_S
+"""The site's communication step in these runs (as the tests), s."""
+WISH_FROM_S = 0.5
+"""The scripted wish starts here (the robot stands before), s."""
+SETTLE_S = 2.0
+"""The run ends this long after the walk has, s."""
+MAX_SIM_S = 90.0
+"""A run gives up here, s (the longest, forward-back, takes about 40 s)."""
+STOP_TOLERANCE_M = 0.02
+"""The wish stops when the feet frame is this close to the goal, m…"""
+STOP_TOLERANCE_RAD = 0.01
+"""…and its yaw this close, rad."""
+
+FORWARD_DISTANCE_M = 3.0
+FORWARD_STEP_M = 0.2
+BACKWARD_STEP_M = 0.15
+"""(the step limit backward, StepLimits.max_backward_m)"""
+LATERAL_DISTANCE_M = 1.0
+LATERAL_STEP_M = 0.1
+QUARTER_TURN_RAD = math.pi / 2.0
+TURN_STEP_RAD = 0.3
+ARC_FORWARD_M = 0.15
+ARC_TURN_RAD = 0.2
+
+_STOP: Wish = (0.0, 0.0, 0.0)
+COM_RMS_MAX_M = 0.02
+"""The issue's bound on the CoM's RMS distance to the plan, m (with ZMP_MARGIN_MIN_M and
+FOOT_TILT_MAX_RAD from tests/test_slave_site.py)."""
+
+
+def walking_site(generator: Generator) -> SlaveHrp2:
+    """The robot site of the tests with walking on and ``generator``."""
+    doc = _scenario().to_data()
+    doc["slave"]["walking"] = True
+    doc["slave"]["pattern_generator"] = generator
+    ctx = site_context("slave", Scenario.model_validate(doc))
+    ctx.log.setLevel(logging.CRITICAL)  # a fall is an outcome here, not an error
+    return SlaveHrp2(ctx)
+
+
+def _clip(value: float, bound: float) -> float:
+    """``value`` clipped to ± ``bound``."""
+    return max(-bound, min(bound, value))
+
+
+class ScriptedWalk:
+    """A pattern's step wish: the displacement (forward, left, turn) that remains from the
+    planner's feet frame to the pattern's goal, each part clipped to the pattern's step
+    (module docstring).
+
+    The planner reads the wish differently per generator: with the preview control it is
+    one step's displacement (the next footprint from the last planned one); with the MPC it
+    is the body's whole displacement from the frozen feet, split into at most
+    ``queue_length`` equal steps — so there the bound is ``queue_length`` steps.
+    """
+
+    def __init__(self, pattern: Pattern, site: SlaveHrp2) -> None:
+        assert site.walker is not None
+        self.pattern = pattern
+        self.walker = site.walker
+        self.steps_ahead = 1 if site.walker.mpc is None else site.walker.config.queue_length
+        centre, yaw = site.walker.feet_frame()
+        self.start = (centre.copy(), yaw)
+        self.goal = self._first_goal()
+        self.backward = False
+        self.done = False
+
+    def _pose(self, forward_m: float, left_m: float, turn_rad: float) -> tuple[np.ndarray, float]:
+        """The pose (centre, yaw) ``(forward, left, turn)`` from the start pose."""
+        (x, y), yaw = self.start
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([x + c * forward_m - s * left_m, y + s * forward_m + c * left_m]), (
+            yaw + turn_rad
+        )
+
+    def _first_goal(self) -> tuple[np.ndarray, float]:
+        if self.pattern == "forward-back":
+            return self._pose(FORWARD_DISTANCE_M, 0.0, 0.0)
+        if self.pattern == "sideways":
+            return self._pose(0.0, LATERAL_DISTANCE_M, 0.0)
+        if self.pattern == "turn":
+            return self._pose(0.0, 0.0, QUARTER_TURN_RAD)
+        radius = ARC_FORWARD_M / ARC_TURN_RAD
+        return self._pose(radius, radius, QUARTER_TURN_RAD)
+
+    def _remaining(self) -> tuple[float, float, float]:
+        """The goal in the feet frame: (forward m, left m, turn rad)."""
+        centre, yaw = self.walker.feet_frame()
+        goal_xy, goal_yaw = self.goal
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx, dy = goal_xy - centre
+        return c * dx + s * dy, -s * dx + c * dy, math.remainder(goal_yaw - yaw, 2.0 * math.pi)
+
+    def wish(self) -> Wish:
+        """The wish now; (0, 0, 0) once the pattern is covered (then for good)."""
+        wish = _STOP if self.done else self._pattern_wish()
+        self.done = self.done or wish == _STOP
+        return wish
+
+    def _pattern_wish(self) -> Wish:
+        forward, left, turn = self._remaining()
+        placed = math.hypot(forward, left) < STOP_TOLERANCE_M or self.pattern == "arc"
+        arrived = placed and abs(turn) < STOP_TOLERANCE_RAD  # (an arc: by its turn)
+        if arrived and self.pattern == "forward-back" and not self.backward:
+            self.backward = True
+            self.goal = self.start
+            forward, left, turn = self._remaining()
+            arrived = False
+        if arrived:
+            return _STOP
+        n = self.steps_ahead
+        if self.pattern == "arc":  # forward in proportion to the turn: a circle
+            turn = _clip(turn, n * ARC_TURN_RAD)
+            return (turn * ARC_FORWARD_M / ARC_TURN_RAD, 0.0, turn)
+        step = BACKWARD_STEP_M if forward < 0.0 else FORWARD_STEP_M
+        return (
+            _clip(forward, n * step),
+            _clip(left, n * LATERAL_STEP_M),
+            _clip(turn, n * TURN_STEP_RAD),
+        )
+
+
+@contextmanager
+def scripted_decision(decide: Callable[[], Wish]) -> Iterator[None]:
+    """The site's step decision (``sides.slave.site.decide_step``) replaced by ``decide``."""
+
+    def replacement(*_args: object, **_kwargs: object) -> Wish:
+        return decide()
+
+    with mock.patch.object(site_module, "decide_step", replacement):
+        yield
+
+
+def _waist_pose(site: SlaveHrp2) -> tuple[np.ndarray, float]:
+    """The waist's (x, y) and yaw (rad) in the physics."""
+    rot = site.sim.site_xmat[site.robot.waist_site_id].reshape(3, 3)
+    xy = site.sim.site_xpos[site.robot.waist_site_id][:2].copy()
+    return xy, math.atan2(rot[1, 0], rot[0, 0])
+
+
+@dataclass(frozen=True)
+class PatternResult:
+    """One run's measures (module docstring)."""
+
+    pattern: Pattern
+    generator: Generator
+    fell: bool
+    zmp_margin_min_m: float
+    foot_tilt_max_rad: float
+    com_rms_plan_m: float
+    com_rms_target_m: float
+    infeasible_qps: int
+    reach_m: float
+    """The waist's largest distance from its start, m."""
+    end_offset_m: tuple[float, float]
+    """The waist's final (x, y) from its start, in the start's frame, m."""
+    turn_rad: float
+    """The waist's final yaw from its start, rad."""
+    sim_s: float
+    wall_s: float
+
+    @property
+    def bounds_met(self) -> bool:
+        """The issue's bounds: no fall, ZMP ≥ 1 cm inside, feet < 1°, CoM ≤ 2 cm RMS."""
+        return (
+            not self.fell
+            and self.zmp_margin_min_m >= ZMP_MARGIN_MIN_M
+            and self.foot_tilt_max_rad < FOOT_TILT_MAX_RAD
+            and self.com_rms_plan_m <= COM_RMS_MAX_M
+        )
+
+    def achieved(self) -> str:
+        """What the pattern achieved, in words."""
+        x, y = self.end_offset_m
+        turn = math.degrees(self.turn_rad)
+        if self.pattern == "forward-back":
+            return f"reach {self.reach_m:.2f} m, back to {x:+.2f} m"
+        if self.pattern == "sideways":
+            return f"left {y:+.2f} m (x {x:+.2f} m)"
+        if self.pattern == "turn":
+            return f"turn {turn:+.1f}° (moved {math.hypot(x, y):.2f} m)"
+        return f"turn {turn:+.1f}°, at ({x:+.2f}, {y:+.2f}) m"
+
+
+def run_pattern(
+    pattern: Pattern, generator: Generator, max_sim_s: float = MAX_SIM_S
+) -> PatternResult:
+    """Walk ``pattern`` with ``generator`` in MuJoCo; its measures (module docstring)."""
+    site = walking_site(generator)
+    assert site.walker is not None
+    script = ScriptedWalk(pattern, site)
+    clock = {"t": 0.0}
+    waist0, yaw0 = _waist_pose(site)
+    c0, s0 = math.cos(yaw0), math.sin(yaw0)
+    margin, tilt, reach = math.inf, 0.0, 0.0
+    plan_errors: list[float] = []
+    target_errors: list[float] = []
+    ended_s: float | None = None
+    began = time.perf_counter()
+    k = 0
+
+    def decide() -> Wish:
+        return script.wish() if clock["t"] >= WISH_FROM_S else _STOP
+
+    with scripted_decision(decide):
+        while clock["t"] < max_sim_s:
+            site.step(k * STEP_NS, STEP_NS, [])
+            site.ctx.outbox.take()
+            k += 1
+            clock["t"] = k * STEP_S
+            margin = min(margin, site.zmp_margin_m)
+            tilt = max(tilt, *(foot_tilt_rad(site.robot, site.sim, f) for f in ("right", "left")))
+            com = site.sim.subtree_com[site.robot.waist_body_id][:2]
+            if site.walk_ref is not None:
+                plan_errors.append(float(np.linalg.norm(com - site.walk_ref.com_m[:2])))
+                target_errors.append(float(np.linalg.norm(com - site.com.target[:2])))
+            reach = max(reach, float(np.linalg.norm(_waist_pose(site)[0] - waist0)))
+            if site.fell:
+                break
+            if ended_s is None and script.done and site.walker.idle:
+                ended_s = clock["t"]
+            if ended_s is not None and clock["t"] >= ended_s + SETTLE_S:
+                break
+    waist, yaw = _waist_pose(site)
+    dx, dy = waist - waist0
+    mpc = site.walker.mpc
+    return PatternResult(
+        pattern=pattern,
+        generator=generator,
+        fell=site.fell,
+        zmp_margin_min_m=margin,
+        foot_tilt_max_rad=tilt,
+        com_rms_plan_m=_rms(plan_errors),
+        com_rms_target_m=_rms(target_errors),
+        infeasible_qps=0 if mpc is None else mpc.infeasible_count,
+        reach_m=reach,
+        end_offset_m=(c0 * dx + s0 * dy, -s0 * dx + c0 * dy),
+        turn_rad=math.remainder(yaw - yaw0, 2.0 * math.pi),
+        sim_s=clock["t"],
+        wall_s=time.perf_counter() - began,
+    )
+
+
+def _rms(values: list[float]) -> float:
+    """The root mean square of ``values`` (nan if none)."""
+    return float(np.sqrt(np.mean(np.square(values)))) if values else math.nan
+
+
+HEADER = (
+    f"{'pattern':13s} {'generator':9s} {'fell':5s} {'zmp_min_cm':>10s} {'tilt_deg':>8s} "
+    f"{'com_plan_cm':>11s} {'com_target_cm':>13s} {'qp_inf':>6s} {'bounds':6s} "
+    f"{'achieved':36s} {'sim_s':>6s} {'wall_s':>6s}"
+)
+
+
+def row(result: PatternResult) -> str:
+    """One table row of ``result`` (cm and degrees, as the header)."""
+    return (
+        f"{result.pattern:13s} {result.generator:9s} {'YES' if result.fell else 'no':5s} "
+        f"{result.zmp_margin_min_m * 100:10.2f} {math.degrees(result.foot_tilt_max_rad):8.3f} "
+        f"{result.com_rms_plan_m * 100:11.2f} {result.com_rms_target_m * 100:13.2f} "
+        f"{result.infeasible_qps:6d} {'met' if result.bounds_met else 'MISSED':6s} "
+        f"{result.achieved():36s} {result.sim_s:6.1f} {result.wall_s:6.1f}"
+    )
+
+
+def main() -> int:
+    """Run the chosen patterns with the chosen generators; exit 0 (the table is the result)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--patterns", nargs="+", choices=PATTERNS, default=list(PATTERNS))
+    parser.add_argument("--generators", nargs="+", choices=GENERATORS, default=list(GENERATORS))
+    parser.add_argument("--max-sim-s", type=float, default=MAX_SIM_S, help="per run, s")
+    args = parser.parse_args()
+    print(
+        f"bounds: no fall, ZMP margin >= {ZMP_MARGIN_MIN_M * 100:.0f} cm, feet < "
+        f"{math.degrees(FOOT_TILT_MAX_RAD):.0f}°, CoM <= {COM_RMS_MAX_M * 100:.0f} cm RMS "
+        "of the plan"
+    )
+    print(HEADER, flush=True)
+    for pattern in args.patterns:
+        for generator in args.generators:
+            print(row(run_pattern(pattern, generator, args.max_sim_s)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,64 @@
+"""Push recovery and walking speed of the two pattern generators, in MuJoCo (slow).
+
+The harness is ``tests/benchmarks/bench_push.py`` (its module docstring: a 0.1 s horizontal
+push on the ``WAIST`` body at mid single support of the third step of a 0.1 m-stride walk,
+survived when the robot has not fallen 3 s after it; walks within the issue's balance
+bounds). The issue's comparative claims — the online generator survives a larger push than the
+planner mode and walks at least twice as fast — do not hold with the current code (measured:
+preview 347 N forward / 300 N sideways walking, mpc 281 N / 75 N; best speeds 0.19 and
+0.22 m/s), so they are not asserted here; what is asserted is what both generators do now,
+with the same push, so that a regression of either shows.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.benchmarks.bench_push import Generator, run_push, run_walk
+
+#: A forward push both generators survive walking (measured: preview 347 N, mpc 281 N, for
+#: 0.1 s), and one neither does (preview fell at 356 N, mpc at 291 N).
+SURVIVED_FORWARD_PUSH_N = 200.0
+FATAL_FORWARD_PUSH_N = 450.0
+#: A sideways push both survive standing (measured: preview 506 N, mpc 422 N).
+SURVIVED_SIDEWAYS_STANDING_PUSH_N = 300.0
+#: The walk both do within the bounds: 0.8 s steps (the paper's), the measured waist speed at
+#: least this (0.1 m strides: 0.125 m/s nominal).
+PAPER_STEP_PERIOD_S = 0.8
+STRIDE_M = 0.1
+MIN_SPEED_M_S = 0.1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("generator", ["preview", "mpc"])
+def test_both_generators_survive_the_same_forward_push_while_walking(
+    generator: Generator,
+) -> None:
+    """A 200 N, 0.1 s (20 N·s) forward push at mid single support: no fall 3 s later."""
+    outcome = run_push(generator, "x", SURVIVED_FORWARD_PUSH_N, "walking")
+    assert outcome.survived, f"{generator} fell after a {SURVIVED_FORWARD_PUSH_N} N push"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("generator", ["preview", "mpc"])
+def test_a_push_beyond_both_limits_fells_the_robot(generator: Generator) -> None:
+    """The harness can tell: a 450 N, 0.1 s forward push while walking is fatal to both."""
+    assert not run_push(generator, "x", FATAL_FORWARD_PUSH_N, "walking").survived
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("generator", ["preview", "mpc"])
+def test_both_generators_survive_a_sideways_push_while_standing(generator: Generator) -> None:
+    """Walking on, no wish: a 300 N, 0.1 s push to the left at 2 s, no fall 3 s later."""
+    assert run_push(generator, "y", SURVIVED_SIDEWAYS_STANDING_PUSH_N, "standing").survived
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("generator", ["preview", "mpc"])
+def test_both_generators_walk_within_the_bounds_at_the_papers_period(
+    generator: Generator,
+) -> None:
+    """0.1 m strides every 0.8 s for 8 steps: no fall, ZMP ≥ 1 cm inside, feet < 1°."""
+    outcome = run_walk(generator, PAPER_STEP_PERIOD_S, STRIDE_M)
+    assert outcome.counts, outcome
+    assert outcome.waist_speed_m_s >= MIN_SPEED_M_S
