@@ -40,6 +40,8 @@ METRIC_KEYS: tuple[str, ...] = (
     "rtt_measured_ms",
     "sot_solve_ms_p99",
     "pg_solve_ms_p99",
+    "waist_travel_out_m",
+    "waist_travel_back_m",
 )
 #: Telemetry signal names the report reads (each site publishes them in its world frame).
 HAND_RIGHT = "hand_right_position"
@@ -48,6 +50,13 @@ BODY = "body_position"
 #: the support polygon (m, negative outside).
 FELL = "fell"
 ZMP_MARGIN = "zmp_margin_m"
+#: The robot site's telemetry while walking is on: the steps completed so far.
+STEPS_TAKEN = "steps_taken"
+#: The waist's path is measured on its mean over this window, s: the body sways sideways by
+#: about ±5 cm over each pair of steps (2 × 0.8 s), which is no distance walked.
+WALK_SMOOTHING_S = 1.6
+#: The robot stands facing world +x at t = 0 (its model): the direction of "out" and "back".
+ROBOT_FORWARD_XY = (1.0, 0.0)
 #: The master's telemetry: the offset from the robot's world to the master's (DESIGN.md §2:
 #: computed once, when the first hand poses arrive); absent when the two worlds coincide.
 WORLD_OFFSET = "world_offset"
@@ -131,6 +140,35 @@ def _rms_at_same_time(
     return float(math.sqrt(float(np.mean(np.square(err)))))
 
 
+def _smoothed_xy(series: dict[int, np.ndarray], window_s: float) -> np.ndarray:
+    """The horizontal positions of ``series`` (time order), each the mean over the
+    ``window_s`` centred on it; (n, 2)."""
+    times = np.array(sorted(series), dtype=float) / NS_PER_S
+    xy = np.array([series[t][:2] for t in sorted(series)])
+    if len(times) < 2:
+        return xy
+    dt = float(np.median(np.diff(times)))
+    half = max(round(window_s / dt / 2), 0)
+    kernel = np.ones(2 * half + 1) / (2 * half + 1)
+    padded = np.pad(xy, ((half, half), (0, 0)), mode="edge")
+    return np.column_stack([np.convolve(padded[:, i], kernel, mode="valid") for i in range(2)])
+
+
+def walking_metrics(body: dict[int, np.ndarray], heading_xy: np.ndarray) -> dict[str, float]:
+    """From the robot's waist positions (t_ns → (3,), world): the path length of its mean
+    over WALK_SMOOTHING_S (``walk_distance_m``), its farthest excursion from the start along
+    ``heading_xy`` (``waist_travel_out_m``) and how far it came back from there by the end
+    (``waist_travel_back_m``)."""
+    xy = _smoothed_xy(body, WALK_SMOOTHING_S)
+    along = (xy - xy[0]) @ (heading_xy / np.linalg.norm(heading_xy))
+    far = int(np.argmax(along))
+    return {
+        "walk_distance_m": float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))),
+        "waist_travel_out_m": float(along[far]),
+        "waist_travel_back_m": float(along[far] - along[-1]),
+    }
+
+
 def _float(meta: dict[str, str], key: str) -> float | None:
     try:
         return float(meta[key])
@@ -164,6 +202,11 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
     )
     fell = [v for _, v in data.telemetry.get("slave", {}).get(FELL, [])]
     metrics["fell"] = any(float(v) > 0 for v in fell) if fell else None
+    steps = data.telemetry.get("slave", {}).get(STEPS_TAKEN, [])
+    if steps:  # the robot's walking is on
+        metrics["steps_taken"] = int(steps[-1][1])
+        waist = _series(data, "slave", BODY)
+        metrics |= walking_metrics(waist, np.array(ROBOT_FORWARD_XY))
     margins = [float(v) for _, v in data.telemetry.get("slave", {}).get(ZMP_MARGIN, [])]
     metrics["zmp_margin_min_m"] = min(margins) if margins else None
     for key, signal in (("sot_solve_ms_p99", SOT_SOLVE), ("pg_solve_ms_p99", PG_SOLVE)):

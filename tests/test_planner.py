@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -15,7 +17,7 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 COM0 = (0.005, 0.0, 0.81)
 
 
-def _generator() -> PlannerPatternGenerator:
+def _generator(config: WalkingConfig = CONFIG) -> PlannerPatternGenerator:
     return PlannerPatternGenerator(
         Footprint(0.0, -0.095, 0.0, "right", 0.0),
         Footprint(0.0, 0.095, 0.0, "left", 0.0),
@@ -24,7 +26,7 @@ def _generator() -> PlannerPatternGenerator:
         0.0,
         DT_S,
         G,
-        CONFIG,
+        config,
     )
 
 
@@ -81,3 +83,37 @@ def test_the_first_step_comes_a_whole_preview_after_the_request() -> None:
         if not (r.feet["right"].in_contact and r.feet["left"].in_contact)
     ]
     assert lifted and lifted[0] * DT_S >= CONFIG.preview_s
+
+
+MPC = WalkingConfig(generator="mpc")
+
+
+def test_the_online_generator_replans_its_footprints_and_stops_within_two_periods() -> None:
+    """With the MPC, the footprints beyond ``mpc_window_s`` are replanned every period from
+    the wish (each step by it, from the frozen feet): a wish of 0.3 m (clipped to 0.25) for
+    3 s walks alternately forward; when it stops, no footprint is decided (frozen) later than
+    two step periods after, and the walk ends with the feet side by side."""
+    pg = _generator(MPC)
+    refs = _run(pg, 8.0, (0.3, 0.0, 0.0), 3.0)
+    assert pg.idle and not refs[-1].walking
+    decided = pg.decisions
+    sides = [f.side for _, f in decided]
+    assert all(a != b for a, b in itertools.pairwise(sides))  # alternate feet
+    assert len(decided) >= 3
+    assert max(t for t, _ in decided) <= 3.0 + 2 * MPC.step_period_s
+    xs = [f.x_m for _, f in decided]
+    assert all(b >= a - 1e-9 for a, b in itertools.pairwise(xs))  # forward only
+    last, before = decided[-1][1], decided[-2][1]
+    assert last.x_m == pytest.approx(before.x_m) and abs(last.y_m - before.y_m) > 0.15
+    assert pg.steps_taken == len(decided)
+    # nothing decided is ever changed: the footprints walked are those decided
+    assert [f for _, f in decided] == pg.queue.footprints[-len(decided) :]
+
+
+def test_the_online_generator_calls_a_walk_off_before_any_step_froze() -> None:
+    """A wish that vanishes before the first footprint enters the window leaves the robot
+    standing: no footprint decided, no step."""
+    pg = _generator(MPC)
+    refs = _run(pg, 2.0, (0.2, 0.0, 0.0), 0.2)
+    assert pg.idle and pg.decisions == [] and pg.steps_taken == 0
+    assert all(r.feet["right"].in_contact and r.feet["left"].in_contact for r in refs)

@@ -11,6 +11,7 @@ from sides.slave.walking.step_decision import (
     StepDecisionConfig,
     decide_step,
     hands_in_waist_frame,
+    pace_step,
     wants_to_walk,
 )
 
@@ -51,3 +52,26 @@ def test_turned_hands_ask_for_a_turn_beyond_the_dead_band() -> None:
     rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
     step = decide_step(rot @ RIGHT, rot @ LEFT, (0.0, 0.0), 0.0, CONFIG)
     assert step[2] == pytest.approx(CONFIG.gain * (angle - CONFIG.turn_dead_band_rad))
+
+
+def test_moving_hands_ask_for_steps_that_keep_pace_never_past_them() -> None:
+    """The feed-forward: hands 0.2 m ahead and moving at 0.1 m/s forward ask for the
+    position step plus v · P (none under the velocity dead band); the step is capped at the error
+    itself (the planned body never passes the hands); keep_pace off disables it."""
+    ahead = np.array([0.2, 0.0, 0.0])
+    r, lf, period_s = RIGHT + ahead, LEFT + ahead, 0.8
+    position_step = CONFIG.gain * (0.2 - CONFIG.dead_band_m)
+    pace = pace_step((0.1, 0.0), 0.0, period_s, CONFIG)
+    assert pace == pytest.approx([0.1 * period_s, 0.0])
+    step = decide_step(r, lf, (0.0, 0.0), 0.0, CONFIG, pace)
+    assert step[0] == pytest.approx(position_step + pace[0])
+    fast = decide_step(r, lf, (0.0, 0.0), 0.0, CONFIG, pace_step((1.0, 0.0), 0.0, 0.8, CONFIG))
+    assert fast[0] == pytest.approx(0.2)  # capped at the error
+    assert pace_step((0.01, 0.0), 0.0, period_s, CONFIG) == pytest.approx([0.0, 0.0])
+    off = CONFIG.model_copy(update={"keep_pace": False})
+    assert pace_step((0.1, 0.0), 0.0, period_s, off) == pytest.approx([0.0, 0.0])
+    # a waist turned 90° left: a world +y velocity is forward
+    assert pace_step((0.0, 0.1), math.pi / 2, period_s, CONFIG)[0] == pytest.approx(pace[0])
+    # hands at their reference pulled backward: nothing to catch up yet
+    back = pace_step((-0.1, 0.0), 0.0, period_s, CONFIG)
+    assert decide_step(RIGHT, LEFT, (0.0, 0.0), 0.0, CONFIG, back) == (0.0, 0.0, 0.0)

@@ -29,9 +29,11 @@ At the link rate it publishes ``slave/out`` (both hand poses, the waist pose, th
 master message applied), head-camera JPEGs at ``slave.cameras.rate_hz`` (rendered
 headless), telemetry (CoM, ZMP from the ankle sensors and its margin in the support
 polygon, task errors per level, the joints at a limit, the stabilizer's offset, ``fell``) and
-timing (``sot_solve_ms``, the slowest solve of the step, and ``sot_solves``, the most solves
-a limits loop took). A fall (waist too low or tilted) is sticky: the servos hold, the report's
-``fell`` turns true and the run exits 1 (DESIGN.md §4).
+timing (``sot_solve_ms``, the slowest solve of the step, ``sot_solves``, the most solves
+a limits loop took, and, walking, ``pg_solve_ms``, the slowest pattern-generator period);
+walking, the telemetry adds ``steps_taken`` and ``step_wish``. A fall (waist too low or
+tilted) is sticky: the servos hold, the report's ``fell`` turns true and the run exits 1
+(DESIGN.md §4).
 """
 
 from __future__ import annotations
@@ -58,7 +60,7 @@ from sides.bus import keys
 from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
 from sides.master.operator import cap_norm
 from sides.master.poses import Pose as RigidPose
-from sides.master.poses import quat_yaw
+from sides.master.poses import quat_from_yaw, quat_multiply, quat_yaw
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
@@ -92,7 +94,12 @@ from sides.slave.walking import (
     WalkingReference,
     decide_step,
 )
-from sides.slave.walking.step_decision import hands_in_waist_frame, worth_starting
+from sides.slave.walking.footsteps import wrap_angle
+from sides.slave.walking.step_decision import (
+    hands_in_waist_frame,
+    pace_step,
+    worth_starting,
+)
 
 NS_PER_S = 1_000_000_000
 HANDS = ("right", "left")
@@ -162,10 +169,20 @@ class SlaveHrp2(Participant):
         self.zmp_ref = (soles[0][:2] + soles[1][:2]) / 2.0  # the feet's centre
         self.hand_wrenches: list[HandWrench] = []
         self.walker = self._walker(config) if ctx.scenario.slave.walking else None
-        history = round(config.walking.step_period_s / self.control_dt_s)
-        self._hands_history: deque[np.ndarray] = deque(maxlen=history)
+        # The upright tasks turn with the walk (otherwise a turn twists the legs into their
+        # hip-yaw limits): their standing targets, turned by the feet's mean turn.
+        self._upright0 = {"waist": self.waist.target_quat, "chest": self.chest.target_quat}
+        self._feet_yaw0 = {
+            side: quat_yaw(self._site_pose(f"{side[0]}sole").quat) for side in ("right", "left")
+        }
+        self._step_samples = round(config.walking.step_period_s / self.control_dt_s)
+        self._hands_history: deque[np.ndarray] = deque(maxlen=self._step_samples)
+        self._intent_history: deque[np.ndarray] = deque(maxlen=self._step_samples)
+        #: Each hand's admittance velocity B⁻¹ f (m/s, world): where the forces move it.
+        self._hand_intent = {h: np.zeros(3) for h in HANDS}
         self.step_decision = self._step_decision(config)
         self.walk_ref: WalkingReference | None = None
+        self.step_wish = (0.0, 0.0, 0.0)  # the step decision's last (forward, left, turn)
         self.f_ref = {h: np.zeros(6) for h in HANDS}
         self.saturated = dict.fromkeys(HANDS, 0)
         self.last_master = (-1, -1)
@@ -174,6 +191,7 @@ class SlaveHrp2(Participant):
         self.fell = False
         self.zmp_margin_m = float("nan")
         self.solve_ms: list[float] = []
+        self.pg_ms: list[float] = []  # the pattern generator's periods of this step
         self.joints_at_limit = 0  # the joints the last solve held at a bound
         self.limit_solves = 0  # the most solves of a clamping loop in this step
         self.limit_loop_unconverged = 0  # clamping loops that ran out of solves (a count)
@@ -339,6 +357,7 @@ class SlaveHrp2(Participant):
             out = self.admittance[hand].step(inputs)
             r = np.array([out[f"r_{ax}"] for ax in AXES])
             rdot = np.array([out[f"rdot_{ax}"] for ax in AXES])
+            self._hand_intent[hand] = rdot[:3]
             target, feedforward, _ = self.hand_reference[hand].target(
                 r, rdot, self._controller_hand_pose(hand)
             )
@@ -424,16 +443,41 @@ class SlaveHrp2(Participant):
         hands = self._grasp_positions()
         # Averaged over the last step period: the body's sway carries the hands ±5 cm
         # sideways at the step frequency, which must not read as a wish to step sideways.
+        # The pace to keep is the hands' admittance velocity B⁻¹ f (where the operator's and
+        # the person's forces move them), averaged likewise: unlike the hands' own motion it
+        # holds while a hand is at the end of its reach, and is gone one period after a pull
+        # ends (sides.slave.walking.step_decision: the feed-forward).
         self._hands_history.append(np.array(hands))
+        self._intent_history.append((self._hand_intent["right"] + self._hand_intent["left"]) / 2)
         right, left = np.mean(self._hands_history, axis=0)
-        wish = decide_step(right, left, centre, yaw, self.step_decision)
+        velocity = np.mean(self._intent_history, axis=0)
+        pace = pace_step(velocity, yaw, self.config.walking.step_period_s, self.step_decision)
+        wish = decide_step(right, left, centre, yaw, self.step_decision, pace)
         if self.walker.idle and not worth_starting(wish, self.step_decision):
             wish = (0.0, 0.0, 0.0)
         was_walking = self.walker.walking
+        decided = len(self.walker.decisions)
+        began = time.perf_counter()
         self.walker.request(*wish)
-        ref = self.walker.step()
+        ref = self.walker.step(*self._measured_com())
+        self.pg_ms.append((time.perf_counter() - began) * 1e3)
+        self.step_wish = wish
+        for t_s, foot in self.walker.decisions[decided:]:
+            self.ctx.log.info(
+                "step decided at %.2f s: %s foot to (%.3f, %.3f) m, yaw %.3f rad, down at %.2f s",
+                t_s,
+                foot.side,
+                foot.x_m,
+                foot.y_m,
+                foot.yaw_rad,
+                foot.t_s,
+            )
         self.walk_ref = ref
         feet = ref.feet
+        turns = [quat_yaw(feet[side].quat) - self._feet_yaw0[side] for side in ("right", "left")]
+        heading = quat_from_yaw(turns[0] + wrap_angle(turns[1] - turns[0]) / 2.0)
+        self.waist.set_target(quat_multiply(heading, self._upright0["waist"]))
+        self.chest.set_target(quat_multiply(heading, self._upright0["chest"]))
         self.feet.set_target(
             TaskPose(feet["right"].position, feet["right"].quat),
             TaskPose(feet["left"].position, feet["left"].quat),
@@ -451,6 +495,14 @@ class SlaveHrp2(Participant):
                 np.clip(task.activation + np.sign(goal - task.activation) * rate, 0.0, 1.0)
             )
         return ref.com_m, ref.com_velocity_m_s
+
+    def _measured_com(self) -> tuple[np.ndarray, np.ndarray]:
+        """The physics' CoM and its velocity (x, y), less the stabilizer's offset (its
+        deliberate shift of the CoM, which is not the pattern generator's to undo)."""
+        mujoco.mj_subtreeVel(self.model, self.sim)
+        body = self.robot.waist_body_id
+        com = self.sim.subtree_com[body][:2] - self.stabilizer.offset_m
+        return com, self.sim.subtree_linvel[body][:2].copy()
 
     def _upper_com_velocity(self) -> np.ndarray:
         """The CoM velocity the arms, grippers and head gave it last period (the CoM task,
@@ -539,6 +591,7 @@ class SlaveHrp2(Participant):
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         self.solve_ms = []
+        self.pg_ms = []
         self.limit_solves = 0
         for tick, arrived in self.ticker(t_ns, h_ns, inbox):
             self._receive(arrived)
@@ -564,6 +617,8 @@ class SlaveHrp2(Participant):
         if self.solve_ms:
             self.ctx.timing["sot_solve_ms"] = max(self.solve_ms)
             self.ctx.timing["sot_solves"] = float(self.limit_solves)
+        if self.pg_ms:
+            self.ctx.timing["pg_solve_ms"] = max(self.pg_ms)
         for hand in HANDS:
             self.ctx.timing[f"reference_saturated.{hand}"] = float(self.saturated[hand])
 
@@ -630,6 +685,9 @@ class SlaveHrp2(Participant):
                 self.zmp_margin_m = margin
                 values["zmp_margin_m"] = float(margin)
         values["fell"] = 1.0 if self.fell else 0.0
+        if self.walker is not None:
+            values["steps_taken"] = float(self.walker.steps_taken)
+            values["step_wish"] = [float(v) for v in self.step_wish]
         values["joints_at_limit"] = float(self.joints_at_limit)
         values["stabilizer_offset"] = self.stabilizer.offset_m.tolist()
         values["limit_loop_unconverged"] = float(self.limit_loop_unconverged)

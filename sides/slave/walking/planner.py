@@ -88,6 +88,25 @@ class WalkingConfig(BaseModel):
         default_factory=lambda: MpcConfig(safety_margin_m=MPC_SAFETY_MARGIN_M),
         description="The online generator's QP.",
     )
+    mpc_feedback_dead_zone_m: float = Field(
+        0.02,
+        ge=0,
+        description="With the MPC, the measured CoM resets the generator's state by what it "
+        "is off beyond this, m: the multibody robot's CoM sways ~1 cm about the cart-table's "
+        "every step, which must not move the plan; a push moves it more.",
+    )
+    mpc_feedback_dead_zone_m_s: float = Field(
+        0.1,
+        ge=0,
+        description="The same for the CoM velocity, m/s.",
+    )
+    mpc_window_s: float = Field(
+        0.8,
+        ge=0,
+        description="With the MPC, footprints planted closer than this in time never change "
+        "(the swing foot's target); those after it are replanned every period from the step "
+        "decision, s.",
+    )
     mpc_start_delay_s: float = Field(
         0.8,
         gt=0,
@@ -168,6 +187,10 @@ class PlannerPatternGenerator:
         self._first_lift_s: float | None = None
         self._end_s: float | None = None
         self._steps: list[Footprint] = []  # the footprints of this walk's steps
+        self._steps_before = 0  # the steps of the walks before this one
+        #: Every footprint planned, with the time it was decided (s): the walk's log.
+        self.decisions: list[tuple[float, Footprint]] = []
+        self._frozen_logged = 0  # the MPC's: steps of this walk logged as decided
 
     # -- footprints -------------------------------------------------------------------------
 
@@ -190,8 +213,14 @@ class PlannerPatternGenerator:
         over = self._end_s is not None and self.t_s >= self._end_s
         return self._first_lift_s is None or over
 
+    @property
+    def steps_taken(self) -> int:
+        """The steps completed (touched down) since the robot started, over all walks."""
+        return self._steps_before + sum(1 for f in self._steps if f.t_s <= self.t_s)
+
     def request(self, forward_m: float, left_m: float, turn_rad: float) -> None:
-        """The step decision's wish for the body's next displacement (0, 0, 0: none)."""
+        """The step decision's wish for the body's displacement by the next step (0, 0, 0:
+        none), in the frame of :meth:`feet_frame`."""
         moving = any(v != 0.0 for v in (forward_m, left_m, turn_rad))
         if self._end_s is not None and self.t_s >= self._end_s:  # the last walk is over
             self._restart()
@@ -199,6 +228,10 @@ class PlannerPatternGenerator:
             if not moving:
                 return
             self._start(forward_m, left_m, turn_rad)
+            if self.mpc is None:
+                return
+        if self.mpc is not None:
+            self._replan(forward_m, left_m, turn_rad)
             return
         if self._end_s is not None:  # closing: the last step is planned
             return
@@ -218,7 +251,9 @@ class PlannerPatternGenerator:
         side = other(self.queue.last.side)
         foot = self.queue.propose(forward_m, self._lateral(side, left_m), turn_rad)
         self._steps.append(foot)
-        self._support.append(SupportPoint(foot.t_s + self.double_support_s, foot.x_m, foot.y_m))
+        if self.mpc is None:  # the MPC's footprints are decided when they freeze (_replan)
+            self.decisions.append((self.t_s, foot))
+            self._support.append(SupportPoint(foot.t_s + self.double_support_s, foot.x_m, foot.y_m))
         return foot
 
     def _start(self, forward_m: float, left_m: float, turn_rad: float) -> None:
@@ -251,6 +286,7 @@ class PlannerPatternGenerator:
         ]
         self._first_lift_s = lift
         self._end_s = None
+        self._frozen_logged = 0
         self._append(forward_m, left_m, turn_rad)
 
     def _close(self) -> None:
@@ -259,32 +295,67 @@ class PlannerPatternGenerator:
         side = other(last.side)
         foot = self.queue.propose(0.0, self._lateral(side, 0.0), 0.0)
         self._steps.append(foot)
-        centre = np.array([(foot.x_m + last.x_m) / 2.0, (foot.y_m + last.y_m) / 2.0])
-        c, s = math.cos(foot.yaw_rad), math.sin(foot.yaw_rad)
-        offset = np.array([[c, -s], [s, c]]) @ self.rest_offset_m
-        self._support.append(SupportPoint(foot.t_s + self.double_support_s, *(centre + offset)))
+        if self.mpc is None:
+            self.decisions.append((self.t_s, foot))
+            centre = np.array([(foot.x_m + last.x_m) / 2.0, (foot.y_m + last.y_m) / 2.0])
+            c, s = math.cos(foot.yaw_rad), math.sin(foot.yaw_rad)
+            offset = np.array([[c, -s], [s, c]]) @ self.rest_offset_m
+            end = SupportPoint(foot.t_s + self.double_support_s, *(centre + offset))
+            self._support.append(end)
         self._end_s = foot.t_s + self.double_support_s
+
+    def _replan(self, forward_m: float, left_m: float, turn_rad: float) -> None:
+        """The online generator's footprints (they may change at any time): those inside
+        ``mpc_window_s`` stay; the rest are planned again every period from the wish — the
+        next step by it, and the steps after it by the same, up to ``queue_length`` ahead of
+        now (the MPC's horizon sees the walk go on) — or, for a zero wish, one closing step
+        (before any step has frozen, the walk is called off)."""
+        cfg = self.config
+        horizon = self.t_s + cfg.mpc_window_s
+        kept = [f for f in self._steps if f.t_s <= horizon]
+        for foot in kept[self._frozen_logged :]:  # newly frozen: decided now
+            self.decisions.append((self.t_s, foot))
+        self._frozen_logged = len(kept)
+        if self._end_s is not None and len(kept) == len(self._steps):
+            return  # the closing step is frozen: the walk ends as planned
+        moving = any(v != 0.0 for v in (forward_m, left_m, turn_rad))
+        standing = self.queue.footprints[: len(self.queue.footprints) - len(self._steps)]
+        if not kept and not moving:  # no step has frozen yet: no walk after all
+            self._first_lift_s = None
+            self._steps = []
+            self.queue.footprints = standing
+            return
+        self.queue.footprints = standing + kept
+        self._steps = kept
+        self._end_s = None
+        if not moving:
+            self._close()
+            return
+        ahead = sum(1 for f in kept if f.t_s > self.t_s)
+        for _ in range(max(cfg.queue_length - ahead, 1)):
+            self._append(forward_m, left_m, turn_rad)
 
     def _restart(self) -> None:
         """Standing again after a walk: the last two footprints are the standing feet."""
         for f in self.queue.footprints[-2:]:
             self._standing[f.side] = f
+        self._steps_before += len(self._steps)
         self._first_lift_s = None
         self._end_s = None
         self._steps = []
         self._support = [SupportPoint(self.t_s, *self._support[-1][1:])]
 
     def feet_frame(self) -> tuple[np.ndarray, float]:
-        """The horizontal frame of the last two footprints (planted or planned): their centre
-        (x, y) and mean yaw — where the walk is heading, steadier than the swaying waist."""
-        prints = self._steps[-2:] if len(self._steps) >= 2 else None
+        """The horizontal frame of the last two footprints (planted or planned; with the MPC,
+        planted or frozen, the rest being replanned): their centre (x, y) and mean yaw —
+        where the walk is heading, steadier than the swaying waist."""
+        steps = self._steps
+        if self.mpc is not None:
+            steps = [f for f in steps if f.t_s <= self.t_s + self.config.mpc_window_s]
+        prints = steps[-2:] if len(steps) >= 2 else None
         if prints is None:
             ordered = [self._standing["right"], self._standing["left"]]
-            prints = (
-                ordered
-                if not self._steps
-                else [self._standing[other(self._steps[-1].side)], self._steps[-1]]
-            )
+            prints = ordered if not steps else [self._standing[other(steps[-1].side)], steps[-1]]
         a, b = prints
         centre = np.array([(a.x_m + b.x_m) / 2.0, (a.y_m + b.y_m) / 2.0])
         yaw = a.yaw_rad + wrap_angle(b.yaw_rad - a.yaw_rad) / 2.0
@@ -292,10 +363,17 @@ class PlannerPatternGenerator:
 
     # -- the references ---------------------------------------------------------------------
 
-    def step(self) -> WalkingReference:
-        """Advance one period; the references at the new time."""
+    def step(
+        self,
+        measured_com_xy: ArrayLike | None = None,
+        measured_com_vel_xy: ArrayLike | None = None,
+    ) -> WalkingReference:
+        """Advance one period; the references at the new time. The online generator starts
+        its QP from the measured CoM and velocity (x, y; the robot's, less any deliberate
+        offset) where they are off its own state by more than the dead zones; the preview
+        control runs open loop (the paper's planner mode), and ignores them."""
         if self.mpc is not None:
-            return self._step_mpc()
+            return self._step_mpc(measured_com_xy, measured_com_vel_xy)
         n = self.preview.reference_length
         ref = zmp_reference(
             self._support,
@@ -324,11 +402,27 @@ class PlannerPatternGenerator:
             return [replace(right, t_s=far), replace(left, t_s=far + self.dt_s)]
         return list(self.queue.footprints)
 
-    def _step_mpc(self) -> WalkingReference:
+    def _measured(
+        self, measured: ArrayLike | None, model: np.ndarray, dead_zone: float
+    ) -> np.ndarray | None:
+        """The model's value moved toward ``measured`` by its excess over ``dead_zone``, per
+        axis (None: no measurement, or none beyond the dead zone)."""
+        if measured is None:
+            return None
+        error = np.asarray(measured, dtype=np.float64) - model
+        excess = np.sign(error) * np.maximum(np.abs(error) - dead_zone, 0.0)
+        return model + excess if np.any(excess != 0.0) else None
+
+    def _step_mpc(
+        self, measured_com_xy: ArrayLike | None, measured_com_vel_xy: ArrayLike | None
+    ) -> WalkingReference:
         """One period of the online generator: the support rectangles of the footprints over
-        its horizon, one QP, the state advanced by dt."""
+        its horizon, one QP from the (measured) state, the state advanced by dt."""
         assert self.mpc is not None
         cfg = self.config
+        state = self.mpc.state
+        com = self._measured(measured_com_xy, state[0], cfg.mpc_feedback_dead_zone_m)
+        vel = self._measured(measured_com_vel_xy, state[1], cfg.mpc_feedback_dead_zone_m_s)
         horizon = cfg.mpc.n_samples * cfg.mpc.mpc_period_s
         schedule = support_schedule(
             self._footprints_for_mpc(),
@@ -340,7 +434,7 @@ class PlannerPatternGenerator:
             sole_width_m=cfg.mpc.sole_width_m,
         )
         self.mpc.set_supports(schedule)
-        out = self.mpc.step(self.t_s)
+        out = self.mpc.step(self.t_s, measured_com_xy=com, measured_com_vel_xy=vel)
         self.t_s += self.dt_s
         centre, _ = self.mpc.rectangles_at(self.t_s)
         feet = {side: self._foot(side) for side in ("right", "left")}

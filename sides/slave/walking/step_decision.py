@@ -16,6 +16,21 @@ so that a step never overshoots, clipped by the step limits afterwards
 (:func:`sides.slave.walking.footsteps.clip_step`). The turning rule: the robot turns only
 when the hands' heading is off by more than ``turn_dead_band_rad``, at most by the turn limit
 per step, and the lateral correction of a step is expressed in the frame the turn leads to.
+
+The frame is the planned feet's (the last two footprints planned: where the body will be
+when the queue has been walked), so that the steps already planned count (a Smith predictor:
+the planner mode plans 3.2 s ahead, and an error taken from the present body would be
+corrected once per queued step, overshooting fourfold). With that frame alone, the robot
+cannot keep pace with hands that move: in steady walking at speed v the hands' error in the
+planned frame must stay at v · P / gain beyond the dead band, and the body lags the hands by
+that plus v · 3.2 s, more than the arms reach at the operator's pace. Hence the velocity
+feed-forward (``keep_pace``): the hands' mean velocity over a step period, taken in the same
+frame, beyond its own dead band, times the step period P is added to the step — hands moving
+at v ask for steps of v · P, the pace that keeps up with them, and the position error only
+corrects the offset. A step with the feed-forward never goes farther than the error itself, so
+the planned body never passes the hands: when they stop (a hand at the end of its reach stops
+too), nothing planned overshoots them, and the robot stops after the queue without stepping
+back.
 """
 
 from __future__ import annotations
@@ -52,6 +67,17 @@ class StepDecisionConfig(BaseModel):
         "least the turn dead band): the first footprints are frozen in the planner's window, "
         "and a wish that has only just crossed the dead band would freeze tiny steps, m.",
     )
+    keep_pace: bool = Field(
+        True,
+        description="Add the hands' velocity times the step period to the step (the velocity "
+        "feed-forward of the module docstring).",
+    )
+    velocity_dead_band_m_s: float = Field(
+        0.02,
+        ge=0,
+        description="Below this speed of the hands (mean over a step period) no step is asked "
+        "for to keep pace: the body's sway and the hands' noise are no walking, m/s.",
+    )
     gain: float = Field(
         0.8,
         gt=0,
@@ -83,15 +109,35 @@ def hands_in_waist_frame(
     return mid, heading
 
 
+def pace_step(
+    hands_velocity_m_s: ArrayLike,
+    waist_yaw_rad: float,
+    step_period_s: float,
+    config: StepDecisionConfig,
+) -> np.ndarray:
+    """The feed-forward (forward m, left m): the hands' velocity (x, y, world) in the waist's
+    frame times ``step_period_s`` — the step that keeps pace with them (module docstring);
+    zeros if the speed is under ``velocity_dead_band_m_s`` or ``config.keep_pace`` is off."""
+    vx, vy = np.asarray(hands_velocity_m_s, dtype=float)[:2]
+    if not config.keep_pace or math.hypot(vx, vy) < config.velocity_dead_band_m_s:
+        return np.zeros(2)
+    c, s = math.cos(waist_yaw_rad), math.sin(waist_yaw_rad)
+    return np.array([c * vx + s * vy, -s * vx + c * vy]) * float(step_period_s)
+
+
 def decide_step(
     right_m: ArrayLike,
     left_m: ArrayLike,
     waist_xy_m: ArrayLike,
     waist_yaw_rad: float,
     config: StepDecisionConfig,
+    pace_m: ArrayLike | None = None,
 ) -> tuple[float, float, float]:
     """The body displacement the next step should make, (forward m, left m, turn rad), in
-    the waist's frame (module docstring); (0, 0, 0) inside the dead bands."""
+    the waist's frame (module docstring); (0, 0, 0) inside the dead bands.
+
+    ``pace_m`` (forward, left; :func:`pace_step`), if given, is added, and the step then goes
+    no farther than the hands' error itself."""
     mid, heading = hands_in_waist_frame(right_m, left_m, waist_xy_m, waist_yaw_rad)
     if config.hands_reference_m is None:
         raise ValueError("decide_step: config.hands_reference_m is not set")
@@ -99,7 +145,19 @@ def decide_step(
     forward = config.gain * _beyond(float(error[0]), config.dead_band_m)
     lateral = config.gain * _beyond(float(error[1]), config.dead_band_m)
     turn = config.gain * _beyond(heading, config.turn_dead_band_rad)
+    if pace_m is not None:
+        pace = np.asarray(pace_m, dtype=float)
+        forward = _capped(forward + float(pace[0]), error[0])
+        lateral = _capped(lateral + float(pace[1]), error[1])
     return forward, lateral, turn
+
+
+def _capped(step: float, error: float) -> float:
+    """``step`` no farther than ``error`` in its own direction (none against it): the
+    feed-forward never carries the planned body past the hands (no overshoot to undo)."""
+    if step > 0.0:
+        return min(step, max(float(error), 0.0))
+    return max(step, min(float(error), 0.0))
 
 
 def wants_to_walk(step: tuple[float, float, float]) -> bool:

@@ -1,0 +1,67 @@
+"""``scenarios/walk-together.yaml`` end to end (issue 6): the operator leads the walking robot
+2 m forward and back through every process (master site, network, robot site, orchestrator)
+over the paper's link."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from orchestrator.compare import compare_recordings
+
+from .conftest import ROOT, SHARED_CHECKS, telewalk
+
+WALK_TOGETHER = ROOT / "scenarios" / "walk-together.yaml"
+#: The issue's bounds for the run.
+MIN_STEPS = 10
+MIN_TRAVEL_EACH_WAY_M = 1.5
+MAX_EE_TRACKING_RMS_M = 0.05
+#: A 95 s scenario at a realtime factor of about 0.6 on 2 cores; room for a loaded machine.
+RUN_TIMEOUT_S = 900.0
+
+
+def _run(out: Path) -> dict:
+    done = telewalk(
+        "run", str(WALK_TOGETHER), "--out", str(out), "--no-progress", timeout=RUN_TIMEOUT_S
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("walk-together") / "a"
+    return out, _run(out)
+
+
+def test_the_operator_leads_the_robot_2_m_forward_and_back(
+    first_run: tuple[Path, dict],
+) -> None:
+    out, metrics = first_run
+    assert metrics["fell"] is False
+    assert metrics["steps_taken"] >= MIN_STEPS
+    assert metrics["waist_travel_out_m"] >= MIN_TRAVEL_EACH_WAY_M
+    assert metrics["waist_travel_back_m"] >= MIN_TRAVEL_EACH_WAY_M
+    assert metrics["ee_tracking_rms_m"] <= MAX_EE_TRACKING_RMS_M
+    assert metrics["pg_solve_ms_p99"] > 0.0
+    if (SHARED_CHECKS / "check_run.py").is_file():
+        check = subprocess.run(
+            [sys.executable, str(SHARED_CHECKS / "check_run.py"), str(out), "fell", "==", "false"],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert check.returncode == 0, check.stdout + check.stderr
+
+
+@pytest.mark.slow
+def test_the_walk_together_repeats_exactly_for_one_seed(
+    first_run: tuple[Path, dict], tmp_path: Path
+) -> None:
+    out, _ = first_run
+    _run(tmp_path / "b")
+    assert compare_recordings(out / "run.mcap", tmp_path / "b" / "run.mcap") == []
