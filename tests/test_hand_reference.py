@@ -43,10 +43,11 @@ def test_a_blocked_hand_keeps_its_reference_on_the_sphere_and_unwinds_at_once() 
         target, ff, corrected = ref.target(r, rdot, hand)
         assert np.linalg.norm(target.position - hand.position) <= EPS_P + 1e-12
     assert corrected and ref.saturated > 0
+    np.testing.assert_allclose(ref.blocked_direction, [1.0, 0.0, 0.0])  # held back along +x
     assert ff[0] == pytest.approx(0.0)  # outward: dropped
     back = r - np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0])  # the force reversed: r moves back
     target, _, corrected = ref.target(back, -rdot, hand)
-    assert not corrected
+    assert not corrected and ref.blocked_direction is None
     assert target.position[0] == pytest.approx(hand.position[0] + EPS_P - 0.01)
 
 

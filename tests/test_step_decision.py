@@ -57,7 +57,8 @@ def test_turned_hands_ask_for_a_turn_beyond_the_dead_band() -> None:
 def test_moving_hands_ask_for_steps_that_keep_pace_never_past_them() -> None:
     """The feed-forward: hands 0.2 m ahead and moving at 0.1 m/s forward ask for the
     position step plus v · P (none under the velocity dead band); the step is capped at the error
-    itself (the planned body never passes the hands); keep_pace off disables it."""
+    itself (the planned body never passes the hands), plus the blocked lead while the hands
+    are held back at their reach; keep_pace off disables it."""
     ahead = np.array([0.2, 0.0, 0.0])
     r, lf, period_s = RIGHT + ahead, LEFT + ahead, 0.8
     position_step = CONFIG.gain * (0.2 - CONFIG.dead_band_m)
@@ -67,6 +68,9 @@ def test_moving_hands_ask_for_steps_that_keep_pace_never_past_them() -> None:
     assert step[0] == pytest.approx(position_step + pace[0])
     fast = decide_step(r, lf, (0.0, 0.0), 0.0, CONFIG, pace_step((1.0, 0.0), 0.0, 0.8, CONFIG))
     assert fast[0] == pytest.approx(0.2)  # capped at the error
+    fast_pace = pace_step((1.0, 0.0), 0.0, 0.8, CONFIG)
+    blocked = decide_step(r, lf, (0.0, 0.0), 0.0, CONFIG, fast_pace, CONFIG.blocked_lead_m)
+    assert blocked[0] == pytest.approx(0.2 + CONFIG.blocked_lead_m)  # hands held back: a lead
     assert pace_step((0.01, 0.0), 0.0, period_s, CONFIG) == pytest.approx([0.0, 0.0])
     off = CONFIG.model_copy(update={"keep_pace": False})
     assert pace_step((0.1, 0.0), 0.0, period_s, off) == pytest.approx([0.0, 0.0])

@@ -3,8 +3,8 @@
 #
 # The operator holds the handles and leans 10 cm forward and back; the forces go to
 # the robot's hands (eq. 4 with M = Λ, eq. 7), whose poses come back and are shown
-# through eq. (9). The collaborator holds the robot's hands loosely. Walking is not
-# in yet, so the operator stays in place.
+# through eq. (9). The collaborator holds the robot's hands loosely. The robot does not
+# walk here (slave.walking is off); scenarios/walk-together.yaml is the walking pair.
 #
 # Run:       telewalk run scenarios/examples/mhi-hrp2-standing.yaml --out runs/mhi-hrp2
 

@@ -56,6 +56,9 @@ class HandReference:
     position_offset_m: FloatArray = field(default_factory=lambda: np.zeros(POSITION_DIM))
     rotation_offset: FloatArray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     saturated: int = 0
+    #: Where the last :meth:`target` found the hand held back from its reference (a unit
+    #: vector, world), or None: the hand did not follow its admittance (end of its reach).
+    blocked_direction: FloatArray | None = None
 
     def __post_init__(self) -> None:
         """ValueError for non-positive bounds."""
@@ -81,10 +84,12 @@ class HandReference:
         position = p0 + r[:POSITION_DIM] + self.position_offset_m
         quat = quat_multiply(self.rotation_offset, quat_multiply(so3_exp(r[POSITION_DIM:]), q0))
         corrected = False
+        self.blocked_direction = None
         gap = position - hand.position
         distance = float(np.linalg.norm(gap))
         if distance > self.max_position_error_m:
             unit = gap / distance
+            self.blocked_direction = unit
             edge = hand.position + self.max_position_error_m * unit
             self.position_offset_m += edge - position
             position = edge

@@ -452,7 +452,8 @@ class SlaveHrp2(Participant):
         right, left = np.mean(self._hands_history, axis=0)
         velocity = np.mean(self._intent_history, axis=0)
         pace = pace_step(velocity, yaw, self.config.walking.step_period_s, self.step_decision)
-        wish = decide_step(right, left, centre, yaw, self.step_decision, pace)
+        lead = self.step_decision.blocked_lead_m if self._hands_blocked(pace) else 0.0
+        wish = decide_step(right, left, centre, yaw, self.step_decision, pace, lead)
         if self.walker.idle and not worth_starting(wish, self.step_decision):
             wish = (0.0, 0.0, 0.0)
         was_walking = self.walker.walking
@@ -495,6 +496,15 @@ class SlaveHrp2(Participant):
                 np.clip(task.activation + np.sign(goal - task.activation) * rate, 0.0, 1.0)
             )
         return ref.com_m, ref.com_velocity_m_s
+
+    def _hands_blocked(self, pace_m: np.ndarray) -> bool:
+        """True if a hand is held back at the end of its reach in the direction of the pace
+        (its reference ran ahead of it: sides.slave.hand_reference)."""
+        pace = np.array([pace_m[0], pace_m[1], 0.0])
+        return any(
+            (d := self.hand_reference[h].blocked_direction) is not None and float(d @ pace) > 0.0
+            for h in HANDS
+        )
 
     def _measured_com(self) -> tuple[np.ndarray, np.ndarray]:
         """The physics' CoM and its velocity (x, y), less the stabilizer's offset (its

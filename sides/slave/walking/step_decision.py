@@ -72,6 +72,12 @@ class StepDecisionConfig(BaseModel):
         description="Add the hands' velocity times the step period to the step (the velocity "
         "feed-forward of the module docstring).",
     )
+    blocked_lead_m: float = Field(
+        0.1,
+        ge=0,
+        description="How far the feed-forward may plan the body past the hands while they are "
+        "held back at the end of their reach (their position then understates the pull), m.",
+    )
     velocity_dead_band_m_s: float = Field(
         0.02,
         ge=0,
@@ -132,12 +138,15 @@ def decide_step(
     waist_yaw_rad: float,
     config: StepDecisionConfig,
     pace_m: ArrayLike | None = None,
+    lead_m: float = 0.0,
 ) -> tuple[float, float, float]:
     """The body displacement the next step should make, (forward m, left m, turn rad), in
     the waist's frame (module docstring); (0, 0, 0) inside the dead bands.
 
     ``pace_m`` (forward, left; :func:`pace_step`), if given, is added, and the step then goes
-    no farther than the hands' error itself."""
+    no farther than the hands' error itself plus ``lead_m`` (m; the site allows
+    ``StepDecisionConfig.blocked_lead_m`` while the hands are held back at the end of their
+    reach, where their position understates where they are pulled)."""
     mid, heading = hands_in_waist_frame(right_m, left_m, waist_xy_m, waist_yaw_rad)
     if config.hands_reference_m is None:
         raise ValueError("decide_step: config.hands_reference_m is not set")
@@ -147,17 +156,18 @@ def decide_step(
     turn = config.gain * _beyond(heading, config.turn_dead_band_rad)
     if pace_m is not None:
         pace = np.asarray(pace_m, dtype=float)
-        forward = _capped(forward + float(pace[0]), error[0])
-        lateral = _capped(lateral + float(pace[1]), error[1])
+        forward = _capped(forward + float(pace[0]), error[0], lead_m)
+        lateral = _capped(lateral + float(pace[1]), error[1], lead_m)
     return forward, lateral, turn
 
 
-def _capped(step: float, error: float) -> float:
-    """``step`` no farther than ``error`` in its own direction (none against it): the
-    feed-forward never carries the planned body past the hands (no overshoot to undo)."""
+def _capped(step: float, error: float, lead_m: float) -> float:
+    """``step`` no farther than ``error`` + ``lead_m`` in its own direction (none against the
+    error): the feed-forward never carries the planned body past the hands by more than
+    ``lead_m`` (no overshoot to undo)."""
     if step > 0.0:
-        return min(step, max(float(error), 0.0))
-    return max(step, min(float(error), 0.0))
+        return min(step, max(float(error) + lead_m, 0.0))
+    return max(step, min(float(error) - lead_m, 0.0))
 
 
 def wants_to_walk(step: tuple[float, float, float]) -> bool:
