@@ -60,6 +60,12 @@ class StepDecisionConfig(BaseModel):
     turn_dead_band_rad: float = Field(
         0.12, ge=0, description="Below this heading error of the hands no turn, rad (7°)."
     )
+    min_step_m: float = Field(
+        0.01,
+        ge=0,
+        description="A step shorter than this (and no turn) is no step: the walk closes "
+        "rather than step in place by millimetres, m.",
+    )
     min_start_step_m: float = Field(
         0.05,
         ge=0,
@@ -141,7 +147,8 @@ def decide_step(
     lead_m: float = 0.0,
 ) -> tuple[float, float, float]:
     """The body displacement the next step should make, (forward m, left m, turn rad), in
-    the waist's frame (module docstring); (0, 0, 0) inside the dead bands.
+    the waist's frame (module docstring); (0, 0, 0) inside the dead bands or for a step
+    under ``min_step_m``.
 
     ``pace_m`` (forward, left; :func:`pace_step`), if given, is added, and the step then goes
     no farther than the hands' error itself plus ``lead_m`` (m; the site allows
@@ -158,6 +165,8 @@ def decide_step(
         pace = np.asarray(pace_m, dtype=float)
         forward = _capped(forward + float(pace[0]), error[0], lead_m)
         lateral = _capped(lateral + float(pace[1]), error[1], lead_m)
+    if turn == 0.0 and math.hypot(forward, lateral) < config.min_step_m:
+        return 0.0, 0.0, 0.0
     return forward, lateral, turn
 
 
