@@ -11,6 +11,7 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.slave.collaborator import CollaboratorConfig
+from sides.slave.walking.estimator import ComEstimatorConfig
 from sides.slave.walking.planner import WalkingConfig
 from sides.slave.walking.stabilizer import StabilizerConfig
 from sides.slave.walking.step_decision import StepDecisionConfig
@@ -117,6 +118,11 @@ class SlaveSiteConfig(BaseModel):
     )
     step_decision: StepDecisionConfig = Field(
         default_factory=StepDecisionConfig, description="When to step (Sec. III-D)."
+    )
+    com_estimator: ComEstimatorConfig = Field(
+        default_factory=ComEstimatorConfig,
+        description="The CoM the online generator starts from, as the robot's sensors give "
+        "it (sides.slave.walking.estimator).",
     )
     hand_height_switch_s: float = Field(
         0.4, gt=0, description="How long the hand-height tasks take to switch on or off, s."

@@ -94,6 +94,7 @@ from sides.slave.walking import (
     WalkingReference,
     decide_step,
 )
+from sides.slave.walking.estimator import ComEstimator
 from sides.slave.walking.footsteps import wrap_angle
 from sides.slave.walking.step_decision import (
     hands_in_waist_frame,
@@ -169,6 +170,7 @@ class SlaveHrp2(Participant):
         self.zmp_ref = (soles[0][:2] + soles[1][:2]) / 2.0  # the feet's centre
         self.hand_wrenches: list[HandWrench] = []
         self.walker = self._walker(config) if ctx.scenario.slave.walking else None
+        self.com_estimator = ComEstimator(self.robot, self.control_dt_s, config.com_estimator)
         # The upright tasks turn with the walk (otherwise a turn twists the legs into their
         # hip-yaw limits): their standing targets, turned by the feet's mean turn.
         self._upright0 = {"waist": self.waist.target_quat, "chest": self.chest.target_quat}
@@ -507,12 +509,15 @@ class SlaveHrp2(Participant):
         )
 
     def _measured_com(self) -> tuple[np.ndarray, np.ndarray]:
-        """The physics' CoM and its velocity (x, y), less the stabilizer's offset (its
-        deliberate shift of the CoM, which is not the pattern generator's to undo)."""
-        mujoco.mj_subtreeVel(self.model, self.sim)
-        body = self.robot.waist_body_id
-        com = self.sim.subtree_com[body][:2] - self.stabilizer.offset_m
-        return com, self.sim.subtree_linvel[body][:2].copy()
+        """The CoM and its velocity (x, y) as the robot's sensors give them (encoders, IMU,
+        the loaded foot on its footprint: sides.slave.walking.estimator), less the
+        stabilizer's offset (its deliberate shift, not the pattern generator's to undo)."""
+        planted = {
+            side: self.state.data.site_xpos[self.robot.feet[side].sole_site_id]
+            for side in ("right", "left")
+        }
+        com, velocity = self.com_estimator.update(self.sim, planted)
+        return com[:2] - self.stabilizer.offset_m, velocity[:2]
 
     def _upper_com_velocity(self) -> np.ndarray:
         """The CoM velocity the arms, grippers and head gave it last period (the CoM task,
