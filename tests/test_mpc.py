@@ -13,10 +13,12 @@ from sides.slave.walking.mpc import (
     MAX_SUPPORT_EDGES,
     MpcConfig,
     MpcWalkingGenerator,
+    StateFeedback,
     SupportPolygon,
     SupportRectangle,
     convex_hull,
     hull_polygon,
+    polygon_area_m2,
     prediction_matrices,
     rectangle_polygon,
     support_schedule,
@@ -373,3 +375,124 @@ def test_bad_step_and_schedule_inputs():
         gen.step(0.0, measured_com_xy=[0.0, np.inf])
     with pytest.raises(ValueError, match="measured_com_vel_xy"):
         gen.step(0.0, measured_com_vel_xy=[0.0, 0.0, 0.0])
+
+
+PLANNER_MARGIN = 0.045  # the planner's MPC_SAFETY_MARGIN_M
+
+
+@pytest.mark.parametrize("align", [True, False])
+def test_phase_aligned_samples_keep_every_lift_off_feasible(align):
+    """With the planner's 4.5 cm margin the sole left in single support is ±2.4 cm wide: on
+    the regular 0.1 s grid the ZMP at a lift-off between two samples is free, and the next
+    cycles' QPs cannot bring it in from there (infeasible); with the first interval
+    shortened so that the next phase change is a sample, none is."""
+    config = MpcConfig(safety_margin_m=PLANNER_MARGIN, align_to_phases=align)
+    gen, prints, outputs, worst, feasible = run_walk(config)
+    if align:
+        assert gen.infeasible_count == 0 and all(feasible)
+        assert worst < 1e-3
+        assert np.linalg.norm(outputs[-1].com_m - final_centre(prints)) < 0.02
+    else:
+        assert gen.infeasible_count > 0
+
+
+def test_the_first_interval_ends_at_the_next_phase_change():
+    prints = walk_footprints()
+    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    schedule = support_schedule(prints, 0.0, PERIOD, RATIO, 10.0)
+    gen.set_supports(schedule)
+    lift_off = schedule[1].t_start_s  # the first single support starts
+    for t in (lift_off - 0.23, lift_off - DT, lift_off - 0.1):
+        gen.step(t)
+        period = gen.config.mpc_period_s
+        expected = (lift_off - t) % period
+        expected = period if min(expected, period - expected) < DT / 2 else expected
+        assert gen.last_first_interval_s == pytest.approx(expected, abs=1e-9)
+    regular = MpcWalkingGenerator([0.0, 0.0], ZC, G, MpcConfig(align_to_phases=False))
+    regular.set_supports(schedule)
+    regular.step(lift_off - 0.23)
+    assert regular.last_first_interval_s == pytest.approx(regular.config.mpc_period_s)
+
+
+def test_an_infeasible_qp_is_solved_again_with_the_fallback_margin():
+    """Standing on one sole, the measured CoM (and so the ZMP, at rest) 3 cm from its side:
+    the ZMP at t + dt cannot be 4.5 cm inside — infeasible; solved with 1.5 cm (counted as
+    relaxed, not infeasible); without a fallback, infeasible."""
+    sole = rectangle_polygon(0.0, 100.0, (0.0, 0.0), 0.0, HALF_L, HALF_W)
+    pushed = [0.0, HALF_W - 0.03]  # the ZMP (at rest: the CoM) 3 cm from the edge
+    counts = {}
+    for fallback in (None, 0.015):
+        config = MpcConfig(safety_margin_m=PLANNER_MARGIN, fallback_margin_m=fallback)
+        gen = MpcWalkingGenerator([0.0, 0.0], ZC, G, config)
+        gen.set_supports([sole])
+        gen.step(0.0, measured_com_xy=pushed)
+        counts[fallback] = (gen.infeasible_count, gen.relaxed_count, gen.last_margin_m)
+    assert counts[None][0] == 1
+    assert counts[0.015] == (0, 1, 0.015)
+
+
+def test_a_cycle_margin_overrides_the_config_margin():
+    sole = rectangle_polygon(0.0, 100.0, (0.0, 0.0), 0.0, HALF_L, HALF_W)
+    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G, MpcConfig(safety_margin_m=PLANNER_MARGIN))
+    gen.set_supports([sole])
+    gen.step(0.0, measured_com_xy=[0.0, HALF_W - 0.03], safety_margin_m=0.015)
+    assert gen.infeasible_count == 0 and gen.last_margin_m == 0.015
+    with pytest.raises(ValueError, match="safety_margin_m"):
+        gen.step(DT, safety_margin_m=-0.01)
+    with pytest.raises(ValueError, match="fallback_margin_m"):
+        MpcConfig(fallback_margin_m=0.1)
+
+
+def test_double_support_reference_ramps_from_foot_to_foot():
+    prints = walk_footprints()
+    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    schedule = support_schedule(prints, 0.0, PERIOD, RATIO, 10.0)
+    gen.set_supports(schedule)
+    before, double, after = schedule[1:4]
+    times = np.array([double.t_start_s, (double.t_start_s + double.t_end_s) / 2])
+    refs = gen._references(times, np.array([2, 2]))
+    assert refs[0] == pytest.approx([before.centre_x_m, before.centre_y_m])
+    middle = [
+        (before.centre_x_m + after.centre_x_m) / 2,
+        (before.centre_y_m + after.centre_y_m) / 2,
+    ]
+    assert refs[1] == pytest.approx(middle)
+    flat = MpcWalkingGenerator([0.0, 0.0], ZC, G, MpcConfig(ramp_double_support=False))
+    flat.set_supports(schedule)
+    assert flat._references(times, np.array([2, 2]))[0] == pytest.approx(
+        [double.centre_x_m, double.centre_y_m]
+    )
+
+
+def test_polygon_area_of_a_turned_sole_and_of_a_hull():
+    sole = rectangle_polygon(0.0, 1.0, (0.3, -0.2), 0.4, HALF_L, HALF_W)
+    assert polygon_area_m2(sole.normals, sole.offsets_m) == pytest.approx(4 * HALF_L * HALF_W)
+    stance = support_schedule(walk_footprints(), 0.0, PERIOD, RATIO, 1.0)[0]
+    assert polygon_area_m2(stance.normals, stance.offsets_m) == pytest.approx(
+        2 * HALF_L * (WIDTH + 2 * HALF_W)
+    )
+
+
+def test_state_feedback_learns_a_bias_and_resets_by_the_excess_only():
+    feedback = StateFeedback(0.02, 1.0, DT)
+    model = np.zeros(2)
+    steps = round(8.0 / DT)
+    for k in range(steps):  # a lag growing to 3 cm over 3 s, then steady: learnt, no reset
+        lag = 0.03 * min(k * DT / 3.0, 1.0)
+        assert feedback.reset_value([-lag, 0.0], model) is None
+    assert feedback.bias == pytest.approx([-0.03, 0.0], abs=1e-3)
+    reset = feedback.reset_value([0.03, 0.0], model, hold_bias=True)  # 6 cm off the bias
+    assert reset == pytest.approx([0.04, 0.0], abs=1e-3)  # by what exceeds the 2 cm
+    assert feedback.bias == pytest.approx([-0.03, 0.0], abs=1e-3)
+    assert StateFeedback(0.02, 0.0, DT).reset_value(None, model) is None
+
+
+def test_state_feedback_gains_act_in_the_heading_frame():
+    forward_only = StateFeedback(0.0, 0.0, DT, gains=(1.0, 0.0))
+    heading = math.pi / 2  # walking along world +y: lateral is world x
+    reset = forward_only.reset_value([0.05, 0.04], np.zeros(2), heading_rad=heading)
+    assert reset == pytest.approx([0.0, 0.04])
+    with pytest.raises(ValueError, match="gains"):
+        StateFeedback(0.0, 0.0, DT, gains=(1.0, 2.0))
+    with pytest.raises(ValueError, match="dead_zone"):
+        StateFeedback(-1.0, 0.0, DT)

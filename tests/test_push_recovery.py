@@ -3,11 +3,15 @@
 The harness is ``tests/benchmarks/bench_push.py`` (its module docstring: a 0.1 s horizontal
 push on the ``WAIST`` body at mid single support of the third step of a 0.1 m-stride walk,
 survived when the robot has not fallen 3 s after it; walks within the issue's balance
-bounds). The issue's comparative claims — the online generator survives a larger push than the
-planner mode and walks at least twice as fast — do not hold with the current code (measured:
-preview 347 N forward / 300 N sideways walking, mpc 281 N / 75 N; best speeds 0.19 and
-0.22 m/s), so they are not asserted here; what is asserted is what both generators do now,
-with the same push, so that a regression of either shows.
+bounds; both generators walk the same 0.1 m strides, the wish being each step).
+
+The issue's first comparative claim holds forward and is asserted: walking, the online
+generator survives a larger forward push than the planner mode (measured: mpc 375 N, fell at
+384 N; preview 347 N, fell at 356 N). It does not hold sideways (mpc 262 N, preview 300 N: with
+its footprints fixed the MPC cannot step out; footstep adaptation is not built), nor does the
+second one, twice the planner mode's speed within the bounds (mpc 0.256 m/s, 0.2 m strides
+every 0.8 s; preview 0.19 m/s; the MPC falls at 0.5 s and 0.4 s periods beyond 0.1 m), so
+those are not asserted; what both do now is, so that a regression of either shows.
 """
 
 from __future__ import annotations
@@ -16,10 +20,13 @@ import pytest
 
 from tests.benchmarks.bench_push import Generator, run_push, run_walk
 
-#: A forward push both generators survive walking (measured: preview 347 N, mpc 281 N, for
-#: 0.1 s), and one neither does (preview fell at 356 N, mpc at 291 N).
+#: A forward push both generators survive walking (measured: preview 347 N, mpc 375 N, for
+#: 0.1 s), and one neither does (preview fell at 356 N, mpc at 384 N).
 SURVIVED_FORWARD_PUSH_N = 200.0
 FATAL_FORWARD_PUSH_N = 450.0
+#: A forward push the online generator survives walking and the planner mode does not (measured
+#: limits: mpc 375 N, preview 347 N, fell at 356 N).
+MPC_ONLY_FORWARD_PUSH_N = 365.0
 #: A sideways push both survive standing (measured: preview 506 N, mpc 422 N).
 SURVIVED_SIDEWAYS_STANDING_PUSH_N = 300.0
 #: The walk both do within the bounds: 0.8 s steps (the paper's), the measured waist speed at
@@ -37,6 +44,14 @@ def test_both_generators_survive_the_same_forward_push_while_walking(
     """A 200 N, 0.1 s (20 N·s) forward push at mid single support: no fall 3 s later."""
     outcome = run_push(generator, "x", SURVIVED_FORWARD_PUSH_N, "walking")
     assert outcome.survived, f"{generator} fell after a {SURVIVED_FORWARD_PUSH_N} N push"
+
+
+@pytest.mark.slow
+def test_the_online_generator_survives_a_larger_forward_push_than_the_planner_mode() -> None:
+    """The issue's claim, forward: a 365 N, 0.1 s (36.5 N·s) push at mid single support of
+    the same walk, with the same stabilizer — the MPC walks on, the preview falls."""
+    assert run_push("mpc", "x", MPC_ONLY_FORWARD_PUSH_N, "walking").survived
+    assert not run_push("preview", "x", MPC_ONLY_FORWARD_PUSH_N, "walking").survived
 
 
 @pytest.mark.slow

@@ -96,6 +96,7 @@ from sides.slave.walking import (
 )
 from sides.slave.walking.estimator import ComEstimator
 from sides.slave.walking.footsteps import wrap_angle
+from sides.slave.walking.second_stage import leg_masses
 from sides.slave.walking.step_decision import (
     hands_in_waist_frame,
     pace_step,
@@ -417,6 +418,7 @@ class SlaveHrp2(Participant):
             config.walking.model_copy(
                 update={"generator": self.ctx.scenario.slave.pattern_generator}
             ),
+            leg_masses=leg_masses(self.robot) if config.walking.second_stage else None,
         )
 
     def _grasp_positions(self) -> list[np.ndarray]:

@@ -29,10 +29,8 @@ not fall, the ZMP measured at the ankles stayed at least 1 cm inside the support
 the feet under 1° throughout. The table gives the nominal speed (wished length / period) and
 the waist's measured speed between the touchdowns of steps ``SPEED_FROM_STEP`` and
 ``SPEED_TO_STEP`` (its stride: that speed × the period); the best is the fastest measured
-speed of a walk that counts. (The measured speed, not the nominal one: the planner mode reads
-the wish as each step's displacement, while the online generator now replans its footprints
-from the wish read as the body's displacement from the frozen feet, which gives shorter
-strides for the same wish.)
+speed of a walk that counts. (Both generators read the wish as each step's displacement; the
+measured speed is the one that counts.)
 """
 
 from __future__ import annotations
@@ -142,6 +140,12 @@ class Variant:
     safety_margin_m: float | None = None
     constrain_control_sample: bool | None = None
     wish_per_stride: float | None = None
+    recovery_margin_m: float | None = None
+    recovery_s: float | None = None
+    bias_s: float | None = None
+    fallback_margin_m: float | None = None
+    align_to_phases: bool | None = None
+    lateral_gain: float | None = None
 
     def wish(self, generator: Generator, stride_m: float) -> float:
         """The scripted forward wish that makes strides of ``stride_m`` with ``generator``."""
@@ -157,6 +161,8 @@ class Variant:
             for key, value in (
                 ("safety_margin_m", self.safety_margin_m),
                 ("constrain_control_sample", self.constrain_control_sample),
+                ("fallback_margin_m", self.fallback_margin_m),
+                ("align_to_phases", self.align_to_phases),
             )
             if value is not None
         }
@@ -164,6 +170,10 @@ class Variant:
         for key, value in (
             ("mpc_feedback_dead_zone_m", self.dead_zone_m),
             ("mpc_feedback_dead_zone_m_s", self.dead_zone_m_s),
+            ("mpc_recovery_margin_m", self.recovery_margin_m),
+            ("mpc_recovery_s", self.recovery_s),
+            ("mpc_feedback_bias_s", self.bias_s),
+            ("mpc_feedback_lateral_gain", self.lateral_gain),
         ):
             if value is not None:
                 update[key] = value
@@ -177,11 +187,11 @@ class Variant:
         return ", ".join(changed) or "product"
 
 
-MPC_WISH_PER_STRIDE = 1.5
-"""The online generator's wish for a stride s: it replans its footprints from the wish read as
-the body's displacement from the centre of the frozen feet (planner ``_replan``), which is half
-a stride behind the last frozen footprint, so in steady state s = wish − s/2 (measured: 0.68 s
-per unit wish). The planner mode reads the wish as the stride itself."""
+MPC_WISH_PER_STRIDE = 1.0
+"""The online generator's wish for a stride s. The planner now replans the MPC's footprints
+beyond ``mpc_window_s`` every period with each step = the wish (planner ``_replan``), as the
+planner mode reads it: the same wish for both (measured strides in the speed table). (It was
+1.5 when the planner read the wish as the body's displacement from the frozen feet.)"""
 PRODUCT = Variant()
 """The product's settings."""
 OPEN_LOOP_DEAD_ZONE = 1e3

@@ -2,6 +2,7 @@
 
     .venv/bin/python tests/benchmarks/bench_walk_patterns.py
         [--patterns forward-back sideways turn arc] [--generators preview mpc]
+        [--second-stage]
 
 The robot site runs alone, in-process, with ``slave.walking: true`` and the CoM from Kajita's
 preview control (``preview``) or the online MPC (``mpc``); the step decision is replaced by a
@@ -50,8 +51,10 @@ sys.path.insert(0, str(ROOT))
 
 import sides.slave.site as site_module  # noqa: E402
 from orchestrator.scenario import Scenario  # noqa: E402
+from sides.slave.config import CONFIG  # noqa: E402
 from sides.slave.robot import foot_tilt_rad  # noqa: E402
 from sides.slave.site import SlaveHrp2  # noqa: E402
+from sides.slave.walking import WalkingConfig  # noqa: E402
 from tests.conftest import site_context  # noqa: E402
 from tests.test_slave_site import (  # noqa: E402
     FOOT_TILT_MAX_RAD,
@@ -98,14 +101,17 @@ COM_RMS_MAX_M = 0.02
 FOOT_TILT_MAX_RAD from tests/test_slave_site.py)."""
 
 
-def walking_site(generator: Generator) -> SlaveHrp2:
-    """The robot site of the tests with walking on and ``generator``."""
+def walking_site(generator: Generator, walking: WalkingConfig | None = None) -> SlaveHrp2:
+    """The robot site of the tests with walking on and ``generator`` (and the walking
+    settings ``walking``; None: the product's)."""
     doc = _scenario().to_data()
     doc["slave"]["walking"] = True
     doc["slave"]["pattern_generator"] = generator
     ctx = site_context("slave", Scenario.model_validate(doc))
     ctx.log.setLevel(logging.CRITICAL)  # a fall is an outcome here, not an error
-    return SlaveHrp2(ctx)
+    if walking is None:
+        return SlaveHrp2(ctx)
+    return SlaveHrp2(ctx, config=CONFIG.model_copy(update={"walking": walking}))
 
 
 def _clip(value: float, bound: float) -> float:
@@ -118,17 +124,15 @@ class ScriptedWalk:
     planner's feet frame to the pattern's goal, each part clipped to the pattern's step
     (module docstring).
 
-    The planner reads the wish differently per generator: with the preview control it is
-    one step's displacement (the next footprint from the last planned one); with the MPC it
-    is the body's whole displacement from the frozen feet, split into at most
-    ``queue_length`` equal steps — so there the bound is ``queue_length`` steps.
+    The planner reads the wish as one step's displacement with both generators (with the
+    MPC: each replanned step beyond ``mpc_window_s`` is the wish), so the bound is one step.
     """
 
     def __init__(self, pattern: Pattern, site: SlaveHrp2) -> None:
         assert site.walker is not None
         self.pattern = pattern
         self.walker = site.walker
-        self.steps_ahead = 1 if site.walker.mpc is None else site.walker.config.queue_length
+        self.steps_ahead = 1
         centre, yaw = site.walker.feet_frame()
         self.start = (centre.copy(), yaw)
         self.goal = self._first_goal()
@@ -253,10 +257,14 @@ class PatternResult:
 
 
 def run_pattern(
-    pattern: Pattern, generator: Generator, max_sim_s: float = MAX_SIM_S
+    pattern: Pattern,
+    generator: Generator,
+    max_sim_s: float = MAX_SIM_S,
+    walking: WalkingConfig | None = None,
 ) -> PatternResult:
-    """Walk ``pattern`` with ``generator`` in MuJoCo; its measures (module docstring)."""
-    site = walking_site(generator)
+    """Walk ``pattern`` with ``generator`` (and the walking settings ``walking``; None: the
+    product's) in MuJoCo; its measures (module docstring)."""
+    site = walking_site(generator, walking)
     assert site.walker is not None
     script = ScriptedWalk(pattern, site)
     clock = {"t": 0.0}
@@ -340,7 +348,13 @@ def main() -> int:
     parser.add_argument("--patterns", nargs="+", choices=PATTERNS, default=list(PATTERNS))
     parser.add_argument("--generators", nargs="+", choices=GENERATORS, default=list(GENERATORS))
     parser.add_argument("--max-sim-s", type=float, default=MAX_SIM_S, help="per run, s")
+    parser.add_argument(
+        "--second-stage",
+        action="store_true",
+        help="the preview control with the paper's second stage (walking.second_stage)",
+    )
     args = parser.parse_args()
+    walking = WalkingConfig(second_stage=True) if args.second_stage else None
     print(
         f"bounds: no fall, ZMP margin >= {ZMP_MARGIN_MIN_M * 100:.0f} cm, feet < "
         f"{math.degrees(FOOT_TILT_MAX_RAD):.0f}°, CoM <= {COM_RMS_MAX_M * 100:.0f} cm RMS "
@@ -349,7 +363,8 @@ def main() -> int:
     print(HEADER, flush=True)
     for pattern in args.patterns:
         for generator in args.generators:
-            print(row(run_pattern(pattern, generator, args.max_sim_s)), flush=True)
+            result = run_pattern(pattern, generator, args.max_sim_s, walking)
+            print(row(result), flush=True)
     return 0
 
 

@@ -172,6 +172,13 @@ DAQP_SUCCESS_MIN_STATUS: int = 1
 """DAQP's exit flags: 1 optimal, 2 soft optimal; ≤ 0 infeasible, cycling, unbounded, ...."""
 HALF: float = 0.5
 """Half of a length (rectangle extents)."""
+AREA_VERTEX_TOL_M: float = 1e-9
+"""An edge lines' intersection this close outside a half-plane is a vertex of the polygon [m]."""
+PERIOD_RATIO_TOL: float = 1e-6
+"""T_mpc / dt within this of an integer is that integer (0.1 / 0.005 in floating point)."""
+BOUNDARY_FRACTION: float = 0.5
+"""A sample within this fraction of dt of a support phase change is at the change: it gets
+the smaller of the two areas either side (module docstring)."""
 
 
 class MpcConfig(BaseModel):
@@ -190,6 +197,23 @@ class MpcConfig(BaseModel):
     sole_length_m: float = Field(HRP2_SOLE_LENGTH_M, gt=0, description="Sole length, m.")
     sole_width_m: float = Field(HRP2_SOLE_WIDTH_M, gt=0, description="Sole width, m.")
     safety_margin_m: float = Field(DEFAULT_SAFETY_MARGIN_M, ge=0, description="Margin, m.")
+    fallback_margin_m: float | None = Field(
+        None,
+        ge=0,
+        description="If the QP is infeasible with the cycle's margin, it is solved again with "
+        "this smaller one before the previous plan is applied (None: no second solve), m.",
+    )
+    ramp_double_support: bool = Field(
+        True,
+        description="In a double support between two single supports, the ZMP reference "
+        "moves linearly from the one support foot to the other (as the preview's) instead of "
+        "resting at the middle of the feet.",
+    )
+    align_to_phases: bool = Field(
+        True,
+        description="Shorten the first sample interval so that the next support phase change "
+        "is a sample instant (module docstring).",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> MpcConfig:
@@ -200,16 +224,25 @@ class MpcConfig(BaseModel):
                 f"({self.mpc_period_s})"
             )
         smallest_half_m = HALF * min(self.sole_length_m, self.sole_width_m)
-        if self.safety_margin_m >= smallest_half_m:
-            raise ValueError(
-                f"safety_margin_m ({self.safety_margin_m}) must be < half the sole's smaller "
-                f"side ({smallest_half_m})"
-            )
+        for name in ("safety_margin_m", "fallback_margin_m"):
+            value = getattr(self, name)
+            if value is not None and value >= smallest_half_m:
+                raise ValueError(
+                    f"{name} ({value}) must be < half the sole's smaller side ({smallest_half_m})"
+                )
         return self
 
-    def intervals_s(self) -> FloatArray:
-        """The sample intervals T_k [s]: N × [T_mpc]."""
-        return np.full(self.n_samples, self.mpc_period_s)
+    def intervals_s(self, first_s: float | None = None) -> FloatArray:
+        """The sample intervals T_k [s]: N × [T_mpc], the first one ``first_s`` if given."""
+        intervals = np.full(self.n_samples, self.mpc_period_s)
+        if first_s is not None:
+            intervals[0] = first_s
+        return intervals
+
+    def first_interval_steps(self) -> int:
+        """J, the control periods in T_mpc (rounded up): the first interval is j · dt for
+        some j = 1 … J, the last one T_mpc itself."""
+        return max(1, math.ceil(self.mpc_period_s / self.control_period_s - PERIOD_RATIO_TOL))
 
 
 class PredictionMatrices(NamedTuple):
@@ -517,6 +550,62 @@ class HalfPlanes(NamedTuple):
         return np.min(self.offsets_m - np.einsum("nkj,nj->nk", self.normals, points), axis=1)
 
 
+class _Sampling(NamedTuple):
+    """The QP's matrices for one first interval T_0 = j · dt (the others T_mpc)."""
+
+    sample_offsets_s: FloatArray
+    """(N,) the samples' times after t [s]."""
+    constraint_offsets_s: FloatArray
+    """(S,) the constrained instants' times after t [s] (t + dt first, if constrained)."""
+    sample_of_row: NDArray[np.intp]
+    """(S,) σ(s): the sample whose ZMP the constrained instant s depends on."""
+    row_scale: FloatArray
+    """(S,) r_s."""
+    row_state: FloatArray
+    """(S, 3) D_s."""
+    pzx: FloatArray
+    """(N, 3) P_zx."""
+    pzu_inv: FloatArray
+    """(N, N) Q = P_zu⁻¹."""
+    jerk_cost: FloatArray
+    """(N, N) α QᵀWQ."""
+    zmp_weights: FloatArray
+    """(N,) γ W."""
+    hessian: FloatArray
+    """(2N, 2N) H = blockdiag(α QᵀWQ + γ W, same)."""
+
+
+def polygon_area_m2(normals: ArrayLike, offsets_m: ArrayLike) -> float:
+    """The area [m²] of the bounded polygon {p : nᵢ · p ≤ bᵢ}: its vertices are the pairwise
+    intersections of the edge lines that satisfy every half-plane; their hull's shoelace sum.
+    (0 for an empty or degenerate polygon.)"""
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, XY_DIM)
+    b = np.asarray(offsets_m, dtype=np.float64).reshape(-1)
+    points = []
+    for i in range(len(b)):
+        for k in range(i + 1, len(b)):
+            pair = n[[i, k]]
+            if abs(np.linalg.det(pair)) < UNIT_NORMAL_TOL:
+                continue
+            point = np.linalg.solve(pair, b[[i, k]])
+            if np.all(n @ point <= b + AREA_VERTEX_TOL_M):
+                points.append(point)
+    if len(points) < MIN_POLYGON_EDGES:
+        return 0.0
+    try:
+        hull = convex_hull(np.array(points))
+    except ValueError:  # collinear: no area
+        return 0.0
+    x, y = hull[:, 0], hull[:, 1]
+    return float(HALF * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+@lru_cache(maxsize=REGION_CACHE_SIZE)
+def _cached_area(normals: tuple[tuple[float, float], ...], offsets: tuple[float, ...]) -> float:
+    """:func:`polygon_area_m2`, remembered (the planner gives the same polygons every cycle)."""
+    return polygon_area_m2(normals, offsets)
+
+
 class MpcOutput(NamedTuple):
     """The generator's CoM state and model ZMP after one control period (each (2,), x y)."""
 
@@ -561,35 +650,16 @@ class MpcWalkingGenerator:
         )
         m = self.intervals_s.size
         self.n_jerks = m
-        pzu = self.matrices.pzu
-        # The decision variables are the samples' ZMPs Z (module docstring): U = Q (Z − f).
-        self._pzu_inv = np.linalg.inv(pzu)
-        qtq = self._pzu_inv.T @ self._pzu_inv
-        self._jerk_cost = config.jerk_weight * qtq  # α QᵀQ
-        block = self._jerk_cost + config.zmp_weight * np.eye(m)
-        zeros = np.zeros((m, m))
-        self._h = ca.DM(np.block([[block, zeros], [zeros, block]]))
-        # The constrained samples s: p_s = D_s x̂ + r_s Z[σ(s)] — (the ZMP at t + dt, from
-        # u_0 = (Z_0 − f_0) / P_zu[0, 0], then) the N samples' ZMPs themselves.
-        self._sample_of_row = np.arange(m)
-        self._row_scale = np.ones(m)
-        self._row_state = np.zeros((m, STATE_DIM))
-        self._constraint_offsets_s = self._sample_offsets_s
-        if config.constrain_control_sample:
-            scale = float(self._c @ self._b_dt) / pzu[0, 0]
-            self._sample_of_row = np.concatenate([[0], self._sample_of_row])
-            self._row_scale = np.concatenate([[scale], self._row_scale])
-            control_row = self._c @ self._a_dt - scale * self.matrices.pzx[0]
-            self._row_state = np.vstack([control_row, self._row_state])
-            self._constraint_offsets_s = np.concatenate(
-                [[config.control_period_s], self._sample_offsets_s]
-            )
-        n_samples = self._sample_of_row.size
+        self._first_steps = config.first_interval_steps()
+        self._samplings: dict[int, _Sampling] = {}
+        base = self._sampling(self._first_steps)  # the regular grid: N × T_mpc
+        self._h = ca.DM(base.hessian)
+        n_samples = base.sample_of_row.size
         self.n_constraint_rows = n_samples * MAX_SUPPORT_EDGES
         """S · K rows of A: K half-planes per constrained sample."""
         # A's nonzeros: row (s, i) has r_s n_x at column σ(s) and r_s n_y at m + σ(s).
         rows = np.repeat(np.arange(self.n_constraint_rows), XY_DIM)
-        columns = np.repeat(self._sample_of_row, MAX_SUPPORT_EDGES * XY_DIM)
+        columns = np.repeat(base.sample_of_row, MAX_SUPPORT_EDGES * XY_DIM)
         columns = columns + np.tile([0, m], self.n_constraint_rows)
         self._a_sparsity = ca.Sparsity.triplet(
             self.n_constraint_rows, XY_DIM * m, rows.tolist(), columns.tolist()
@@ -611,7 +681,7 @@ class MpcWalkingGenerator:
             name: np.zeros(self._solver.nnz_out(i))
             for i, name in enumerate(self._solver.name_out())
         }
-        self._qp_in["h"][:] = np.asarray(self._h.nonzeros())
+        self._qp_in["h"][:] = base.hessian.ravel(order="F")  # dense: CasADi's column order
         self._qp_in["lba"][:] = -np.inf
         self._qp_in["lbx"][:] = -np.inf
         self._qp_in["ubx"][:] = np.inf
@@ -624,14 +694,26 @@ class MpcWalkingGenerator:
         self._centres = np.zeros((0, XY_DIM))
         self._normals = np.zeros((0, MAX_SUPPORT_EDGES, XY_DIM))
         self._offsets = np.zeros((0, MAX_SUPPORT_EDGES))
+        self._areas = np.zeros(0)
+        self._ends_s = np.zeros(0)
+        self._ramp_from = np.zeros((0, XY_DIM))
+        self._ramp_to = np.zeros((0, XY_DIM))
         self._plan: FloatArray | None = None
+        self._plan_offsets_s = base.sample_offsets_s
         self._plan_t_s = 0.0
         self.last_solve_s = math.nan
         """Wall time of the last QP call (A from the normals, the buffers, DAQP) [s]."""
         self.solve_times_s: list[float] = []
         """Wall time of every QP call [s]."""
         self.infeasible_count = 0
-        """Cycles where DAQP failed and the shifted previous plan was applied."""
+        """Cycles where DAQP failed (with the fallback margin too, if any) and the shifted
+        previous plan was applied."""
+        self.relaxed_count = 0
+        """Cycles solved only with ``MpcConfig.fallback_margin_m`` (not counted above)."""
+        self.last_margin_m = config.safety_margin_m
+        """The margin μ of the last cycle's applied solution [m]."""
+        self.last_first_interval_s = base.sample_offsets_s[0]
+        """T_0 of the last cycle's QP (shorter than T_mpc when aligned to a phase change) [s]."""
         self.last_feasible = True
         """Whether the last cycle's QP was solved."""
         self.last_status = DAQP_SUCCESS_MIN_STATUS
@@ -691,6 +773,20 @@ class MpcWalkingGenerator:
             raise ValueError("schedule areas must have t_end_s > t_start_s, ordered by start")
         self._schedule = polygons
         self._starts_s = times[:, 0]
+        self._areas = np.array([_cached_area(p.normals, p.offsets_m) for p in polygons])
+        # The ZMP reference: the area's centre, except in a double support between two
+        # single supports (an area larger than both neighbours) with ramp_double_support:
+        # from the previous area's centre to the next one's, linearly over the area's time.
+        self._ramp_from, self._ramp_to = centres.copy(), centres.copy()
+        self._ends_s = times[:, 1]
+        if self.config.ramp_double_support and n > MIN_POLYGON_EDGES - 1:
+            inner = np.arange(1, n - 1)
+            between = (self._areas[inner] > self._areas[inner - 1]) & (
+                self._areas[inner] > self._areas[inner + 1]
+            )
+            ramped = inner[between]
+            self._ramp_from[ramped] = centres[ramped - 1]
+            self._ramp_to[ramped] = centres[ramped + 1]
         self._centres, self._normals, self._offsets = centres, normals, offsets
 
     def _indices(self, times_s: ArrayLike) -> NDArray[np.intp]:
@@ -717,22 +813,118 @@ class MpcWalkingGenerator:
     rectangle_at = region_at
     """The former name of :meth:`region_at`."""
 
-    def _solve(self, t_s: float) -> FloatArray | None:
-        """The 2m jerks (x then y) of the QP at ``t_s``, or None if DAQP failed."""
+    def _sampling(self, first_steps: int) -> _Sampling:
+        """The QP's matrices with T_0 = min(j · dt, T_mpc), j = ``first_steps`` (cached: J
+        of them at most)."""
+        cached = self._samplings.get(first_steps)
+        if cached is not None:
+            return cached
         cfg = self.config
-        centres = self._centres[self._indices(t_s + self._sample_offsets_s)]
-        free = self.matrices.pzx @ self._state  # (N, 2) f: the samples' ZMPs with zero jerk
-        gradient = -(self._jerk_cost @ free + cfg.zmp_weight * centres)
-        _, planes = self.regions_at(t_s + self._constraint_offsets_s)
-        normals = planes.normals  # (S, K, 2)
-        state_part = self._row_state @ self._state  # (S, 2): D_s x̂
-        upper = planes.offsets_m - np.einsum("skj,sj->sk", normals, state_part)
+        first = min(first_steps * cfg.control_period_s, cfg.mpc_period_s)
+        if first_steps >= self._first_steps:
+            first = cfg.mpc_period_s
+        intervals = cfg.intervals_s(first)
+        mats = prediction_matrices(intervals, self.com_height_m, self.gravity_m_s2)
+        m = intervals.size
+        pzu_inv = np.linalg.inv(mats.pzu)
+        # Each sample's terms weighted by w_k = T_k / T_mpc (a quadrature of the integral
+        # cost): a short first interval must not make its sample a deadbeat ZMP target.
+        weights = intervals / cfg.mpc_period_s
+        jerk_cost = cfg.jerk_weight * (pzu_inv.T @ (weights[:, None] * pzu_inv))  # α QᵀWQ
+        zmp_weights = cfg.zmp_weight * weights  # γ W
+        block = jerk_cost + np.diag(zmp_weights)
+        zeros = np.zeros((m, m))
+        offsets = np.cumsum(intervals)
+        # The constrained instants s: p_s = D_s x̂ + r_s Z[σ(s)] — (the ZMP at t + dt, from
+        # u_0 = (Z_0 − f_0) / P_zu[0, 0], then) the N samples' ZMPs themselves.
+        sample_of_row = np.arange(m)
+        row_scale = np.ones(m)
+        row_state = np.zeros((m, STATE_DIM))
+        constraint_offsets = offsets
+        if cfg.constrain_control_sample:
+            scale = float(self._c @ self._b_dt) / mats.pzu[0, 0]
+            sample_of_row = np.concatenate([[0], sample_of_row])
+            row_scale = np.concatenate([[scale], row_scale])
+            control_row = self._c @ self._a_dt - scale * mats.pzx[0]
+            row_state = np.vstack([control_row, row_state])
+            constraint_offsets = np.concatenate([[cfg.control_period_s], offsets])
+        sampling = _Sampling(
+            offsets,
+            constraint_offsets,
+            sample_of_row,
+            row_scale,
+            row_state,
+            mats.pzx,
+            pzu_inv,
+            jerk_cost,
+            zmp_weights,
+            np.block([[block, zeros], [zeros, block]]),
+        )
+        self._samplings[first_steps] = sampling
+        return sampling
+
+    def _first_steps_at(self, t_s: float) -> int:
+        """j of T_0 = j · dt at ``t_s``: the next phase change (the next area's start after
+        t + dt / 2) on a sample instant, t + T_0 + k T_mpc; J (T_0 = T_mpc) without
+        alignment or without a change ahead."""
+        if not self.config.align_to_phases:
+            return self._first_steps
+        dt = self.config.control_period_s
+        later = self._starts_s[self._starts_s > t_s + BOUNDARY_FRACTION * dt]
+        if later.size == 0:
+            return self._first_steps
+        ahead = float(later[0]) - t_s
+        steps = round((ahead % self.config.mpc_period_s) / dt)
+        if steps <= 0 or steps >= self._first_steps:
+            return self._first_steps
+        return int(steps)
+
+    def _sample_indices(self, times_s: FloatArray) -> NDArray[np.intp]:
+        """The area of each sample instant: at a phase change (within dt/2), the smaller of
+        the areas just before and just after it — for the nested areas of a walk (a sole
+        inside the hull of both), their intersection."""
+        if not self.config.align_to_phases:
+            return self._indices(times_s)
+        half = BOUNDARY_FRACTION * self.config.control_period_s
+        before = self._indices(times_s - half)
+        after = self._indices(times_s + half)
+        return np.where(self._areas[before] < self._areas[after], before, after)
+
+    def _references(self, times_s: FloatArray, idx: NDArray[np.intp]) -> FloatArray:
+        """The ZMP references (n, 2) at ``times_s`` in the areas ``idx``: their centres, or
+        the linear ramp of a double support (:meth:`set_supports`)."""
+        start, end = self._starts_s[idx], self._ends_s[idx]
+        share = np.clip((times_s - start) / np.maximum(end - start, TIME_TOL_S), 0.0, 1.0)
+        return self._ramp_from[idx] + share[:, None] * (self._ramp_to[idx] - self._ramp_from[idx])
+
+    def _solve(self, t_s: float, margin_m: float, sampling: _Sampling) -> FloatArray | None:
+        """The 2m jerks (x then y) of the QP at ``t_s`` with the margin μ = ``margin_m``, or
+        None if DAQP failed."""
+        cfg = self.config
+        sample_times = t_s + sampling.sample_offsets_s
+        sample_idx = self._sample_indices(sample_times)
+        centres = self._references(sample_times, sample_idx)
+        free = sampling.pzx @ self._state  # (N, 2) f: the samples' ZMPs with zero jerk
+        gradient = -(sampling.jerk_cost @ free + sampling.zmp_weights[:, None] * centres)
+        area_idx = sample_idx
+        if cfg.constrain_control_sample:
+            control_idx = self._indices(t_s + cfg.control_period_s)
+            area_idx = np.concatenate([control_idx, sample_idx])
+        normals = self._normals[area_idx]  # (S, K, 2)
+        offsets = self._offsets[area_idx] - margin_m  # +∞ stays +∞
+        if cfg.constrain_control_sample and sampling.sample_offsets_s[0] <= (
+            cfg.control_period_s + TIME_TOL_S
+        ):
+            offsets[0] = np.inf  # t + dt is the sample 0 itself: its rows are void
+        state_part = sampling.row_state @ self._state  # (S, 2): D_s x̂
+        upper = offsets - np.einsum("skj,sj->sk", normals, state_part)
         start = time.perf_counter()
         qp = self._qp_in
-        values = (self._row_scale[:, None, None] * normals).ravel()
+        values = (sampling.row_scale[:, None, None] * normals).ravel()
         qp["uba"][:] = upper.ravel()
         np.take(values, self._a_order, out=qp["a"])
         qp["g"][:] = gradient.T.ravel()
+        qp["h"][:] = sampling.hessian.ravel(order="F")
         try:
             self._qp_evaluate()
             status = int(self._qp_buffer.stats()["return_status"])
@@ -745,14 +937,14 @@ class MpcWalkingGenerator:
         if status < DAQP_SUCCESS_MIN_STATUS:
             return None
         zmps = self._qp_out["x"].reshape(XY_DIM, self.n_jerks).T
-        jerks = (self._pzu_inv @ (zmps - free)).T.ravel()  # U = Q (Z − f), x then y
+        jerks = (sampling.pzu_inv @ (zmps - free)).T.ravel()  # U = Q (Z − f), x then y
         return jerks if np.all(np.isfinite(jerks)) else None
 
     def _shifted_plan_jerk(self, t_s: float) -> FloatArray:
         """The previous plan's jerk (2,) in force at ``t_s`` (zero past its horizon)."""
         if self._plan is None:
             return np.zeros(XY_DIM)
-        k = int(np.searchsorted(self._sample_offsets_s, t_s - self._plan_t_s, side="right"))
+        k = int(np.searchsorted(self._plan_offsets_s, t_s - self._plan_t_s, side="right"))
         if k >= self.n_jerks:
             return np.zeros(XY_DIM)
         return self._plan.reshape(XY_DIM, self.n_jerks)[:, k].copy()
@@ -762,20 +954,42 @@ class MpcWalkingGenerator:
         t_s: float,
         measured_com_xy: ArrayLike | None = None,
         measured_com_vel_xy: ArrayLike | None = None,
+        safety_margin_m: float | None = None,
     ) -> MpcOutput:
         """Advance from ``t_s`` to ``t_s`` + dt; return the state and model ZMP at t_s + dt.
 
         ``measured_com_xy`` [m] and ``measured_com_vel_xy`` [m/s], if given, replace the CoM
         position / velocity of the state first (the acceleration stays the model's).
+        ``safety_margin_m`` [m], if given, is this cycle's margin μ instead of the config's
+        (e.g. a smaller one while recovering from a push). If the QP is infeasible it is
+        solved again with ``MpcConfig.fallback_margin_m`` when that is smaller
+        (``relaxed_count``), and if that fails too the previous plan is applied
+        (``infeasible_count``).
         """
         t = float(t_s)
         if not np.isfinite(t):
             raise ValueError(f"t_s must be finite, got {t_s!r}")
+        margin = self.config.safety_margin_m
+        if safety_margin_m is not None:
+            margin = float(safety_margin_m)
+            smallest_half_m = HALF * min(self.config.sole_length_m, self.config.sole_width_m)
+            if not (math.isfinite(margin) and 0.0 <= margin < smallest_half_m):
+                raise ValueError(
+                    f"safety_margin_m must be in [0, {smallest_half_m}), got {safety_margin_m!r}"
+                )
         if measured_com_xy is not None:
             self._state[POS] = _finite_array(measured_com_xy, (XY_DIM,), "measured_com_xy")
         if measured_com_vel_xy is not None:
             self._state[VEL] = _finite_array(measured_com_vel_xy, (XY_DIM,), "measured_com_vel_xy")
-        jerks = self._solve(t)
+        sampling = self._sampling(self._first_steps_at(t))
+        self.last_first_interval_s = float(sampling.sample_offsets_s[0])
+        jerks = self._solve(t, margin, sampling)
+        fallback = self.config.fallback_margin_m
+        if jerks is None and fallback is not None and fallback < margin:
+            jerks = self._solve(t, fallback, sampling)
+            if jerks is not None:
+                self.relaxed_count += 1
+                margin = fallback
         if jerks is None:
             self.infeasible_count += 1
             log = LOGGER.warning if self.last_feasible else LOGGER.debug  # once per streak
@@ -788,7 +1002,9 @@ class MpcWalkingGenerator:
             jerk = self._shifted_plan_jerk(t)
         else:
             self.last_feasible = True
+            self.last_margin_m = margin
             self._plan, self._plan_t_s = jerks, t
+            self._plan_offsets_s = sampling.sample_offsets_s
             jerk = jerks.reshape(XY_DIM, self.n_jerks)[:, 0].copy()
         self._state = self._a_dt @ self._state + np.outer(self._b_dt, jerk)
         return MpcOutput(
@@ -797,3 +1013,68 @@ class MpcWalkingGenerator:
             self._state[ACC].copy(),
             self.zmp_m,
         )
+
+
+class StateFeedback:
+    """What of the measured CoM state the MPC is reset by, per axis of a horizontal frame
+    (forward, lateral: the feet's heading ψ), for one quantity (the position, or the velocity).
+
+    With e = measured − model (world x, y), a slow estimate b of the bias of e (the multibody
+    robot's CoM trails the cart-table's by a few centimetres while walking: not a push),
+
+        b ← b + β (e − b),   β = 1 − exp(−dt / τ)        (first-order low-pass, τ = bias time),
+
+    the deviation in the frame d = R(ψ)ᵀ (e − b), the dead zone δ and the gains κ = (κ_f, κ_l),
+    the model is moved to model + R(ψ) κ ∘ sign(d) max(|d| − δ, 0): by (a share of) what the
+    measurement is off beyond the bias and the dead zone. While the state is being reset, and
+    while the caller says so (``hold_bias``), b is held (a push is not a bias). τ = 0
+    estimates no bias (b = 0).
+    """
+
+    def __init__(
+        self,
+        dead_zone: float,
+        bias_time_s: float,
+        dt_s: float,
+        gains: tuple[float, float] = (1.0, 1.0),
+    ) -> None:
+        """``dead_zone`` δ (m or m/s), ``bias_time_s`` τ [s] (0: none), ``dt_s`` the period,
+        ``gains`` (κ_f, κ_l) ∈ [0, 1]² the shares of the excess the model is moved by along
+        and across the heading."""
+        for value, name in ((dead_zone, "dead_zone"), (bias_time_s, "bias_time_s")):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        check_positive(dt_s, "dt_s")
+        gain = np.asarray(gains, dtype=np.float64)
+        if gain.shape != (XY_DIM,) or not np.all(np.isfinite(gain) & (gain >= 0) & (gain <= 1)):
+            raise ValueError(f"gains must be two numbers in [0, 1], got {gains!r}")
+        self.gains = gain
+        self.dead_zone = float(dead_zone)
+        self.bias_gain = 0.0 if bias_time_s == 0.0 else 1.0 - math.exp(-dt_s / bias_time_s)
+        self.bias = np.zeros(XY_DIM)
+        """b, the estimated bias of measured − model (world x, y)."""
+
+    def reset_value(
+        self,
+        measured: ArrayLike | None,
+        model: ArrayLike,
+        hold_bias: bool = False,
+        heading_rad: float = 0.0,
+    ) -> FloatArray | None:
+        """The value to reset the model's ``model`` to (None: no measurement, or nothing
+        beyond the dead zone about the bias); the bias is updated unless ``hold_bias`` or a
+        reset. ``heading_rad`` ψ: the frame of the gains."""
+        if measured is None:
+            return None
+        base = np.asarray(model, dtype=np.float64)
+        error = _finite_array(measured, (XY_DIM,), "measured") - base
+        c, s = math.cos(heading_rad), math.sin(heading_rad)
+        rotation = np.array([[c, -s], [s, c]])
+        deviation = rotation.T @ (error - self.bias)
+        beyond = np.sign(deviation) * np.maximum(np.abs(deviation) - self.dead_zone, 0.0)
+        if not np.any(beyond != 0.0):
+            if not hold_bias:
+                self.bias += self.bias_gain * (error - self.bias)
+            return None
+        excess = rotation @ (self.gains * beyond)
+        return base + excess if np.any(excess != 0.0) else None

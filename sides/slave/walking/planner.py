@@ -41,7 +41,13 @@ from sides.slave.walking.footsteps import (
     other,
     wrap_angle,
 )
-from sides.slave.walking.mpc import MpcConfig, MpcWalkingGenerator, support_schedule
+from sides.slave.walking.mpc import (
+    MpcConfig,
+    MpcOutput,
+    MpcWalkingGenerator,
+    StateFeedback,
+    support_schedule,
+)
 from sides.slave.walking.preview import (
     DEFAULT_PREVIEW_S,
     DEFAULT_Q_ZMP,
@@ -51,6 +57,7 @@ from sides.slave.walking.preview import (
     preview_gains,
     zmp_reference,
 )
+from sides.slave.walking.second_stage import LegMasses, SecondStage
 from sides.slave.walking.swing import swing_pose
 
 XY = slice(0, 2)
@@ -59,6 +66,10 @@ MPC_SAFETY_MARGIN_M = 0.045
 robot's measured ZMP is 5–7 cm RMS off the cart-table's while walking (the swing leg, the
 arms: what the paper's second stage corrects, not built yet); with the MPC's default 1 cm the
 measured margin fell to 1–2 mm, with 4.5 cm it stays above 1 cm for 0.1–0.2 m steps."""
+MPC_RECOVERY_MARGIN_M = 0.015
+"""The online generator's margin while its state is reset by a measured CoM off the plan (a
+push), and its QP's fallback margin when the 4.5 cm one is infeasible, m: the whole sole less
+1.5 cm. (With 4.5 cm the ZMP of a pushed robot may use ±2.4 cm of the sole's width only.)"""
 
 
 class WalkingConfig(BaseModel):
@@ -84,8 +95,20 @@ class WalkingConfig(BaseModel):
         description="The CoM from the ZMP: Kajita's preview control (the paper) or the online "
         "MPC (:mod:`.mpc`, its conclusion's future work).",
     )
+    second_stage: bool = Field(
+        False,
+        description="With the preview control, the paper's second stage (:mod:`.second_stage`): "
+        "the multibody ZMP error of a three-mass model through a second preview controller; "
+        "a walk then starts two previews plus one step after the first request. Off by "
+        "default: it brings the three-mass ZMP of the plan from 1.5 to 0.13 cm RMS of the "
+        "reference, but in MuJoCo the measured ZMP's margin is not larger with it (3 m "
+        "forward and back: 0.06 cm with, 0.01 cm without; 1 m sideways: 1.1 cm with, 1.95 cm "
+        "without): there the stabilizer and the whole-body tracking dominate the ZMP error.",
+    )
     mpc: MpcConfig = Field(
-        default_factory=lambda: MpcConfig(safety_margin_m=MPC_SAFETY_MARGIN_M),
+        default_factory=lambda: MpcConfig(
+            safety_margin_m=MPC_SAFETY_MARGIN_M, fallback_margin_m=MPC_RECOVERY_MARGIN_M
+        ),
         description="The online generator's QP.",
     )
     mpc_feedback_dead_zone_m: float = Field(
@@ -99,6 +122,36 @@ class WalkingConfig(BaseModel):
         0.1,
         ge=0,
         description="The same for the CoM velocity, m/s.",
+    )
+    mpc_feedback_lateral_gain: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="With the MPC, the share of the measured CoM's excess (beyond the dead "
+        "zones) across the feet's heading that resets the generator's state (along it: all). "
+        "0: laterally open loop — with the footprints fixed, a sideways-pushed state is not "
+        "capturable on the planned feet within the model's soles, and the stiff whole-body "
+        "tracking of the unchanged plan recovers more (measured, 0.1 s push on the waist at "
+        "mid single support: 291 N open loop, 187 N with the state reset).",
+    )
+    mpc_feedback_bias_s: float = Field(
+        1.0,
+        ge=0,
+        description="With the MPC, the time constant of the slow estimate of the measured "
+        "CoM's (and velocity's) bias from the generator's state, which the dead zones are "
+        "centred on (the multibody CoM trails the cart-table's by 2–4 cm while walking: not a "
+        "push), s; 0: no bias estimate.",
+    )
+    mpc_recovery_margin_m: float = Field(
+        MPC_RECOVERY_MARGIN_M,
+        ge=0,
+        description="With the MPC, the ZMP's margin inside the soles while the measured CoM "
+        "resets the generator's state and for mpc_recovery_s after, m.",
+    )
+    mpc_recovery_s: float = Field(
+        1.0,
+        ge=0,
+        description="With the MPC, how long the recovery margin holds after the last reset, s.",
     )
     mpc_window_s: float = Field(
         0.8,
@@ -114,6 +167,16 @@ class WalkingConfig(BaseModel):
         "after the first request (it needs no preview, only a double support to shift the "
         "CoM), s.",
     )
+
+
+@dataclass
+class _MpcFeedback:
+    """The online generator's feedback from the measured CoM (position, velocity) and until
+    when (s) it keeps the recovery margin."""
+
+    position: StateFeedback
+    velocity: StateFeedback
+    recovery_until_s: float = -math.inf
 
 
 @dataclass
@@ -152,9 +215,11 @@ class PlannerPatternGenerator:
         dt_s: float,
         gravity_m_s2: float,
         config: WalkingConfig,
+        leg_masses: LegMasses | None = None,
     ) -> None:
         """Standing on ``right`` and ``left`` with the CoM at ``com_m`` (3,); ``feet_quats``
-        the soles' orientations then (the footprints' yaws turn them about z)."""
+        the soles' orientations then (the footprints' yaws turn them about z);
+        ``leg_masses`` the robot's three-mass model (needed by ``config.second_stage``)."""
         self.config = config
         self.dt_s = float(dt_s)
         com = np.asarray(com_m, dtype=np.float64)
@@ -168,10 +233,28 @@ class PlannerPatternGenerator:
             config.r_jerk,
         )
         self.preview = PreviewController(gains, com[XY])
+        self.second: SecondStage | None = None
+        if config.second_stage and config.generator == "preview":
+            if leg_masses is None:
+                raise ValueError("PlannerPatternGenerator: second_stage needs leg_masses")
+            soles = {
+                side: np.array([f.x_m, f.y_m, float(sole_height_m)])
+                for side, f in (("right", right), ("left", left))
+            }
+            self.second = SecondStage(gains, com, soles, leg_masses, gravity_m_s2)
         self.mpc: MpcWalkingGenerator | None = None
         if config.generator == "mpc":
             mpc_config = config.mpc.model_copy(update={"control_period_s": self.dt_s})
             self.mpc = MpcWalkingGenerator(com[XY], self.com_height_m, gravity_m_s2, mpc_config)
+        gains_fl = (1.0, config.mpc_feedback_lateral_gain)
+        self._feedback = _MpcFeedback(
+            StateFeedback(
+                config.mpc_feedback_dead_zone_m, config.mpc_feedback_bias_s, dt_s, gains_fl
+            ),
+            StateFeedback(
+                config.mpc_feedback_dead_zone_m_s, config.mpc_feedback_bias_s, dt_s, gains_fl
+            ),
+        )
         self.queue = FootstepQueue(
             right, left, config.step_period_s, config.window_s, config.queue_length, config.limits
         )
@@ -259,6 +342,8 @@ class PlannerPatternGenerator:
     def _start(self, forward_m: float, left_m: float, turn_rad: float) -> None:
         cfg = self.config
         lead = cfg.preview_s if self.mpc is None else cfg.mpc_start_delay_s
+        if self.second is not None:  # stage one runs a preview ahead: two previews
+            lead += cfg.preview_s
         first_touchdown = self.t_s + lead + cfg.step_period_s
         lift = first_touchdown - (cfg.step_period_s - self.double_support_s)
         # The first step is taken by the foot on the side of the lateral wish (or the right).
@@ -382,7 +467,10 @@ class PlannerPatternGenerator:
             n_samples=n,
             double_support_ratio=self.config.double_support_ratio,
         )
-        com, com_vel, _, _ = self.preview.step(ref)
+        if self.second is None:
+            com, com_vel, _, _ = self.preview.step(ref)
+        else:
+            com, com_vel = self._two_stages(ref)
         self.t_s += self.dt_s
         feet = {side: self._foot(side) for side in ("right", "left")}
         return WalkingReference(
@@ -392,6 +480,34 @@ class PlannerPatternGenerator:
             feet,
             self.walking,
         )
+
+    def _two_stages(self, zmp_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The paper's two stages (:mod:`.second_stage`): stage one a preview ahead, on the
+        reference from t + T; its CoM and the feet at t + T + dt into the buffer; stage two
+        on p_ref − p_mb over [t, t + T]; the CoM at t + dt is c₁ + Δc."""
+        assert self.second is not None
+        ahead = self.t_s + self.config.preview_s
+        ref_ahead = zmp_reference(
+            self._support,
+            ahead,
+            dt_s=self.dt_s,
+            n_samples=self.preview.reference_length,
+            double_support_ratio=self.config.double_support_ratio,
+        )
+        com1, _, acc1, _ = self.preview.step(ref_ahead)
+        soles = {side: self._foot(side, ahead + self.dt_s).position for side in ("right", "left")}
+        height = self.com_height_m
+        self.second.push(np.array([*com1, height]), np.array([*acc1, 0.0]), soles)
+        delta, delta_vel = self.second.correction(zmp_ref)
+        com_next = self.second.next[0][XY]
+        vel_next = self._stage_one_velocity()
+        return com_next + delta, vel_next + delta_vel
+
+    def _stage_one_velocity(self) -> np.ndarray:
+        """Stage one's CoM velocity at t + dt, by the central difference in the buffer."""
+        assert self.second is not None
+        items = self.second.buffer
+        return (items[3][0][XY] - items[1][0][XY]) / (2.0 * self.dt_s)
 
     def _footprints_for_mpc(self) -> list[Footprint]:
         """The footprints in the MPC's convention: the standing pair first (the second
@@ -403,26 +519,34 @@ class PlannerPatternGenerator:
         return list(self.queue.footprints)
 
     def _measured(
-        self, measured: ArrayLike | None, model: np.ndarray, dead_zone: float
+        self, measured: ArrayLike | None, model: np.ndarray, feedback: StateFeedback
     ) -> np.ndarray | None:
-        """The model's value moved toward ``measured`` by its excess over ``dead_zone``, per
-        axis (None: no measurement, or none beyond the dead zone)."""
-        if measured is None:
-            return None
-        error = np.asarray(measured, dtype=np.float64) - model
-        excess = np.sign(error) * np.maximum(np.abs(error) - dead_zone, 0.0)
-        return model + excess if np.any(excess != 0.0) else None
+        """The model's value moved toward ``measured`` by its excess over the dead zone about
+        the slow bias estimate — along the feet's heading wholly, across it by
+        ``mpc_feedback_lateral_gain`` — (:class:`~.mpc.StateFeedback`; None: no measurement,
+        or none beyond the dead zone). The bias is held while recovering."""
+        recovering = self.t_s < self._feedback.recovery_until_s
+        _, heading = self.feet_frame()
+        return feedback.reset_value(measured, model, hold_bias=recovering, heading_rad=heading)
 
     def _step_mpc(
         self, measured_com_xy: ArrayLike | None, measured_com_vel_xy: ArrayLike | None
     ) -> WalkingReference:
-        """One period of the online generator: the support rectangles of the footprints over
-        its horizon, one QP from the (measured) state, the state advanced by dt."""
+        """One period of the online generator: the support polygons of the footprints over
+        its horizon, one QP from the (measured) state, the state advanced by dt. While the
+        measured state resets the generator's (and ``mpc_recovery_s`` after), the ZMP may
+        use the soles up to ``mpc_recovery_margin_m`` from their edges."""
         assert self.mpc is not None
         cfg = self.config
         state = self.mpc.state
-        com = self._measured(measured_com_xy, state[0], cfg.mpc_feedback_dead_zone_m)
-        vel = self._measured(measured_com_vel_xy, state[1], cfg.mpc_feedback_dead_zone_m_s)
+        feedback = self._feedback
+        com = self._measured(measured_com_xy, state[0], feedback.position)
+        vel = self._measured(measured_com_vel_xy, state[1], feedback.velocity)
+        if com is not None or vel is not None:
+            feedback.recovery_until_s = self.t_s + cfg.mpc_recovery_s
+        margin = None
+        if self.t_s < feedback.recovery_until_s:
+            margin = min(cfg.mpc_recovery_margin_m, cfg.mpc.safety_margin_m)
         horizon = cfg.mpc.n_samples * cfg.mpc.mpc_period_s
         schedule = support_schedule(
             self._footprints_for_mpc(),
@@ -434,9 +558,11 @@ class PlannerPatternGenerator:
             sole_width_m=cfg.mpc.sole_width_m,
         )
         self.mpc.set_supports(schedule)
-        out = self.mpc.step(self.t_s, measured_com_xy=com, measured_com_vel_xy=vel)
+        out: MpcOutput = self.mpc.step(
+            self.t_s, measured_com_xy=com, measured_com_vel_xy=vel, safety_margin_m=margin
+        )
         self.t_s += self.dt_s
-        centre, _ = self.mpc.rectangles_at(self.t_s)
+        centre, _ = self.mpc.regions_at(self.t_s)
         feet = {side: self._foot(side) for side in ("right", "left")}
         return WalkingReference(
             np.array([out.com_m[0], out.com_m[1], self.com_height_m]),
@@ -446,10 +572,11 @@ class PlannerPatternGenerator:
             self.walking,
         )
 
-    def _foot(self, side: Side) -> FootTarget:
-        """Where the ``side`` foot is at ``t_s``: on its footprint, or swinging to the next."""
+    def _foot(self, side: Side, t_s: float | None = None) -> FootTarget:
+        """Where the ``side`` foot is at ``t_s`` (default: now): on its footprint, or swinging
+        to the next."""
         prints = [f for f in self._steps if f.side == side]
-        t = self.t_s
+        t = self.t_s if t_s is None else t_s
         landed = [f for f in prints if f.t_s <= t]
         current = landed[-1] if landed else self._standing[side]
         upcoming = [f for f in prints if f.t_s > t]
