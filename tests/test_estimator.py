@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sides.slave.robot import HumanoidModel
-from sides.slave.walking.estimator import ComEstimator
+from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
 
 DT_S = 0.005
 
@@ -55,3 +55,29 @@ def test_the_velocity_converges_to_the_motion_of_the_planted_feet() -> None:
 def test_a_bad_period_is_refused() -> None:
     with pytest.raises(ValueError, match="dt_s"):
         ComEstimator(HumanoidModel(), 0.0)
+
+
+def test_the_sensed_world_maps_onto_the_controllers_by_the_loaded_sole() -> None:
+    """The robot slipped 4 cm back and turned 3° in the simulator; the controller still has it
+    where it was. A puts the loaded sole on the controller's and keeps a point's place
+    relative to that sole (a ZMP 5 cm ahead of the sole stays 5 cm ahead of it)."""
+    robot = HumanoidModel()
+    controller = robot.make_data()
+    sensed = robot.make_data()
+    sensed.qpos[0] -= 0.04
+    yaw = np.radians(3.0)
+    sensed.qpos[3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    mujoco.mj_forward(robot.model, sensed)
+    foot = loaded_foot(robot, sensed)
+    assert foot in ("right", "left")
+    anchor = sensed_to_controller(robot, sensed, controller, foot)
+    site = robot.feet[foot].sole_site_id
+    np.testing.assert_allclose(
+        anchor.transform_point(sensed.site_xpos[site])[:2],
+        controller.site_xpos[site][:2],
+        atol=1e-9,
+    )
+    ahead = sensed.site_xpos[site] + 0.05 * sensed.site_xmat[site].reshape(3, 3)[:, 0]
+    expected = controller.site_xpos[site] + 0.05 * controller.site_xmat[site].reshape(3, 3)[:, 0]
+    np.testing.assert_allclose(anchor.transform_point(ahead)[:2], expected[:2], atol=1e-6)
+    assert anchor.yaw_rad == pytest.approx(-yaw, abs=1e-6)

@@ -94,7 +94,7 @@ from sides.slave.walking import (
     WalkingReference,
     decide_step,
 )
-from sides.slave.walking.estimator import ComEstimator
+from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
 from sides.slave.walking.footsteps import wrap_angle
 from sides.slave.walking.second_stage import leg_masses
 from sides.slave.walking.step_decision import (
@@ -171,6 +171,9 @@ class SlaveHrp2(Participant):
         self.zmp_ref = (soles[0][:2] + soles[1][:2]) / 2.0  # the feet's centre
         self.hand_wrenches: list[HandWrench] = []
         self.walker = self._walker(config) if ctx.scenario.slave.walking else None
+        #: The sensed world → the controller's (its soles where it planted them), this period
+        #: (sides.slave.walking.estimator.sensed_to_controller); the two agree at the start.
+        self.sensed_to_controller = RigidPose.identity()
         self.com_estimator = ComEstimator(self.robot, self.control_dt_s, config.com_estimator)
         # The upright tasks turn with the walk (otherwise a turn twists the legs into their
         # hip-yaw limits): their standing targets, turned by the feet's mean turn.
@@ -227,6 +230,7 @@ class SlaveHrp2(Participant):
         self.com = ComFeature(m, self._com_now(), excluded_dofs=upper)
         self._upper_dofs = np.asarray(upper, dtype=int)
         self._last_qdot = np.zeros(self.nv)
+        self._com_jacobian = np.zeros((3, self.nv))
         self.hands = {h: FrameFeature(m, HAND_SITES[h]) for h in HANDS}
         for h in HANDS:
             self.hands[h].set_target(self._site_pose(HAND_SITES[h]))
@@ -344,13 +348,22 @@ class SlaveHrp2(Participant):
 
     def _control(self) -> None:
         self.state.update()
+        self.sensed_to_controller = sensed_to_controller(
+            self.robot, self.sim, self.state.data, loaded_foot(self.robot, self.sim)
+        )
         a = self._inertia()
         a_inv = np.linalg.inv(a)
         self.hand_wrenches = []
+        turn = self.sensed_to_controller.rotation
         for hand in HANDS:
             f_meas, tau_meas = hand_wrench(self.robot, self.sim, hand)  # type: ignore[arg-type]
             grasp = self.sim.site_xpos[self.robot.hands[hand].grasp_site_id]  # type: ignore[index]
-            self.hand_wrenches.append(HandWrench(grasp.copy(), f_meas, tau_meas))
+            # For the stabilizer, in the controller's world (as its ZMP reference)
+            self.hand_wrenches.append(
+                HandWrench(
+                    self.sensed_to_controller.transform_point(grasp), turn @ f_meas, turn @ tau_meas
+                )
+            )
             lam = self._hand_inertia(hand, a_inv)
             inputs = {f"f_meas_{ax}": v for ax, v in zip(AXES, [*f_meas, *tau_meas], strict=True)}
             inputs |= {
@@ -422,7 +435,12 @@ class SlaveHrp2(Participant):
         )
 
     def _grasp_positions(self) -> list[np.ndarray]:
-        """The right and left grasp points in the physics (views, world)."""
+        """The right and left grasp points in the physics (views, world).
+
+        The step decision reads them here, not mapped into the controller's world as the
+        stabilizer's ZMP is: it follows the hands where the operator and the person have
+        moved them, so the next steps make up the feet's slip behind the plan. (Mapped, the
+        slip stays, and walk-together's hand tracking went from 4.0 to 5.8 cm RMS.)"""
         return [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
 
     def _step_decision(self, config: SlaveSiteConfig) -> StepDecisionConfig:
@@ -522,11 +540,16 @@ class SlaveHrp2(Participant):
         return com[:2] - self.stabilizer.offset_m, velocity[:2]
 
     def _upper_com_velocity(self) -> np.ndarray:
-        """The CoM velocity the arms, grippers and head gave it last period (the CoM task,
-        which may not use them, compensates it as a feed-forward, one period late), from the
-        CoM feature's Jacobian of that period."""
+        """The CoM velocity the arms, grippers and head will give it this period if they keep
+        last period's rates (the CoM task, which may not use them, compensates it as a
+        feed-forward), by the CoM Jacobian at this period's configuration. (The Jacobian of
+        last period's solve, one period older, leaves both hands pulled out of reach 3.9 cm
+        apart in height instead of mirrored: tests/test_slave_site.py.)"""
         upper = self._upper_dofs
-        return self.com.full_jacobian[:, upper] @ self._last_qdot[upper]
+        mujoco.mj_jacSubtreeCom(
+            self.model, self.state.data, self._com_jacobian, self.robot.waist_body_id
+        )
+        return self._com_jacobian[:, upper] @ self._last_qdot[upper]
 
     def _stabilize(self) -> None:
         """The CoM reference: the standing CoM (or the pattern generator's, when walking is
@@ -534,6 +557,8 @@ class SlaveHrp2(Participant):
         CoM velocity) as feed-forward (:mod:`sides.slave.walking.stabilizer`)."""
         base, velocity = (self.com_start, np.zeros(3)) if self.walker is None else self._walk()
         zmp = np.asarray(zmp_from_ankle_sensors(self.robot, self.sim))
+        if np.all(np.isfinite(zmp)):  # in the controller's world, as the reference
+            zmp = self.sensed_to_controller.transform_point([zmp[0], zmp[1], 0.0])[:2]
         offset, rate = self.stabilizer.update(self.zmp_ref, zmp, self.hand_wrenches)
         target = np.array(base, dtype=float)
         target[:2] += offset

@@ -24,7 +24,10 @@ Then the wish stops (the planner closes the walk with one step) and the robot st
 margin of the measured ZMP (ankle sensors) inside the support polygon (``site.zmp_margin_m``),
 the largest tilt of a sole, the RMS distance (x, y) of the physics' CoM (the subtree of the
 root body, the waist) to the walker's CoM reference (``site.walk_ref.com_m``, "the plan") and
-to the CoM task's target (``site.com.target``: the plan plus the stabilizer's offset), the
+to the CoM task's target (``site.com.target``: the plan plus the stabilizer's offset) — the
+CoM taken in the controller's world, relative to the loaded sole where the controller has it
+(``site.sensed_to_controller``), as the plan is — the soles' drift from the controller's at
+the end (they slip a few millimetres per step; it is not a CoM tracking error), the
 MPC's infeasible QPs, what was achieved (the waist's displacement and turn), simulated and
 wall seconds. The issue's bounds: no fall, ZMP margin ≥ 1 cm, feet < 1°, CoM within 2 cm RMS
 of the plan (the ``bounds`` column; ``tests/test_walk_patterns.py`` asserts them).
@@ -223,6 +226,8 @@ class PatternResult:
     foot_tilt_max_rad: float
     com_rms_plan_m: float
     com_rms_target_m: float
+    feet_drift_m: float
+    """At the end, the soles' mean distance (x, y) from where the controller has them, m."""
     infeasible_qps: int
     reach_m: float
     """The waist's largest distance from its start, m."""
@@ -288,7 +293,10 @@ def run_pattern(
             clock["t"] = k * STEP_S
             margin = min(margin, site.zmp_margin_m)
             tilt = max(tilt, *(foot_tilt_rad(site.robot, site.sim, f) for f in ("right", "left")))
-            com = site.sim.subtree_com[site.robot.waist_body_id][:2]
+            # In the controller's world, where the plan is (the feet slip: feet_drift_m)
+            com = site.sensed_to_controller.transform_point(
+                site.sim.subtree_com[site.robot.waist_body_id]
+            )[:2]
             if site.walk_ref is not None:
                 plan_errors.append(float(np.linalg.norm(com - site.walk_ref.com_m[:2])))
                 target_errors.append(float(np.linalg.norm(com - site.com.target[:2])))
@@ -310,6 +318,7 @@ def run_pattern(
         foot_tilt_max_rad=tilt,
         com_rms_plan_m=_rms(plan_errors),
         com_rms_target_m=_rms(target_errors),
+        feet_drift_m=_feet_drift_m(site),
         infeasible_qps=0 if mpc is None else mpc.infeasible_count,
         reach_m=reach,
         end_offset_m=(c0 * dx + s0 * dy, -s0 * dx + c0 * dy),
@@ -319,6 +328,13 @@ def run_pattern(
     )
 
 
+def _feet_drift_m(site: SlaveHrp2) -> float:
+    """The soles' mean horizontal distance between the physics and the controller's model."""
+    ids = [site.robot.feet[f].sole_site_id for f in ("right", "left")]
+    gaps = [site.sim.site_xpos[i][:2] - site.state.data.site_xpos[i][:2] for i in ids]
+    return float(np.mean([np.linalg.norm(g) for g in gaps]))
+
+
 def _rms(values: list[float]) -> float:
     """The root mean square of ``values`` (nan if none)."""
     return float(np.sqrt(np.mean(np.square(values)))) if values else math.nan
@@ -326,7 +342,7 @@ def _rms(values: list[float]) -> float:
 
 HEADER = (
     f"{'pattern':13s} {'generator':9s} {'fell':5s} {'zmp_min_cm':>10s} {'tilt_deg':>8s} "
-    f"{'com_plan_cm':>11s} {'com_target_cm':>13s} {'qp_inf':>6s} {'bounds':6s} "
+    f"{'com_plan_cm':>11s} {'com_target_cm':>13s} {'drift_cm':>8s} {'qp_inf':>6s} {'bounds':6s} "
     f"{'achieved':36s} {'sim_s':>6s} {'wall_s':>6s}"
 )
 
@@ -337,6 +353,7 @@ def row(result: PatternResult) -> str:
         f"{result.pattern:13s} {result.generator:9s} {'YES' if result.fell else 'no':5s} "
         f"{result.zmp_margin_min_m * 100:10.2f} {math.degrees(result.foot_tilt_max_rad):8.3f} "
         f"{result.com_rms_plan_m * 100:11.2f} {result.com_rms_target_m * 100:13.2f} "
+        f"{result.feet_drift_m * 100:8.2f} "
         f"{result.infeasible_qps:6d} {'met' if result.bounds_met else 'MISSED':6s} "
         f"{result.achieved():36s} {result.sim_s:6.1f} {result.wall_s:6.1f}"
     )

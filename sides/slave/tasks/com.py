@@ -58,9 +58,6 @@ class ComFeature(Feature):
         self.target: FloatArray = np.zeros(COM_DIM)
         self._error = np.zeros(COM_DIM)
         self._jacobian = np.zeros((COM_DIM, model.nv))
-        #: The whole J of the last :meth:`compute_jacobian`, excluded columns included (what
-        #: the excluded joints did to the CoM can be fed forward from it).
-        self.full_jacobian: FloatArray = np.zeros((COM_DIM, model.nv))
         self.set_target(target)
 
     def set_target(self, target: ArrayLike) -> None:
@@ -76,7 +73,6 @@ class ComFeature(Feature):
 
     def compute_jacobian(self, state: RobotState) -> FloatArray:
         """J = ``mj_jacSubtreeCom`` of the root, 3 × nv, the excluded columns zeroed."""
-        mujoco.mj_jacSubtreeCom(state.model, state.data, self.full_jacobian, self.body_id)
-        np.copyto(self._jacobian, self.full_jacobian)
+        mujoco.mj_jacSubtreeCom(state.model, state.data, self._jacobian, self.body_id)
         self._jacobian[:, self.excluded_dofs] = 0.0
         return self._jacobian

@@ -16,6 +16,16 @@ the footprint the pattern generator gave):
 
 Exact when the stance sole is flat on its footprint and the IMU's attitude is right; a sole
 that slips or tilts shows as CoM error, as it would on the robot.
+
+The same anchoring maps every other measurement into the controller's world
+(:func:`sensed_to_controller`). The controller integrates its own model (a position-controlled
+robot's): its soles are on the footprints, while the robot's feet slip a few millimetres per
+step (measured: 3 cm behind the plan after ten 0.2 m steps). The ankle sensors give the ZMP,
+and the kinematics the points where the hands' wrenches act, *relative to the loaded sole*;
+placed on that sole where the controller has it, they are where the pattern generator's
+references are expressed. Compared in the simulator's world instead, the drift reads as a
+ZMP error that the stabilizer integrates into a CoM offset (measured: the 3 m forward and
+back walk's smallest ZMP margin 0.01 cm in the simulator's world, 0.20 cm mapped).
 """
 
 from __future__ import annotations
@@ -25,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
+from sides.master.poses import Pose
 from sides.slave.robot import FEET, HumanoidModel, foot_ground_wrench
 from sides.slave.walking.footsteps import Side
 
@@ -32,6 +43,30 @@ FREE_POSITION = slice(0, 3)
 FREE_QUAT = slice(3, 7)
 QUAT_DIM = 4
 Z = 2
+
+
+def loaded_foot(robot: HumanoidModel, sensed: mujoco.MjData) -> Side:
+    """The foot whose ankle sensor carries the larger vertical force."""
+    loads = {foot: float(foot_ground_wrench(robot, sensed, foot)[0][Z]) for foot in FEET}
+    return max(loads, key=loads.__getitem__)  # type: ignore[return-value]
+
+
+def _planar(data: mujoco.MjData, site_id: int) -> Pose:
+    """The site's pose on the floor: its (x, y) and the heading of its x axis."""
+    rotation = data.site_xmat[site_id].reshape(3, 3)
+    x, y = data.site_xpos[site_id][:2]
+    return Pose.from_planar(float(x), float(y), float(np.arctan2(rotation[1, 0], rotation[0, 0])))
+
+
+def sensed_to_controller(
+    robot: HumanoidModel, sensed: mujoco.MjData, controller: mujoco.MjData, foot: Side
+) -> Pose:
+    """The planar rigid map A from the sensed world to the controller's (module docstring):
+    A = X_c · X_s⁻¹, X_c and X_s the ``foot``'s sole on the floor (x, y, heading) in the
+    ``controller``'s model and in ``sensed``; A · x puts a point x, measured relative to the
+    sole, relative to the sole where the controller has it."""
+    site = robot.feet[foot].sole_site_id
+    return _planar(controller, site) @ _planar(sensed, site).inverse()
 
 
 class ComEstimatorConfig(BaseModel):
@@ -78,8 +113,7 @@ class ComEstimator:
         d.qpos[FREE_POSITION] = 0.0
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        loads = {foot: float(foot_ground_wrench(robot, sensed, foot)[0][Z]) for foot in FEET}
-        self.stance = max(loads, key=loads.__getitem__)  # type: ignore[assignment]
+        self.stance = loaded_foot(robot, sensed)
         sole = d.site_xpos[robot.feet[self.stance].sole_site_id]
         shift = np.asarray(planted_soles_m[self.stance], dtype=np.float64) - sole
         com = d.subtree_com[robot.waist_body_id] + shift
