@@ -88,7 +88,10 @@ STOP_TOLERANCE_RAD = 0.01
 """…and its yaw this close, rad."""
 
 FORWARD_DISTANCE_M = 3.0
-FORWARD_STEP_M = 0.2
+FORWARD_STEP_M = 0.15
+"""Forward steps, m: the planner mode's fastest stride within the balance bounds is about
+0.15 m at 0.8 s (bench_push.py's speed table); with 0.2 m steps the 3 m walk and back kept
+the ZMP only 0.2 cm inside the soles (measured; 2.7 cm with 0.15 m)."""
 BACKWARD_STEP_M = 0.15
 """(the step limit backward, StepLimits.max_backward_m)"""
 LATERAL_DISTANCE_M = 1.0
