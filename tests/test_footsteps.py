@@ -26,7 +26,11 @@ def _standing() -> FootstepQueue:
 
 
 def test_clip_step_keeps_the_swing_foot_on_its_side_within_the_limits() -> None:
-    assert clip_step(0.5, 0.19, 1.0, "left", LIMITS) == (0.25, 0.19, LIMITS.max_turn_rad)
+    assert clip_step(0.5, 0.19, 1.0, "left", LIMITS) == (
+        LIMITS.max_forward_m,
+        0.19,
+        LIMITS.max_turn_rad,
+    )
     assert clip_step(-0.5, 0.0, 0.0, "left", LIMITS) == (-0.15, 0.16, 0.0)
     assert clip_step(0.1, 0.19, 0.0, "right", LIMITS) == (0.1, -0.16, 0.0)  # wrong side
     assert clip_step(0.1, -0.5, -1.0, "right", LIMITS) == (0.1, -0.30, -LIMITS.max_turn_rad)

@@ -90,7 +90,7 @@ MPC = WalkingConfig(generator="mpc")
 
 def test_the_online_generator_replans_its_footprints_and_stops_within_two_periods() -> None:
     """With the MPC, the footprints beyond ``mpc_window_s`` are replanned every period from
-    the wish (each step by it, from the frozen feet): a wish of 0.3 m (clipped to 0.25) for
+    the wish (each step by it, from the frozen feet): a wish of 0.3 m (clipped to the limit) for
     3 s walks alternately forward; when it stops, no footprint is decided (frozen) later than
     two step periods after, and the walk ends with the feet side by side."""
     pg = _generator(MPC)

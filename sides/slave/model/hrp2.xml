@@ -56,7 +56,11 @@
   solimp 0.9 0.95 0.001, DESIGN.md section 8) touch the floor: no robot geom has a contype bit,
   so the robot never collides with itself; the soles have conaffinity 1 (anything with contype
   1 touches them), the hand geoms conaffinity 2 (an object to hold gets contype 2). The soles
-  rest 0.5 mm deep in the floor, and the keyframe puts them there.
+  rest 0.5 mm deep in the floor, and the keyframe puts them there. Elliptic friction cones with
+  impratio 10 (option): MuJoCo's friction is a soft constraint, and at impratio 1 a sole well
+  below its friction limit still creeps; walking, the stance foot turned back about 1 degree per
+  step of a turn on the spot (the turns came out 83 of 90 degrees, and the online MPC's turn fell
+  over), which stiffer friction stops (the limit mu = 1 is unchanged).
 
   Sensors (MuJoCo force/torque: what the site's body receives from its parent, in the site
   frame, the torque about the site): r/lwrist_force, r/lwrist_torque on site r/lwrist_ft
@@ -73,7 +77,7 @@
 
 <mujoco model="hrp2">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.001" gravity="0 0 -9.81" integrator="implicitfast"/>
+  <option timestep="0.001" gravity="0 0 -9.81" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
   <visual>
     <global offwidth="640" offheight="480"/>

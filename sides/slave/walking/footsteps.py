@@ -61,7 +61,14 @@ class StepLimits(BaseModel):
 
     min_width_m: float = Field(0.16, gt=0, description="Least lateral spacing of the feet, m.")
     max_width_m: float = Field(0.30, gt=0, description="Largest lateral spacing, m.")
-    max_forward_m: float = Field(0.25, gt=0, description="Longest step forward, m.")
+    max_forward_m: float = Field(
+        0.20,
+        gt=0,
+        description="Longest step forward, m. (The issue allows up to 0.25 m; in MuJoCo the "
+        "planner mode keeps its balance bounds up to about 0.2 m steps at 0.8 s: pulled at "
+        "30 N with 0.25 m, the rear sole's CoP came within 0.7 cm of its heel; with 0.2 m, "
+        "3.8 cm.)",
+    )
     max_backward_m: float = Field(0.15, gt=0, description="Longest step backward, m.")
     max_turn_rad: float = Field(
         0.35, gt=0, description="Largest yaw change of one step, rad (about 20°)."
