@@ -117,3 +117,51 @@ def test_the_online_generator_calls_a_walk_off_before_any_step_froze() -> None:
     refs = _run(pg, 2.0, (0.2, 0.0, 0.0), 0.2)
     assert pg.idle and pg.decisions == [] and pg.steps_taken == 0
     assert all(r.feet["right"].in_contact and r.feet["left"].in_contact for r in refs)
+
+
+@pytest.mark.parametrize(
+    ("period_s", "height_m"),
+    [(0.8, 0.05), (1.2, 0.05), (0.5, 0.05 * (0.4 / 0.64) ** 2), (0.25, 0.01)],
+)
+def test_the_swing_height_shrinks_as_the_single_support_squared_below_the_papers(
+    period_s: float, height_m: float
+) -> None:
+    """h = max(h_min, h₀ min(1, (S / S₀)²)): the paper's 5 cm at 0.8 s steps and longer,
+    less for shorter steps (the peak vertical acceleration h / S² held), never under 1 cm."""
+    config = CONFIG.model_copy(update={"step_period_s": period_s})
+    assert config.swing_height_m == pytest.approx(height_m)
+
+
+def test_a_short_walk_lifts_the_swing_foot_to_the_scaled_height() -> None:
+    """0.5 s steps: the swing foot's peak is the scaled height, not the paper's 5 cm."""
+    config = CONFIG.model_copy(update={"step_period_s": 0.5})
+    refs = _run(_generator(config), 6.0, (0.1, 0.0, 0.0), 3.0)
+    peak = max(max(r.feet[s].position[2] for s in ("right", "left")) for r in refs)
+    assert peak == pytest.approx(config.swing_height_m, abs=1e-4)
+    assert peak < 0.5 * CONFIG.step_height_m
+
+
+@pytest.mark.parametrize(
+    ("period_s", "mpc_period_s", "n_samples"),
+    [(0.8, 0.1, 16), (1.6, 0.1, 16), (0.6, 0.075, 22), (0.5, 0.06, 27), (0.4, 0.05, 32)],
+)
+def test_the_online_generators_samples_shrink_with_the_step_period(
+    period_s: float, mpc_period_s: float, n_samples: int
+) -> None:
+    """T_mpc = min(0.1 s, dt ⌊P / (8 dt)⌋), the horizon (1.6 s) kept: at the paper's 0.8 s
+    the QP is the configured one; shorter steps get finer samples (more of them)."""
+    config = CONFIG.model_copy(update={"step_period_s": period_s})
+    mpc = config.mpc_sampling(DT_S)
+    assert mpc.mpc_period_s == pytest.approx(mpc_period_s)
+    assert mpc.n_samples == n_samples
+    assert mpc.n_samples * mpc.mpc_period_s >= 1.6 - 1e-9
+    assert mpc.control_period_s == DT_S
+    assert mpc.safety_margin_m == CONFIG.mpc.safety_margin_m
+
+
+def test_the_online_generator_is_built_with_the_step_periods_sampling() -> None:
+    config = CONFIG.model_copy(update={"step_period_s": 0.4, "generator": "mpc"})
+    pg = _generator(config)
+    assert pg.mpc is not None
+    assert pg.mpc.config.mpc_period_s == pytest.approx(0.05)
+    assert pg.mpc.n_jerks == 32

@@ -42,6 +42,7 @@ from sides.slave.walking.footsteps import (
     wrap_angle,
 )
 from sides.slave.walking.mpc import (
+    PERIOD_RATIO_TOL,
     MpcConfig,
     MpcOutput,
     MpcWalkingGenerator,
@@ -81,7 +82,26 @@ class WalkingConfig(BaseModel):
     double_support_ratio: float = Field(
         0.2, gt=0, lt=1, description="D / P, the share of a step both feet are down."
     )
-    step_height_m: float = Field(0.05, gt=0, description="Peak height of the swing foot, m.")
+    step_height_m: float = Field(
+        0.05,
+        gt=0,
+        description="h₀, the swing foot's peak height at single supports of "
+        "step_height_single_support_s or longer (the paper's 0.8 s steps), m.",
+    )
+    step_height_single_support_s: float = Field(
+        0.64,
+        gt=0,
+        description="S₀, the single support (the paper's: 0.8 s × 0.8) below which the swing "
+        "foot's peak height shrinks as S²: h = h₀ min(1, (S / S₀)²) (:attr:`swing_height_m`), "
+        "which holds its peak vertical acceleration (∝ h / S²) at the paper's. Measured, "
+        "MPC, 0.15 m strides every 0.5 s: with 5 cm the ZMP left the 1 cm bound (−1.6 cm) "
+        "and the feet tilted 1.25°; with 2 cm the margin is 0.8 cm and the tilt 0.7°, s.",
+    )
+    min_step_height_m: float = Field(
+        0.01,
+        gt=0,
+        description="The swing foot's peak height never goes below this (floor clearance), m.",
+    )
     window_s: float = Field(
         3.2, ge=0, description="Footprints closer than this in time never change, s."
     )
@@ -110,6 +130,15 @@ class WalkingConfig(BaseModel):
             safety_margin_m=MPC_SAFETY_MARGIN_M, fallback_margin_m=MPC_RECOVERY_MARGIN_M
         ),
         description="The online generator's QP.",
+    )
+    mpc_samples_per_step: int = Field(
+        8,
+        ge=1,
+        description="With the MPC, its sample period is at most P / this (a whole number of "
+        "control periods; mpc.mpc_period_s at the paper's 0.8 s), its horizon kept "
+        "(:meth:`mpc_sampling`): with 0.1 s samples a 0.4 s step's 0.08 s double support has "
+        "no sample of its own. Measured, 0.15 m strides every 0.5 s: ZMP margin 0.8 cm with "
+        "0.1 s samples, 1.1 cm with 0.06 s.",
     )
     mpc_feedback_dead_zone_m: float = Field(
         0.02,
@@ -167,6 +196,36 @@ class WalkingConfig(BaseModel):
         "after the first request (it needs no preview, only a double support to shift the "
         "CoM), s.",
     )
+
+    @property
+    def single_support_s(self) -> float:
+        """S = (1 − D / P) P, s."""
+        return (1.0 - self.double_support_ratio) * self.step_period_s
+
+    @property
+    def swing_height_m(self) -> float:
+        """The swing foot's peak height h = max(h_min, h₀ min(1, (S / S₀)²)), m
+        (``step_height_single_support_s``)."""
+        scale = min(1.0, (self.single_support_s / self.step_height_single_support_s) ** 2)
+        return max(self.min_step_height_m, self.step_height_m * scale)
+
+    def mpc_sampling(self, control_period_s: float) -> MpcConfig:
+        """The online generator's QP settings for this step period and ``control_period_s``
+        dt: T_mpc = min(mpc.mpc_period_s, dt ⌊P / (n dt)⌋) (n = ``mpc_samples_per_step``, at
+        least dt), and N = ⌈H / T_mpc⌉ samples for the configured horizon H = N₀ T₀."""
+        base = self.mpc
+        horizon = base.n_samples * base.mpc_period_s
+        per_step = self.step_period_s / self.mpc_samples_per_step
+        whole = max(1, math.floor(per_step / control_period_s + PERIOD_RATIO_TOL))
+        period = min(base.mpc_period_s, whole * control_period_s)
+        samples = max(base.n_samples, math.ceil(horizon / period - PERIOD_RATIO_TOL))
+        return base.model_copy(
+            update={
+                "control_period_s": control_period_s,
+                "mpc_period_s": period,
+                "n_samples": samples,
+            }
+        )
 
 
 @dataclass
@@ -244,7 +303,7 @@ class PlannerPatternGenerator:
             self.second = SecondStage(gains, com, soles, leg_masses, gravity_m_s2)
         self.mpc: MpcWalkingGenerator | None = None
         if config.generator == "mpc":
-            mpc_config = config.mpc.model_copy(update={"control_period_s": self.dt_s})
+            mpc_config = config.mpc_sampling(self.dt_s)
             self.mpc = MpcWalkingGenerator(com[XY], self.com_height_m, gravity_m_s2, mpc_config)
         gains_fl = (1.0, config.mpc_feedback_lateral_gain)
         self._feedback = _MpcFeedback(
@@ -514,7 +573,8 @@ class PlannerPatternGenerator:
         planted one double support before the first lift-off), then the steps."""
         if self.idle or not self._steps:
             right, left = self._standing["right"], self._standing["left"]
-            far = self.t_s + self.config.mpc.n_samples * self.config.mpc.mpc_period_s
+            assert self.mpc is not None
+            far = self.t_s + self.mpc.config.n_samples * self.mpc.config.mpc_period_s
             return [replace(right, t_s=far), replace(left, t_s=far + self.dt_s)]
         return list(self.queue.footprints)
 
@@ -547,7 +607,7 @@ class PlannerPatternGenerator:
         margin = None
         if self.t_s < feedback.recovery_until_s:
             margin = min(cfg.mpc_recovery_margin_m, cfg.mpc.safety_margin_m)
-        horizon = cfg.mpc.n_samples * cfg.mpc.mpc_period_s
+        horizon = self.mpc.config.n_samples * self.mpc.config.mpc_period_s
         schedule = support_schedule(
             self._footprints_for_mpc(),
             self.t_s,
@@ -586,7 +646,7 @@ class PlannerPatternGenerator:
             lift = target.t_s - single
             if t >= lift:
                 p, yaw, v, yaw_rate = swing_pose(
-                    current, target, t, lift, single, self.config.step_height_m, self.sole_height_m
+                    current, target, t, lift, single, self.config.swing_height_m, self.sole_height_m
                 )
                 twist = np.concatenate([v, [0.0, 0.0, yaw_rate]])
                 return FootTarget(p, self._quat(side, yaw), twist, False)
