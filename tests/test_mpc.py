@@ -496,3 +496,67 @@ def test_state_feedback_gains_act_in_the_heading_frame():
         StateFeedback(0.0, 0.0, DT, gains=(1.0, 2.0))
     with pytest.raises(ValueError, match="dead_zone"):
         StateFeedback(-1.0, 0.0, DT)
+
+
+def test_a_known_zmp_offset_shifts_the_plan_so_that_the_robots_zmp_tracks_the_reference():
+    """Standing: with a constant Δ the model ZMP p settles at the centre less Δ, p + Δ on
+    the reference; the callback is given the constrained instants in order."""
+    delta = np.array([0.03, -0.01])
+    seen: list[np.ndarray] = []
+
+    def offsets(times, com, acc):
+        assert com.shape == acc.shape == (times.size, 2)
+        seen.append(times)
+        return np.tile(delta, (times.size, 1))
+
+    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen.set_supports([SupportRectangle(0.0, 10.0, 0.0, 0.0, 0.11, 0.16)])
+    for k in range(round(4.0 / DT)):
+        out = gen.step(k * DT, zmp_offsets=offsets)
+    np.testing.assert_allclose(out.zmp_m, -delta, atol=1e-3)
+    np.testing.assert_allclose(gen.last_zmp_offsets_m, np.tile(delta, (17, 1)))
+    assert np.all(np.diff(seen[-1]) > 0) and seen[-1][0] == pytest.approx(4.0 - DT + DT)
+
+
+def test_a_known_zmp_offset_keeps_the_robots_zmp_inside_the_shrunk_sole():
+    """A Δ that grows past the sole's edge (0 to 0.2 m forward over 1 s on a ±0.11 m sole):
+    the QP keeps p + Δ ≤ b − μ, the model ZMP going back as far as Δ goes forward."""
+
+    def offsets(times, com, acc):
+        return np.column_stack([0.2 * np.clip(times, 0.0, 1.0), np.zeros(times.size)])
+
+    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen.set_supports([SupportRectangle(0.0, 10.0, 0.0, 0.0, HALF_L, HALF_W)])
+    for k in range(round(3.0 / DT)):
+        out = gen.step(k * DT, zmp_offsets=offsets)
+        shift = 0.2 * min((k + 1) * DT, 1.0)
+        assert out.zmp_m[0] + shift <= HALF_L - MARGIN + 1e-6
+    assert gen.infeasible_count == 0
+    assert out.zmp_m[0] == pytest.approx(-0.2, abs=1e-3)  # p + Δ back on the centre
+
+
+def test_the_predicted_com_follows_the_previous_plan_from_the_current_state():
+    """Before any plan: at rest it stays; after a step: the cart-table under the plan's jerk
+    (one control period ahead: exactly the state the next step reaches)."""
+    gen = MpcWalkingGenerator([0.1, 0.0], ZC, G)
+    com, acc = gen.predicted_com(0.0, [0.1, 0.5])
+    np.testing.assert_allclose(com, [[0.1, 0.0], [0.1, 0.0]])
+    np.testing.assert_allclose(acc, 0.0)
+    prints = walk_footprints()
+    gen.set_supports(support_schedule(prints, 0.0, PERIOD, RATIO, 5.0))
+    for k in range(round(1.6 / DT)):
+        gen.step(k * DT)
+    t = round(1.6 / DT) * DT
+    jerk = gen._shifted_plan_jerk(t + DT / 2)
+    a, b, _ = cart_table(DT, ZC, G)
+    expected = a @ gen.state + np.outer(b, jerk)
+    com, acc = gen.predicted_com(t, [t + DT])
+    np.testing.assert_allclose(com[0], expected[0], atol=1e-12)
+    np.testing.assert_allclose(acc[0], expected[2], atol=1e-12)
+
+
+def test_zmp_offsets_of_the_wrong_shape_raise():
+    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen.set_supports([SupportRectangle(0.0, 10.0, 0.0, 0.0, 0.11, 0.16)])
+    with pytest.raises(ValueError, match="zmp_offsets"):
+        gen.step(0.0, zmp_offsets=lambda t, c, a: np.zeros((3, 2)))

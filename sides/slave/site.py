@@ -418,8 +418,15 @@ class SlaveHrp2(Participant):
             config.walking.model_copy(
                 update={"generator": self.ctx.scenario.slave.pattern_generator}
             ),
-            leg_masses=leg_masses(self.robot) if config.walking.second_stage else None,
+            leg_masses=leg_masses(self.robot) if self._needs_leg_masses(config) else None,
         )
+
+    def _needs_leg_masses(self, config: SlaveSiteConfig) -> bool:
+        """The walker needs the three-mass model: the preview's second stage, or the MPC's
+        multibody ZMP."""
+        walking = config.walking
+        mpc = self.ctx.scenario.slave.pattern_generator == "mpc"
+        return walking.second_stage or (mpc and walking.mpc_multibody_zmp)
 
     def _grasp_positions(self) -> list[np.ndarray]:
         """The right and left grasp points in the physics (views, world)."""

@@ -110,7 +110,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from functools import lru_cache
 from typing import NamedTuple
@@ -359,6 +359,11 @@ class SupportPolygon(NamedTuple):
 
 Support = SupportRectangle | SupportPolygon
 """A support area :meth:`MpcWalkingGenerator.set_supports` accepts."""
+
+ZmpOffsets = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
+"""Δ(times (S,) s, CoM (S, 2) m, CoM acceleration (S, 2) m/s²) → (S, 2) m: a known offset of
+the robot's ZMP from the cart-table's at each instant, given the CoM there
+(:meth:`MpcWalkingGenerator.step`)."""
 
 
 def rectangle_polygon(
@@ -698,6 +703,10 @@ class MpcWalkingGenerator:
         self._ends_s = np.zeros(0)
         self._ramp_from = np.zeros((0, XY_DIM))
         self._ramp_to = np.zeros((0, XY_DIM))
+        self._row_offsets = np.zeros((base.constraint_offsets_s.size, XY_DIM))
+        """Δ at this cycle's constrained instants (S, 2) [m] (:meth:`step`)."""
+        self.last_zmp_offsets_m = self._row_offsets.copy()
+        """Δ of the last cycle's constrained instants (S, 2) [m] (zero without zmp_offsets)."""
         self._plan: FloatArray | None = None
         self._plan_offsets_s = base.sample_offsets_s
         self._plan_t_s = 0.0
@@ -903,7 +912,9 @@ class MpcWalkingGenerator:
         cfg = self.config
         sample_times = t_s + sampling.sample_offsets_s
         sample_idx = self._sample_indices(sample_times)
-        centres = self._references(sample_times, sample_idx)
+        # Δ of the samples: the constrained instants less t + dt (if constrained)
+        sample_delta = self._row_offsets[-sampling.sample_offsets_s.size :]
+        centres = self._references(sample_times, sample_idx) - sample_delta
         free = sampling.pzx @ self._state  # (N, 2) f: the samples' ZMPs with zero jerk
         gradient = -(sampling.jerk_cost @ free + sampling.zmp_weights[:, None] * centres)
         area_idx = sample_idx
@@ -911,7 +922,12 @@ class MpcWalkingGenerator:
             control_idx = self._indices(t_s + cfg.control_period_s)
             area_idx = np.concatenate([control_idx, sample_idx])
         normals = self._normals[area_idx]  # (S, K, 2)
-        offsets = self._offsets[area_idx] - margin_m  # +∞ stays +∞
+        # n · (p + Δ) ≤ b − μ (+∞ stays +∞: the void rows' normals are 0)
+        offsets = (
+            self._offsets[area_idx]
+            - margin_m
+            - np.einsum("skj,sj->sk", self._normals[area_idx], self._row_offsets)
+        )
         if cfg.constrain_control_sample and sampling.sample_offsets_s[0] <= (
             cfg.control_period_s + TIME_TOL_S
         ):
@@ -940,6 +956,26 @@ class MpcWalkingGenerator:
         jerks = (sampling.pzu_inv @ (zmps - free)).T.ravel()  # U = Q (Z − f), x then y
         return jerks if np.all(np.isfinite(jerks)) else None
 
+    def predicted_com(self, t_s: float, times_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """The CoM (n, 2) [m] and its acceleration (n, 2) [m/s²] at ``times_s`` (increasing,
+        after ``t_s``) from the current state under the previous plan's jerks
+        (:meth:`_shifted_plan_jerk`, each interval's jerk taken at its middle; zero before
+        any plan): x_{j+1} = A(T_j) x_j + B(T_j) u_j, the exact cart-table."""
+        times = np.asarray(times_s, dtype=np.float64)
+        state = self._state.copy()
+        com = np.empty((times.size, XY_DIM))
+        acc = np.empty((times.size, XY_DIM))
+        previous = float(t_s)
+        for j, t in enumerate(times):
+            interval = float(t) - previous
+            if interval > TIME_TOL_S:
+                a, b, _ = cart_table(interval, self.com_height_m, self.gravity_m_s2)
+                jerk = self._shifted_plan_jerk(previous + HALF * interval)
+                state = a @ state + np.outer(b, jerk)
+            com[j], acc[j] = state[POS], state[ACC]
+            previous = float(t)
+        return com, acc
+
     def _shifted_plan_jerk(self, t_s: float) -> FloatArray:
         """The previous plan's jerk (2,) in force at ``t_s`` (zero past its horizon)."""
         if self._plan is None:
@@ -955,6 +991,7 @@ class MpcWalkingGenerator:
         measured_com_xy: ArrayLike | None = None,
         measured_com_vel_xy: ArrayLike | None = None,
         safety_margin_m: float | None = None,
+        zmp_offsets: ZmpOffsets | None = None,
     ) -> MpcOutput:
         """Advance from ``t_s`` to ``t_s`` + dt; return the state and model ZMP at t_s + dt.
 
@@ -965,6 +1002,14 @@ class MpcWalkingGenerator:
         solved again with ``MpcConfig.fallback_margin_m`` when that is smaller
         (``relaxed_count``), and if that fails too the previous plan is applied
         (``infeasible_count``).
+
+        ``zmp_offsets``, if given, is Δ of :data:`ZmpOffsets`: the robot's ZMP at the
+        constrained instant s is p_s + Δ_s (e.g. the multibody ZMP of the swinging legs less
+        the cart-table's), Δ_s evaluated on the CoM the previous plan predicts there
+        (:meth:`predicted_com`; Δ depends on it only weakly). The QP then keeps p_s + Δ_s in
+        the shrunk polygon and tracks p_k + Δ_k to the reference:
+
+            n_{s,i} · p_s ≤ b_{s,i} − μ − n_{s,i} · Δ_s,     ‖Z − (Z_ref − Δ)‖² .
         """
         t = float(t_s)
         if not np.isfinite(t):
@@ -983,6 +1028,15 @@ class MpcWalkingGenerator:
             self._state[VEL] = _finite_array(measured_com_vel_xy, (XY_DIM,), "measured_com_vel_xy")
         sampling = self._sampling(self._first_steps_at(t))
         self.last_first_interval_s = float(sampling.sample_offsets_s[0])
+        self._row_offsets = np.zeros((sampling.constraint_offsets_s.size, XY_DIM))
+        if zmp_offsets is not None:
+            times = t + sampling.constraint_offsets_s
+            com, acc = self.predicted_com(t, times)
+            delta = np.asarray(zmp_offsets(times, com, acc), dtype=np.float64)
+            if delta.shape != self._row_offsets.shape or not np.all(np.isfinite(delta)):
+                raise ValueError(f"zmp_offsets must give finite {self._row_offsets.shape} offsets")
+            self._row_offsets = delta
+        self.last_zmp_offsets_m = self._row_offsets.copy()
         jerks = self._solve(t, margin, sampling)
         fallback = self.config.fallback_margin_m
         if jerks is None and fallback is not None and fallback < margin:

@@ -58,7 +58,7 @@ from sides.slave.walking.preview import (
     preview_gains,
     zmp_reference,
 )
-from sides.slave.walking.second_stage import LegMasses, SecondStage
+from sides.slave.walking.second_stage import LegMasses, SecondStage, multibody_zmp
 from sides.slave.walking.swing import swing_pose
 
 XY = slice(0, 2)
@@ -139,6 +139,19 @@ class WalkingConfig(BaseModel):
         "(:meth:`mpc_sampling`): with 0.1 s samples a 0.4 s step's 0.08 s double support has "
         "no sample of its own. Measured, 0.15 m strides every 0.5 s: ZMP margin 0.8 cm with "
         "0.1 s samples, 1.1 cm with 0.06 s.",
+    )
+    mpc_multibody_zmp: bool = Field(
+        False,
+        description="With the MPC, the ZMP it keeps in the soles is the three-mass model's "
+        "(:func:`.second_stage.multibody_zmp`: the shanks and feet on their planned "
+        "trajectories) — the cart-table's plus a known offset Δ_k at each sample, evaluated "
+        "on the previous plan's CoM (:meth:`.mpc.MpcWalkingGenerator.step`); needs the "
+        "robot's leg masses. Off by default: it keeps the plan's three-mass ZMP 4.5 cm inside "
+        "the soles (0.15 m strides every 0.5 s: 5.0 cm, −6.4 cm without), but in MuJoCo the "
+        "measured margin is not larger with it (0.15 m @ 0.5 s: −0.01 cm and 2.4° of foot "
+        "tilt with, 1.1 cm and 0.7° without; 0.2 m @ 0.8 s: 2.1 and 2.0 cm): the servos "
+        "(kv / kp = 50 ms) make the physical legs lag their plan — the swing foot by up to "
+        "7 cm at 0.5 s steps — so the predicted offsets come too early.",
     )
     mpc_feedback_dead_zone_m: float = Field(
         0.02,
@@ -302,6 +315,10 @@ class PlannerPatternGenerator:
             }
             self.second = SecondStage(gains, com, soles, leg_masses, gravity_m_s2)
         self.mpc: MpcWalkingGenerator | None = None
+        self.gravity_m_s2 = float(gravity_m_s2)
+        self.leg_masses = leg_masses
+        if config.generator == "mpc" and config.mpc_multibody_zmp and leg_masses is None:
+            raise ValueError("PlannerPatternGenerator: mpc_multibody_zmp needs leg_masses")
         if config.generator == "mpc":
             mpc_config = config.mpc_sampling(self.dt_s)
             self.mpc = MpcWalkingGenerator(com[XY], self.com_height_m, gravity_m_s2, mpc_config)
@@ -618,8 +635,13 @@ class PlannerPatternGenerator:
             sole_width_m=cfg.mpc.sole_width_m,
         )
         self.mpc.set_supports(schedule)
+        offsets = self._multibody_offsets if cfg.mpc_multibody_zmp else None
         out: MpcOutput = self.mpc.step(
-            self.t_s, measured_com_xy=com, measured_com_vel_xy=vel, safety_margin_m=margin
+            self.t_s,
+            measured_com_xy=com,
+            measured_com_vel_xy=vel,
+            safety_margin_m=margin,
+            zmp_offsets=offsets,
         )
         self.t_s += self.dt_s
         centre, _ = self.mpc.regions_at(self.t_s)
@@ -631,6 +653,29 @@ class PlannerPatternGenerator:
             feet,
             self.walking,
         )
+
+    def _multibody_offsets(
+        self, times_s: np.ndarray, com_m: np.ndarray, acc_m_s2: np.ndarray
+    ) -> np.ndarray:
+        """Δ (n, 2) m at ``times_s``: the three-mass ZMP p_mb of the CoM ``com_m`` (n, 2) at
+        the constant height with ``acc_m_s2`` and the soles on their planned trajectories
+        (their accelerations by central differences over dt), less the cart-table's
+        p = c − (z_c/g) c̈ (:func:`.second_stage.multibody_zmp`)."""
+        assert self.leg_masses is not None
+        h = self.dt_s
+        height = self.com_height_m
+        delta = np.empty((len(times_s), 2))
+        for j, t in enumerate(times_s):
+            soles, soles_acc = {}, {}
+            for side in ("right", "left"):
+                before, now, after = (self._foot(side, t + k * h).position for k in (-1, 0, 1))
+                soles[side] = now
+                soles_acc[side] = (after - 2.0 * now + before) / (h * h)
+            c = np.array([com_m[j, 0], com_m[j, 1], height])
+            a = np.array([acc_m_s2[j, 0], acc_m_s2[j, 1], 0.0])
+            p = multibody_zmp(c, a, soles, soles_acc, self.leg_masses, self.gravity_m_s2)
+            delta[j] = p - (com_m[j] - height / self.gravity_m_s2 * acc_m_s2[j])
+        return delta
 
     def _foot(self, side: Side, t_s: float | None = None) -> FootTarget:
         """Where the ``side`` foot is at ``t_s`` (default: now): on its footprint, or swinging
