@@ -9,9 +9,13 @@ The issue's first comparative claim holds forward and is asserted: walking, the 
 generator survives a larger forward push than the planner mode (measured: mpc 375 N, fell at
 384 N; preview 347 N, fell at 356 N). It does not hold sideways (mpc 262 N, preview 300 N: with
 its footprints fixed the MPC cannot step out; footstep adaptation is not built), nor does the
-second one, twice the planner mode's speed within the bounds (mpc 0.256 m/s, 0.2 m strides
-every 0.8 s; preview 0.19 m/s; the MPC falls at 0.5 s and 0.4 s periods beyond 0.1 m), so
-those are not asserted; what both do now is, so that a regression of either shows.
+second one, twice the planner mode's speed within the bounds (``bench_push.py --skip-push``:
+mpc 0.298 m/s, 0.15 m strides every 0.5 s, ZMP margin 1.1 cm; preview 0.192 m/s, 0.15 m
+every 0.8 s: 1.55×; 0.16–0.25 m strides at 0.5 s and every stride at 0.4 s leave the bounds —
+the servos, kv / kp = 50 ms behind their references, make the swing foot lag its plan by up
+to 7 cm at 0.5 s steps, and the ZMP reaches the toe mid-swing and the rear heel in the double
+support), so those are not asserted; what both do now is, so that a regression of either
+shows.
 """
 
 from __future__ import annotations
@@ -34,6 +38,12 @@ SURVIVED_SIDEWAYS_STANDING_PUSH_N = 300.0
 PAPER_STEP_PERIOD_S = 0.8
 STRIDE_M = 0.1
 MIN_SPEED_M_S = 0.1
+#: The online generator's fastest walk within the bounds: 0.15 m strides every 0.5 s
+#: (measured: 0.298 m/s, ZMP margin 1.13 cm, feet 0.71°; the preview's best, 0.8 s steps:
+#: 0.192 m/s), its measured speed at least this.
+MPC_FAST_PERIOD_S = 0.5
+MPC_FAST_STRIDE_M = 0.15
+MPC_FAST_MIN_SPEED_M_S = 0.28
 
 
 @pytest.mark.slow
@@ -77,3 +87,13 @@ def test_both_generators_walk_within_the_bounds_at_the_papers_period(
     outcome = run_walk(generator, PAPER_STEP_PERIOD_S, STRIDE_M)
     assert outcome.counts, outcome
     assert outcome.waist_speed_m_s >= MIN_SPEED_M_S
+
+
+@pytest.mark.slow
+def test_the_online_generator_walks_half_second_steps_within_the_bounds() -> None:
+    """0.15 m strides every 0.5 s for 8 steps with the MPC (the swing height and the MPC's
+    samples scaled to the period): no fall, ZMP ≥ 1 cm inside, feet < 1°, ≥ 0.28 m/s —
+    faster than the planner mode's best at its 0.8 s steps (0.192 m/s), not twice."""
+    outcome = run_walk("mpc", MPC_FAST_PERIOD_S, MPC_FAST_STRIDE_M)
+    assert outcome.counts, outcome
+    assert outcome.waist_speed_m_s >= MPC_FAST_MIN_SPEED_M_S

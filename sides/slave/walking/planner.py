@@ -138,7 +138,9 @@ class WalkingConfig(BaseModel):
         "control periods; mpc.mpc_period_s at the paper's 0.8 s), its horizon kept "
         "(:meth:`mpc_sampling`): with 0.1 s samples a 0.4 s step's 0.08 s double support has "
         "no sample of its own. Measured, 0.15 m strides every 0.5 s: ZMP margin 0.8 cm with "
-        "0.1 s samples, 1.1 cm with 0.06 s.",
+        "0.1 s samples (P / 5), 1.1 cm with 0.06 s (P / 8; P / 10 and P / 12: 1.07 cm); the "
+        "QP's median solve 80 µs with 16 samples, 250 µs with 27 (0.5 s), 310 µs with 32 "
+        "(0.4 s).",
     )
     mpc_multibody_zmp: bool = Field(
         False,
