@@ -42,6 +42,7 @@ from sides.slave.walking.footsteps import (
     wrap_angle,
 )
 from sides.slave.walking.mpc import (
+    PERIOD_RATIO_TOL,
     MpcConfig,
     MpcOutput,
     MpcWalkingGenerator,
@@ -57,7 +58,7 @@ from sides.slave.walking.preview import (
     preview_gains,
     zmp_reference,
 )
-from sides.slave.walking.second_stage import LegMasses, SecondStage
+from sides.slave.walking.second_stage import LegMasses, SecondStage, multibody_zmp
 from sides.slave.walking.swing import swing_pose
 
 XY = slice(0, 2)
@@ -81,7 +82,26 @@ class WalkingConfig(BaseModel):
     double_support_ratio: float = Field(
         0.2, gt=0, lt=1, description="D / P, the share of a step both feet are down."
     )
-    step_height_m: float = Field(0.05, gt=0, description="Peak height of the swing foot, m.")
+    step_height_m: float = Field(
+        0.05,
+        gt=0,
+        description="h₀, the swing foot's peak height at single supports of "
+        "step_height_single_support_s or longer (the paper's 0.8 s steps), m.",
+    )
+    step_height_single_support_s: float = Field(
+        0.64,
+        gt=0,
+        description="S₀, the single support (the paper's: 0.8 s × 0.8) below which the swing "
+        "foot's peak height shrinks as S²: h = h₀ min(1, (S / S₀)²) (:attr:`swing_height_m`), "
+        "which holds its peak vertical acceleration (∝ h / S²) at the paper's. Measured, "
+        "MPC, 0.15 m strides every 0.5 s: with 5 cm the ZMP left the 1 cm bound (−1.6 cm) "
+        "and the feet tilted 1.25°; with 2 cm the margin is 0.8 cm and the tilt 0.7°, s.",
+    )
+    min_step_height_m: float = Field(
+        0.01,
+        gt=0,
+        description="The swing foot's peak height never goes below this (floor clearance), m.",
+    )
     window_s: float = Field(
         3.2, ge=0, description="Footprints closer than this in time never change, s."
     )
@@ -110,6 +130,30 @@ class WalkingConfig(BaseModel):
             safety_margin_m=MPC_SAFETY_MARGIN_M, fallback_margin_m=MPC_RECOVERY_MARGIN_M
         ),
         description="The online generator's QP.",
+    )
+    mpc_samples_per_step: int = Field(
+        8,
+        ge=1,
+        description="With the MPC, its sample period is at most P / this (a whole number of "
+        "control periods; mpc.mpc_period_s at the paper's 0.8 s), its horizon kept "
+        "(:meth:`mpc_sampling`): with 0.1 s samples a 0.4 s step's 0.08 s double support has "
+        "no sample of its own. Measured, 0.15 m strides every 0.5 s: ZMP margin 0.8 cm with "
+        "0.1 s samples (P / 5), 1.1 cm with 0.06 s (P / 8; P / 10 and P / 12: 1.07 cm); the "
+        "QP's median solve 80 µs with 16 samples, 250 µs with 27 (0.5 s), 310 µs with 32 "
+        "(0.4 s).",
+    )
+    mpc_multibody_zmp: bool = Field(
+        False,
+        description="With the MPC, the ZMP it keeps in the soles is the three-mass model's "
+        "(:func:`.second_stage.multibody_zmp`: the shanks and feet on their planned "
+        "trajectories) — the cart-table's plus a known offset Δ_k at each sample, evaluated "
+        "on the previous plan's CoM (:meth:`.mpc.MpcWalkingGenerator.step`); needs the "
+        "robot's leg masses. Off by default: it keeps the plan's three-mass ZMP 4.5 cm inside "
+        "the soles (0.15 m strides every 0.5 s: 5.0 cm, −6.4 cm without), but in MuJoCo the "
+        "measured margin is not larger with it (0.15 m @ 0.5 s: −0.01 cm and 2.4° of foot "
+        "tilt with, 1.1 cm and 0.7° without; 0.2 m @ 0.8 s: 2.1 and 2.0 cm): the servos "
+        "(kv / kp = 50 ms) make the physical legs lag their plan — the swing foot by up to "
+        "7 cm at 0.5 s steps — so the predicted offsets come too early.",
     )
     mpc_feedback_dead_zone_m: float = Field(
         0.02,
@@ -167,6 +211,36 @@ class WalkingConfig(BaseModel):
         "after the first request (it needs no preview, only a double support to shift the "
         "CoM), s.",
     )
+
+    @property
+    def single_support_s(self) -> float:
+        """S = (1 − D / P) P, s."""
+        return (1.0 - self.double_support_ratio) * self.step_period_s
+
+    @property
+    def swing_height_m(self) -> float:
+        """The swing foot's peak height h = max(h_min, h₀ min(1, (S / S₀)²)), m
+        (``step_height_single_support_s``)."""
+        scale = min(1.0, (self.single_support_s / self.step_height_single_support_s) ** 2)
+        return max(self.min_step_height_m, self.step_height_m * scale)
+
+    def mpc_sampling(self, control_period_s: float) -> MpcConfig:
+        """The online generator's QP settings for this step period and ``control_period_s``
+        dt: T_mpc = min(mpc.mpc_period_s, dt ⌊P / (n dt)⌋) (n = ``mpc_samples_per_step``, at
+        least dt), and N = ⌈H / T_mpc⌉ samples for the configured horizon H = N₀ T₀."""
+        base = self.mpc
+        horizon = base.n_samples * base.mpc_period_s
+        per_step = self.step_period_s / self.mpc_samples_per_step
+        whole = max(1, math.floor(per_step / control_period_s + PERIOD_RATIO_TOL))
+        period = min(base.mpc_period_s, whole * control_period_s)
+        samples = max(base.n_samples, math.ceil(horizon / period - PERIOD_RATIO_TOL))
+        return base.model_copy(
+            update={
+                "control_period_s": control_period_s,
+                "mpc_period_s": period,
+                "n_samples": samples,
+            }
+        )
 
 
 @dataclass
@@ -243,8 +317,12 @@ class PlannerPatternGenerator:
             }
             self.second = SecondStage(gains, com, soles, leg_masses, gravity_m_s2)
         self.mpc: MpcWalkingGenerator | None = None
+        self.gravity_m_s2 = float(gravity_m_s2)
+        self.leg_masses = leg_masses
+        if config.generator == "mpc" and config.mpc_multibody_zmp and leg_masses is None:
+            raise ValueError("PlannerPatternGenerator: mpc_multibody_zmp needs leg_masses")
         if config.generator == "mpc":
-            mpc_config = config.mpc.model_copy(update={"control_period_s": self.dt_s})
+            mpc_config = config.mpc_sampling(self.dt_s)
             self.mpc = MpcWalkingGenerator(com[XY], self.com_height_m, gravity_m_s2, mpc_config)
         gains_fl = (1.0, config.mpc_feedback_lateral_gain)
         self._feedback = _MpcFeedback(
@@ -514,7 +592,8 @@ class PlannerPatternGenerator:
         planted one double support before the first lift-off), then the steps."""
         if self.idle or not self._steps:
             right, left = self._standing["right"], self._standing["left"]
-            far = self.t_s + self.config.mpc.n_samples * self.config.mpc.mpc_period_s
+            assert self.mpc is not None
+            far = self.t_s + self.mpc.config.n_samples * self.mpc.config.mpc_period_s
             return [replace(right, t_s=far), replace(left, t_s=far + self.dt_s)]
         return list(self.queue.footprints)
 
@@ -547,7 +626,7 @@ class PlannerPatternGenerator:
         margin = None
         if self.t_s < feedback.recovery_until_s:
             margin = min(cfg.mpc_recovery_margin_m, cfg.mpc.safety_margin_m)
-        horizon = cfg.mpc.n_samples * cfg.mpc.mpc_period_s
+        horizon = self.mpc.config.n_samples * self.mpc.config.mpc_period_s
         schedule = support_schedule(
             self._footprints_for_mpc(),
             self.t_s,
@@ -558,8 +637,13 @@ class PlannerPatternGenerator:
             sole_width_m=cfg.mpc.sole_width_m,
         )
         self.mpc.set_supports(schedule)
+        offsets = self._multibody_offsets if cfg.mpc_multibody_zmp else None
         out: MpcOutput = self.mpc.step(
-            self.t_s, measured_com_xy=com, measured_com_vel_xy=vel, safety_margin_m=margin
+            self.t_s,
+            measured_com_xy=com,
+            measured_com_vel_xy=vel,
+            safety_margin_m=margin,
+            zmp_offsets=offsets,
         )
         self.t_s += self.dt_s
         centre, _ = self.mpc.regions_at(self.t_s)
@@ -571,6 +655,29 @@ class PlannerPatternGenerator:
             feet,
             self.walking,
         )
+
+    def _multibody_offsets(
+        self, times_s: np.ndarray, com_m: np.ndarray, acc_m_s2: np.ndarray
+    ) -> np.ndarray:
+        """Δ (n, 2) m at ``times_s``: the three-mass ZMP p_mb of the CoM ``com_m`` (n, 2) at
+        the constant height with ``acc_m_s2`` and the soles on their planned trajectories
+        (their accelerations by central differences over dt), less the cart-table's
+        p = c − (z_c/g) c̈ (:func:`.second_stage.multibody_zmp`)."""
+        assert self.leg_masses is not None
+        h = self.dt_s
+        height = self.com_height_m
+        delta = np.empty((len(times_s), 2))
+        for j, t in enumerate(times_s):
+            soles, soles_acc = {}, {}
+            for side in ("right", "left"):
+                before, now, after = (self._foot(side, t + k * h).position for k in (-1, 0, 1))
+                soles[side] = now
+                soles_acc[side] = (after - 2.0 * now + before) / (h * h)
+            c = np.array([com_m[j, 0], com_m[j, 1], height])
+            a = np.array([acc_m_s2[j, 0], acc_m_s2[j, 1], 0.0])
+            p = multibody_zmp(c, a, soles, soles_acc, self.leg_masses, self.gravity_m_s2)
+            delta[j] = p - (com_m[j] - height / self.gravity_m_s2 * acc_m_s2[j])
+        return delta
 
     def _foot(self, side: Side, t_s: float | None = None) -> FootTarget:
         """Where the ``side`` foot is at ``t_s`` (default: now): on its footprint, or swinging
@@ -586,7 +693,7 @@ class PlannerPatternGenerator:
             lift = target.t_s - single
             if t >= lift:
                 p, yaw, v, yaw_rate = swing_pose(
-                    current, target, t, lift, single, self.config.step_height_m, self.sole_height_m
+                    current, target, t, lift, single, self.config.swing_height_m, self.sole_height_m
                 )
                 twist = np.concatenate([v, [0.0, 0.0, yaw_rate]])
                 return FootTarget(p, self._quat(side, yaw), twist, False)
