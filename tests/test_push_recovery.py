@@ -6,16 +6,17 @@ survived when the robot has not fallen 3 s after it; walks within the issue's ba
 bounds; both generators walk the same 0.1 m strides, the wish being each step).
 
 The issue's first comparative claim holds forward and is asserted: walking, the online
-generator survives a larger forward push than the planner mode (measured: mpc 375 N, fell at
-384 N; preview 347 N, fell at 356 N). It does not hold sideways (mpc 262 N, preview 300 N: with
-its footprints fixed the MPC cannot step out; footstep adaptation is not built), nor does the
-second one, twice the planner mode's speed within the bounds (``bench_push.py --skip-push``:
-mpc 0.298 m/s, 0.15 m strides every 0.5 s, ZMP margin 1.1 cm; preview 0.192 m/s, 0.15 m
-every 0.8 s: 1.55×; 0.16–0.25 m strides at 0.5 s and every stride at 0.4 s leave the bounds —
-the servos, kv / kp = 50 ms behind their references, make the swing foot lag its plan by up
-to 7 cm at 0.5 s steps, and the ZMP reaches the toe mid-swing and the rear heel in the double
-support), so those are not asserted; what both do now is, so that a regression of either
-shows.
+generator survives a larger forward push than the planner mode (measured with the model's
+elliptic friction: mpc 356 N, fell at 366 N; preview 338 N, fell at 347 N). It does not hold
+sideways (mpc 253 N, preview 300 N: with its footprints fixed the MPC cannot step out;
+footstep adaptation is not built), nor does the second one, twice the planner mode's speed
+within the bounds (``bench_push.py --skip-push``: mpc 0.259 m/s, 0.2 m strides every 0.8 s;
+preview 0.194 m/s, 0.15 m every 0.8 s (its 0.2 m strides keep the ZMP only 0.8 cm inside):
+1.34×; with 0.5 s steps the MPC stays within the bounds for 0.1 m strides only (0.198 m/s):
+0.15 m leave it (ZMP 0.04 cm, feet 2.1°; 1.1 cm and 0.7° before the friction was made
+stiff) — the servos, kv / kp = 50 ms behind their references, make the swing foot lag its
+plan, and the ZMP reaches the toe mid-swing and the rear heel in the double support), so
+those are not asserted; what both do now is, so that a regression of either shows.
 """
 
 from __future__ import annotations
@@ -24,26 +25,27 @@ import pytest
 
 from tests.benchmarks.bench_push import Generator, run_push, run_walk
 
-#: A forward push both generators survive walking (measured: preview 347 N, mpc 375 N, for
-#: 0.1 s), and one neither does (preview fell at 356 N, mpc at 384 N).
+#: A forward push both generators survive walking (measured: preview 338 N, mpc 356 N, for
+#: 0.1 s), and one neither does (preview fell at 347 N, mpc at 366 N).
 SURVIVED_FORWARD_PUSH_N = 200.0
 FATAL_FORWARD_PUSH_N = 450.0
 #: A forward push the online generator survives walking and the planner mode does not (measured
-#: limits: mpc 375 N, preview 347 N, fell at 356 N).
-MPC_ONLY_FORWARD_PUSH_N = 365.0
-#: A sideways push both survive standing (measured: preview 506 N, mpc 422 N).
+#: limits: mpc 356 N, preview 338 N, fell at 347 N).
+MPC_ONLY_FORWARD_PUSH_N = 350.0
+#: A sideways push both survive standing (measured: 506 N both).
 SURVIVED_SIDEWAYS_STANDING_PUSH_N = 300.0
 #: The walk both do within the bounds: 0.8 s steps (the paper's), the measured waist speed at
 #: least this (0.1 m strides: 0.125 m/s nominal).
 PAPER_STEP_PERIOD_S = 0.8
 STRIDE_M = 0.1
 MIN_SPEED_M_S = 0.1
-#: The online generator's fastest walk within the bounds: 0.15 m strides every 0.5 s
-#: (measured: 0.298 m/s, ZMP margin 1.13 cm, feet 0.71°; the preview's best, 0.8 s steps:
-#: 0.192 m/s), its measured speed at least this.
+#: The online generator's fastest walk within the bounds: 0.2 m strides every 0.8 s (measured:
+#: 0.259 m/s, ZMP margin 2.45 cm, feet 0.74°), which the planner mode walks with the ZMP 0.81 cm
+#: inside only; and its walk at 0.5 s steps: 0.1 m strides (0.198 m/s, 2.95 cm, 0.55°).
+MPC_LONG_STRIDE_M = 0.2
+MPC_LONG_MIN_SPEED_M_S = 0.24
 MPC_FAST_PERIOD_S = 0.5
-MPC_FAST_STRIDE_M = 0.15
-MPC_FAST_MIN_SPEED_M_S = 0.28
+MPC_FAST_MIN_SPEED_M_S = 0.18
 
 
 @pytest.mark.slow
@@ -90,10 +92,19 @@ def test_both_generators_walk_within_the_bounds_at_the_papers_period(
 
 
 @pytest.mark.slow
+def test_the_online_generator_walks_strides_the_planner_mode_cannot_within_the_bounds() -> None:
+    """0.2 m strides every 0.8 s for 8 steps: the MPC within the bounds at ≥ 0.24 m/s, the
+    planner mode (open loop) not (its ZMP under 1 cm from the soles' edges)."""
+    mpc = run_walk("mpc", PAPER_STEP_PERIOD_S, MPC_LONG_STRIDE_M)
+    assert mpc.counts, mpc
+    assert mpc.waist_speed_m_s >= MPC_LONG_MIN_SPEED_M_S
+    assert not run_walk("preview", PAPER_STEP_PERIOD_S, MPC_LONG_STRIDE_M).counts
+
+
+@pytest.mark.slow
 def test_the_online_generator_walks_half_second_steps_within_the_bounds() -> None:
-    """0.15 m strides every 0.5 s for 8 steps with the MPC (the swing height and the MPC's
-    samples scaled to the period): no fall, ZMP ≥ 1 cm inside, feet < 1°, ≥ 0.28 m/s —
-    faster than the planner mode's best at its 0.8 s steps (0.192 m/s), not twice."""
-    outcome = run_walk("mpc", MPC_FAST_PERIOD_S, MPC_FAST_STRIDE_M)
+    """0.1 m strides every 0.5 s for 8 steps with the MPC (the swing height and the MPC's
+    samples scaled to the period): no fall, ZMP ≥ 1 cm inside, feet < 1°, ≥ 0.18 m/s."""
+    outcome = run_walk("mpc", MPC_FAST_PERIOD_S, STRIDE_M)
     assert outcome.counts, outcome
     assert outcome.waist_speed_m_s >= MPC_FAST_MIN_SPEED_M_S
