@@ -18,7 +18,7 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 COM0 = (0.005, 0.0, 0.81)
 
 
-def _generator(config: WalkingConfig = CONFIG) -> PlannerPatternGenerator:
+def _generator(config: WalkingConfig = CONFIG, leg_masses=None) -> PlannerPatternGenerator:
     return PlannerPatternGenerator(
         Footprint(0.0, -0.095, 0.0, "right", 0.0),
         Footprint(0.0, 0.095, 0.0, "left", 0.0),
@@ -28,6 +28,7 @@ def _generator(config: WalkingConfig = CONFIG) -> PlannerPatternGenerator:
         DT_S,
         G,
         config,
+        leg_masses=leg_masses,
     )
 
 
@@ -181,17 +182,7 @@ def _multibody_margin(config: WalkingConfig) -> tuple[float, float]:
     """0.15 m strides every 0.5 s with the MPC: the worst margin (m) of the three-mass ZMP of
     the executed plan (the MPC's state, the planned feet) inside the support polygon in
     force, over the walk; and that of the cart-table ZMP."""
-    pg = PlannerPatternGenerator(
-        Footprint(0.0, -0.095, 0.0, "right", 0.0),
-        Footprint(0.0, 0.095, 0.0, "left", 0.0),
-        COM0,
-        {"right": IDENTITY, "left": IDENTITY},
-        0.0,
-        DT_S,
-        G,
-        config,
-        leg_masses=LEGS,
-    )
+    pg = _generator(config, LEGS)
     assert pg.mpc is not None
     worst_mb, worst_cart = np.inf, np.inf
     for k in range(round(6.0 / DT_S)):
