@@ -60,7 +60,7 @@ def test_both_generators_survive_the_same_forward_push_while_walking(
 
 @pytest.mark.slow
 def test_the_online_generator_survives_a_larger_forward_push_than_the_planner_mode() -> None:
-    """The issue's claim, forward: a 365 N, 0.1 s (36.5 N·s) push at mid single support of
+    """The issue's claim, forward: a 350 N, 0.1 s (35 N·s) push at mid single support of
     the same walk, with the same stabilizer — the MPC walks on, the preview falls."""
     assert run_push("mpc", "x", MPC_ONLY_FORWARD_PUSH_N, "walking").survived
     assert not run_push("preview", "x", MPC_ONLY_FORWARD_PUSH_N, "walking").survived

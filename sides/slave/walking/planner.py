@@ -64,9 +64,11 @@ from sides.slave.walking.swing import swing_pose
 XY = slice(0, 2)
 MPC_SAFETY_MARGIN_M = 0.045
 """How far inside the soles the online generator keeps its (cart-table) ZMP, m. In MuJoCo the
-robot's measured ZMP is 5–7 cm RMS off the cart-table's while walking (the swing leg, the
-arms: what the paper's second stage corrects, not built yet); with the MPC's default 1 cm the
-measured margin fell to 1–2 mm, with 4.5 cm it stays above 1 cm for 0.1–0.2 m steps."""
+robot's measured ZMP is 5–7 cm RMS off the cart-table's while walking (mostly the servos'
+lag behind the plan, not the swing legs' mass: the three-mass offsets of
+``mpc_multibody_zmp`` and the preview's second stage did not enlarge the measured margin);
+with the MPC's default 1 cm the measured margin fell to 1–2 mm, with 4.5 cm it stays above
+1 cm for 0.1–0.2 m steps."""
 MPC_RECOVERY_MARGIN_M = 0.015
 """The online generator's margin while its state is reset by a measured CoM off the plan (a
 push), and its QP's fallback margin when the 4.5 cm one is infeasible, m: the whole sole less
