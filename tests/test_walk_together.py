@@ -22,6 +22,10 @@ MIN_TRAVEL_EACH_WAY_M = 1.5
 MAX_EE_TRACKING_RMS_M = 0.05
 #: A 95 s scenario at a realtime factor of about 0.6 on 2 cores; room for a loaded machine.
 RUN_TIMEOUT_S = 900.0
+#: What one test may take: its runs (the first made in the setup of whichever test comes
+#: first) and comparing two recordings of ~70 000 messages, s (pytest's default 300 s is less
+#: than two runs).
+COMPARE_TIMEOUT_S = 300.0
 
 
 def _run(out: Path) -> dict:
@@ -38,6 +42,7 @@ def first_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     return out, _run(out)
 
 
+@pytest.mark.timeout(RUN_TIMEOUT_S)
 def test_the_operator_leads_the_robot_2_m_forward_and_back(
     first_run: tuple[Path, dict],
 ) -> None:
@@ -59,6 +64,7 @@ def test_the_operator_leads_the_robot_2_m_forward_and_back(
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(2 * RUN_TIMEOUT_S + COMPARE_TIMEOUT_S)
 def test_the_walk_together_repeats_exactly_for_one_seed(
     first_run: tuple[Path, dict], tmp_path: Path
 ) -> None:
