@@ -95,7 +95,7 @@ from sides.slave.walking import (
     decide_step,
 )
 from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
-from sides.slave.walking.footsteps import wrap_angle
+from sides.slave.walking.footsteps import Side, wrap_angle
 from sides.slave.walking.second_stage import leg_masses
 from sides.slave.walking.step_decision import (
     hands_in_waist_frame,
@@ -174,6 +174,7 @@ class SlaveHrp2(Participant):
         #: The sensed world → the controller's (its soles where it planted them), this period
         #: (sides.slave.walking.estimator.sensed_to_controller); the two agree at the start.
         self.sensed_to_controller = RigidPose.identity()
+        self.stance_foot: Side = "right"  # the foot the ankle sensors find loaded, this period
         self.com_estimator = ComEstimator(self.robot, self.control_dt_s, config.com_estimator)
         # The upright tasks turn with the walk (otherwise a turn twists the legs into their
         # hip-yaw limits): their standing targets, turned by the feet's mean turn.
@@ -348,8 +349,9 @@ class SlaveHrp2(Participant):
 
     def _control(self) -> None:
         self.state.update()
+        self.stance_foot = loaded_foot(self.robot, self.sim)
         self.sensed_to_controller = sensed_to_controller(
-            self.robot, self.sim, self.state.data, loaded_foot(self.robot, self.sim)
+            self.robot, self.sim, self.state.data, self.stance_foot
         )
         a = self._inertia()
         a_inv = np.linalg.inv(a)
@@ -543,7 +545,7 @@ class SlaveHrp2(Participant):
             side: self.state.data.site_xpos[self.robot.feet[side].sole_site_id]
             for side in ("right", "left")
         }
-        com, velocity = self.com_estimator.update(self.sim, planted)
+        com, velocity = self.com_estimator.update(self.sim, planted, self.stance_foot)
         return com[:2] - self.stabilizer.offset_m, velocity[:2]
 
     def _upper_com_velocity(self) -> np.ndarray:

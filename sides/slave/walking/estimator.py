@@ -101,11 +101,15 @@ class ComEstimator:
         self.stance: Side = "right"
 
     def update(
-        self, sensed: mujoco.MjData, planted_soles_m: dict[Side, ArrayLike]
+        self,
+        sensed: mujoco.MjData,
+        planted_soles_m: dict[Side, ArrayLike],
+        stance: Side | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """One period: ``sensed`` is read only for its sensors and joint encoders (the IMU's
         ``waist_quat``, the ankle F/T, ``qpos`` of the joints); ``planted_soles_m`` the soles'
-        positions (3,) the controller has them at. Returns (ĉ (3,), ĉ̇ (3,)), world, m, m/s."""
+        positions (3,) the controller has them at; ``stance`` the loaded foot if the caller
+        has it already (:func:`loaded_foot`). Returns (ĉ (3,), ĉ̇ (3,)), world, m, m/s."""
         m, d, robot = self.robot.model, self._data, self.robot
         d.qpos[:] = sensed.qpos  # the joints' encoders (the free joint is overwritten below)
         adr = robot.imu.quat_adr
@@ -113,7 +117,7 @@ class ComEstimator:
         d.qpos[FREE_POSITION] = 0.0
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        self.stance = loaded_foot(robot, sensed)
+        self.stance = loaded_foot(robot, sensed) if stance is None else stance
         sole = d.site_xpos[robot.feet[self.stance].sole_site_id]
         shift = np.asarray(planted_soles_m[self.stance], dtype=np.float64) - sole
         com = d.subtree_com[robot.waist_body_id] + shift

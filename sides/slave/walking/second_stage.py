@@ -118,6 +118,10 @@ class SecondStage:
         self.buffer: deque[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = deque(
             [rest] * (n + 2), maxlen=n + 2
         )
+        #: p_mb (2,) of the buffer's inner samples, t … t + T: each is computed once, when the
+        #: sample after it arrives (the soles' accelerations need both neighbours); at rest,
+        #: the CoM's ground point.
+        self.zmp_mb: deque[np.ndarray] = deque([com[XY].copy()] * n, maxlen=n)
         self.stage_two = PreviewController(gains, (0.0, 0.0))
         self.last_error_m = np.zeros(2)
 
@@ -128,21 +132,15 @@ class SecondStage:
         self.buffer.append(
             (np.asarray(com_m, float).copy(), np.asarray(com_acc_m_s2, float).copy(), soles)
         )
+        before, (com, acc, here), after = self.buffer[-3], self.buffer[-2], self.buffer[-1][2]
+        h2 = self.dt_s**2
+        soles_acc = {s: (after[s] - 2.0 * here[s] + before[2][s]) / h2 for s in SIDES}
+        self.zmp_mb.append(multibody_zmp(com, acc, here, soles_acc, self.masses, self.gravity_m_s2))
 
     def _zmp_error(self, zmp_ref: np.ndarray) -> np.ndarray:
-        """Δp = p_ref − p_mb over the buffer's [t, t + T] (n, 2); the soles' accelerations by
-        central differences (the buffer holds one sample more on each side)."""
-        items = list(self.buffer)
-        h2 = self.dt_s**2
-        errors = np.empty((len(items) - 2, 2))
-        for i in range(1, len(items) - 1):
-            com, acc, soles = items[i]
-            soles_acc = {
-                s: (items[i + 1][2][s] - 2.0 * soles[s] + items[i - 1][2][s]) / h2 for s in SIDES
-            }
-            p = multibody_zmp(com, acc, soles, soles_acc, self.masses, self.gravity_m_s2)
-            errors[i - 1] = zmp_ref[i - 1] - p
-        return errors
+        """Δp = p_ref − p_mb over [t, t + T] (n, 2); the soles' accelerations by central
+        differences (the buffer holds one sample more on each side)."""
+        return zmp_ref - np.array(self.zmp_mb)
 
     def correction(self, zmp_ref: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """One period of stage two on ``zmp_ref`` (N + 1, 2), p_ref over [t, t + T]: the CoM
