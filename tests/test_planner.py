@@ -215,3 +215,52 @@ def test_the_multibody_zmp_needs_the_leg_masses() -> None:
     config = CONFIG.model_copy(update={"generator": "mpc", "mpc_multibody_zmp": True})
     with pytest.raises(ValueError, match="leg_masses"):
         _generator(config)
+
+
+@pytest.mark.parametrize("generator", ["preview", "mpc"])
+def test_a_lean_moves_the_planned_com_and_not_the_zmp_reference(generator: str) -> None:
+    """A lean Δc (the stabilizer's against the hands' wrenches) held while standing: the
+    planned CoM settles at its rest plus Δc (the cart-table ZMP at p_ref + Δc, where the
+    wrenches put the robot's ZMP at p_ref), the returned ZMP reference does not move."""
+    lean = np.array([-0.03, 0.01])
+    config = CONFIG.model_copy(update={"generator": generator})
+    pg, upright = _generator(config), _generator(config)
+    for _ in range(round(4.0 / DT_S)):
+        ref, still = pg.step(lean_xy_m=lean), upright.step()
+    np.testing.assert_allclose(ref.com_m[:2], still.com_m[:2] + lean, atol=2e-3)
+    np.testing.assert_allclose(ref.zmp_m, still.zmp_m, atol=1e-12)
+    with pytest.raises(ValueError, match="lean_xy_m"):
+        pg.step(lean_xy_m=[np.nan, 0.0])
+    with pytest.raises(ValueError, match="lean_xy_m"):
+        pg.step(lean_xy_m=[0.0, 0.0, 0.0])
+
+
+def test_marking_time_keeps_the_walk_going_with_steps_in_place() -> None:
+    """A zero wish with ``mark_time`` (the hands still moving on the walk's way) appends
+    steps in place — each foot beside the other, alternating — and the walk goes on; the
+    same zero wish without it closes the walk with one step."""
+
+    def walk(mark_time: bool) -> PlannerPatternGenerator:
+        pg = _generator()
+        for k in range(round(8.0 / DT_S)):
+            t = k * DT_S
+            wish = (0.1, 0.0, 0.0) if t < 0.5 else (0.0, 0.0, 0.0)
+            pg.request(*wish, mark_time=mark_time and t < 6.0)
+            pg.step()
+        return pg
+
+    marking, closing = walk(True), walk(False)
+    forward = [f.x_m for _, f in marking.decisions]
+    assert len(marking.decisions) > len(closing.decisions) + 4
+    assert all(b >= a - 1e-9 for a, b in itertools.pairwise(forward))
+    sides = [f.side for _, f in marking.decisions]
+    assert all(a != b for a, b in itertools.pairwise(sides))
+    in_place = [f for _, f in marking.decisions if abs(f.x_m - forward[-1]) < 1e-9]
+    assert len(in_place) >= 5  # the steps after the wish ended did not move the body
+    assert closing.idle
+    # mark_time never starts a walk
+    pg = _generator()
+    for _ in range(round(3.0 / DT_S)):
+        pg.request(0.0, 0.0, 0.0, mark_time=True)
+        pg.step()
+    assert pg.idle and pg.decisions == []

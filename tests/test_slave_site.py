@@ -57,8 +57,10 @@ def test_the_robot_stands_holding_hands_with_the_collaborator() -> None:
 #: The collaborator's push-pull: a sine of the person's body (the leader), ramped in over
 #: the first seconds, with a stiff grip and the person's force capped at 30 N per hand (the
 #: issue's ±30 N; uncapped, the grip's spring gives 40–50 N spikes whenever a hand reaches
-#: the edge of its workspace).
-PUSH_PULL_AMPLITUDE_M = 0.15
+#: the edge of its workspace). The amplitude is what makes the grip reach the cap: with both
+#: hands in one level of the stack they give way more than with the right hand above the
+#: left, and at 0.15 m the person's force peaked at 27.7 N.
+PUSH_PULL_AMPLITUDE_M = 0.18
 PUSH_PULL_FREQUENCY_HZ = 0.5
 PUSH_PULL_RAMP_S = 2.0
 PUSH_PULL_STIFFNESS_N_PER_M = 300.0
@@ -106,9 +108,8 @@ def _stand(site: SlaveHrp2, duration_s: float, inbox_at_0: list | None = None) -
         stats["tilt"] = max(stats["tilt"], *tilts)
         fx = [site.person_wrench[h][0] for h in ("right", "left")]
         stats["f_min"], stats["f_max"] = min(stats["f_min"], *fx), max(stats["f_max"], *fx)
-        for task in site.stack.levels:
-            e = float(np.linalg.norm(task.feature.compute_error(site.state)))
-            stats["error"][task.name] = max(stats["error"].get(task.name, 0.0), e)
+        for name, e in site.task_errors().items():
+            stats["error"][name] = max(stats["error"].get(name, 0.0), e)
         if site.fell:
             break
     stats["fell"] = site.fell
@@ -355,15 +356,17 @@ def _master_pull(force_n: float, seq: int) -> list:
     return [Inbound("master/out", 0, msg, msg.encode())]
 
 
-@pytest.mark.parametrize(("generator", "force_n"), [("preview", 20.0), ("preview", 30.0)])
+@pytest.mark.parametrize(
+    ("generator", "force_n"), [("preview", 20.0), ("preview", 30.0), ("preview", 40.0)]
+)
 def test_a_pull_on_both_hands_walks_the_robot_after_it_and_it_stops(
     generator: str, force_n: float
 ) -> None:
-    """Driven only by hand forces (no footstep script): a forward pull of 20 or 30 N on both
-    hands for 5 s, the collaborator holding them. The step decision (Sec. III-D) takes at
-    least 3 steps forward, each foot ahead of where it was, and decides no step later than
-    two step periods after the pull ends; the robot stays up, its ZMP 1 cm inside the support
-    polygon and the feet under 1°.
+    """Driven only by hand forces (no footstep script): a forward pull of 20, 30 or 40 N (the
+    issue's range) on both hands for 5 s, the collaborator holding them. The step decision
+    (Sec. III-D) takes at least 3 steps forward, each foot ahead of where it was, and decides
+    no step later than two step periods after the pull ends; the robot stays up, its ZMP 1 cm
+    inside the support polygon and the feet under 1°.
     (Steps decided before the pull ended still land: the planner mode's 3.2 s window
     freezes them, the paper's design.)"""
     doc = _scenario().to_data()

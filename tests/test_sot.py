@@ -12,6 +12,8 @@ from fmus import cbuild
 from sides.slave.sot import (
     CasadiSolver,
     CompiledSolver,
+    ConcatenatedFeature,
+    DimensionError,
     DuplicateTaskError,
     JointFeature,
     JointLimits,
@@ -536,3 +538,43 @@ def test_a_task_with_its_own_rank_threshold_is_damped_near_its_singularity(kind)
         [top, hand], edots, options=[PinvOptions(), PinvOptions(rank_threshold=0.1)]
     )
     np.testing.assert_allclose(results[0.1], expected, atol=1e-9)
+
+
+# --- several features in one level ----------------------------------------------------------
+
+
+def test_a_concatenated_feature_stacks_its_parts_rows_and_shares_their_level():
+    """e and J are the parts' in row order; solved as one level, neither part is projected
+    into the other's null space: two conflicting 1-row tasks on the same joint share the
+    error (least squares), where as two levels the first wins exactly."""
+    rng = np.random.default_rng(3)
+    a, b = random_jacobian(rng, 6), random_jacobian(rng, 3)
+    ea, eb = rng.standard_normal(6), rng.standard_normal(3)
+    both = ConcatenatedFeature([LinearFeature(a, ea), LinearFeature(b, eb)])
+    np.testing.assert_array_equal(both.compute_error(None), np.concatenate([ea, eb]))
+    np.testing.assert_array_equal(both.compute_jacobian(None), np.vstack([a, b]))
+    assert both.dim == 9 and [s.start for s in both.slices] == [0, 6]
+
+    row = np.zeros((1, 2))
+    row[0, 0] = 1.0  # both rows drive joint 0: to +1 and to −1
+    one = Stack(2)
+    one.push(
+        Task(
+            ConcatenatedFeature([LinearFeature(row, [-1.0]), LinearFeature(row, [1.0])]),
+            gain_per_s=1.0,
+            name="both",
+        )
+    )
+    two = Stack(2)
+    two.push(Task(LinearFeature(row, [-1.0]), gain_per_s=1.0, name="first"))
+    two.push(Task(LinearFeature(row, [1.0]), gain_per_s=1.0, name="second"))
+    q = np.zeros(2)
+    np.testing.assert_allclose(one.solve(q), [0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(two.solve(q), [1.0, 0.0], atol=1e-9)
+
+
+def test_a_concatenated_feature_needs_parts_of_one_width():
+    with pytest.raises(DimensionError, match="at least one"):
+        ConcatenatedFeature([])
+    with pytest.raises(DimensionError, match="different columns"):
+        ConcatenatedFeature([LinearFeature(np.eye(2)), LinearFeature(np.eye(3))])

@@ -400,3 +400,40 @@ def test_reset_and_read_only_properties():
     offset, rate = stabilizer.update(P_REF, P_REF, [])
     np.testing.assert_array_equal(offset, ZERO2)
     np.testing.assert_array_equal(rate, ZERO2)
+
+
+# --- the feed-forward in the plan -----------------------------------------------------------
+
+
+def test_with_the_lean_in_the_plan_the_offset_leaves_it_out_and_the_sum_is_the_same():
+    """With ``plan_feedforward`` an ideal generator plans the CoM at P_REF + plan_lean_m and
+    the stabilizer adds its offset: the commanded CoM, step by step, is the one the
+    stabilizer alone commands, and the offset is the integral only (near zero: the model
+    explains the measured ZMP). The lean sits at the clip where the feed-forward passes it."""
+    pull = pull_forward(60.0, 0.6)
+    big = pull_forward(600.0, 0.9)  # a lean of 9.5 cm: past the 7 cm limit
+
+    def wrenches_at(t):
+        return [] if t < 0.5 else pull if t < 8.0 else big
+
+    alone = simulate(make(), 14.0, wrenches_at)
+    planned = BalanceStabilizer(MASS, COM_HEIGHT, DT, DEFAULT_CONFIG, G, plan_feedforward=True)
+    steps = round(14.0 / DT)
+    c_prev = c_prev2 = P_REF.copy()
+    offset = lean = ZERO2.copy()
+    total = np.zeros((steps, 2))
+    offsets = np.zeros((steps, 2))
+    for n in range(steps):
+        c = P_REF + lean + offset
+        c_acc = (c - 2 * c_prev + c_prev2) / DT**2
+        c_prev2, c_prev = c_prev, c
+        wrenches = wrenches_at(n * DT)
+        offset, _ = planned.update(P_REF, cart_table_zmp(c, c_acc, wrenches), wrenches)
+        lean = planned.plan_lean_m
+        total[n], offsets[n] = lean + offset, offset
+    np.testing.assert_allclose(total, alone.offset, atol=1e-12)
+    limit = DEFAULT_CONFIG.max_offset_m
+    np.testing.assert_allclose(planned.plan_lean_m, [-limit, 0.0], atol=1e-12)
+    assert np.max(np.abs(offsets)) < 1e-3
+    # Without the option there is no lean to plan.
+    assert np.all(make().plan_lean_m == 0.0)

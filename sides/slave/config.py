@@ -74,6 +74,15 @@ class SlaveSiteConfig(BaseModel):
         "joint brakes into its limit with this time constant's inverse; 100/s stopped the "
         "chest within 10 ms and kicked the ZMP out of the feet).",
     )
+    joint_range_margins_rad: dict[str, float] = Field(
+        default_factory=lambda: {"RARM_JOINT3": 0.15, "LARM_JOINT3": 0.15},
+        description="Joints the stack's clamp keeps this far inside the model's range, rad "
+        "(both bounds). The elbows: straight (at their upper bound, 0) the arm's Jacobian "
+        "loses the direction along the arm, so a hand pulled out to full stretch could not be "
+        "drawn back while the body walked on. Measured, 40 N pull on both hands for 5 s: with "
+        "straight elbows the walking body carried the released hands 0.2 m forward against "
+        "the person's pull; 0.15 rad (8.6°) from straight they stay within 1 cm.",
+    )
     waist_speed_limit_m_s: float = Field(
         1.0, gt=0, description="Speed limit of the free-floating waist in the stack's clamp."
     )

@@ -44,6 +44,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless cameras; must precede MuJo
 
 import base64
 import io
+import math
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -72,7 +73,7 @@ from sides.slave.robot import (
     support_polygon,
     zmp_from_ankle_sensors,
 )
-from sides.slave.sot import JointLimits, Stack, Task
+from sides.slave.sot import ConcatenatedFeature, JointLimits, Stack, Task
 from sides.slave.tasks import (
     BODY_JOINTS,
     ComFeature,
@@ -165,6 +166,8 @@ class SlaveHrp2(Participant):
             self.control_dt_s,
             config.stabilizer,
             gravity_m_s2=float(-self.model.opt.gravity[2]),
+            # With walking on, the pattern generator plans the lean against the hands.
+            plan_feedforward=bool(ctx.scenario.slave.walking) and config.walking.plan_hand_lean,
         )
         self.com_start = self.com.target.copy()
         soles = [self._site_pose(s).position for s in ("rsole", "lsole")]
@@ -190,6 +193,9 @@ class SlaveHrp2(Participant):
         self.step_decision = self._step_decision(config)
         self.walk_ref: WalkingReference | None = None
         self.step_wish = (0.0, 0.0, 0.0)  # the step decision's last (forward, left, turn)
+        #: The planned feet's centre over the last two step periods (the walk's way: one
+        #: footprint is appended per period, so one period may hold no change).
+        self._frame_history: deque[np.ndarray] = deque(maxlen=2 * self._step_samples)
         self.f_ref = {h: np.zeros(6) for h in HANDS}
         self.saturated = dict.fromkeys(HANDS, 0)
         self.last_master = (-1, -1)
@@ -254,15 +260,18 @@ class SlaveHrp2(Participant):
             )
             for h in HANDS
         }
-        self.hand_tasks = {
-            h: Task(
-                self.hands[h],
-                gain_per_s=g.hands_per_s,
-                name=f"hand_{h}",
-                damping=self.config.hand_damping,
-            )
-            for h in HANDS
-        }
+        # The paper's task 5, "e_fr and e_fl": both hands in one level. (With the right hand
+        # a level above the left, the right arm took the chest's reach first: pulled out of
+        # reach at 40 N, the right hand stood 7 cm ahead of the left, which the step decision
+        # read as a wish to turn.)
+        self.hands_feature = ConcatenatedFeature([self.hands[h] for h in HANDS])
+        self.hands_task = Task(
+            self.hands_feature,
+            gain_per_s=g.hands_per_s,
+            name="hands",
+            damping=self.config.hand_damping,
+            feedforward=np.zeros(self.hands_feature.dim),
+        )
         self.com_task = Task(self.com, gain_per_s=g.com_per_s, name="com")
         low = self.config.low_task_damping
         tasks = (
@@ -272,8 +281,7 @@ class SlaveHrp2(Participant):
             Task(self.chest, gain_per_s=g.waist_per_s, name="chest"),
             self.height_tasks["right"],
             self.height_tasks["left"],
-            self.hand_tasks["right"],
-            self.hand_tasks["left"],
+            self.hands_task,
             Task(self.head, gain_per_s=g.head_per_s, name="head", damping=low),
             Task(self.gripper, gain_per_s=g.gripper_per_s, name="gripper", damping=low),
             Task(self.posture, gain_per_s=g.posture_per_s, name="posture", damping=low),
@@ -293,6 +301,18 @@ class SlaveHrp2(Participant):
             q_min[limb.dof_adr] = limb.q_lower
             q_max[limb.dof_adr] = limb.q_upper
             qd_max[limb.dof_adr] = self.config.joint_speed_limit_rad_s
+        for name, margin in self.config.joint_range_margins_rad.items():
+            joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)  # set-up only
+            if joint < 0:
+                raise ValueError(f"slave.joint_range_margins_rad: no joint {name!r} in the model")
+            dof = int(self.model.jnt_dofadr[joint])
+            if not 0.0 <= margin < (q_max[dof] - q_min[dof]) / 2.0:
+                raise ValueError(
+                    f"slave.joint_range_margins_rad[{name!r}] = {margin} rad must be >= 0 and "
+                    f"less than half the joint's range ({q_max[dof] - q_min[dof]:.3f} rad)"
+                )
+            q_min[dof] += margin
+            q_max[dof] -= margin
         # The free-floating waist: no position bound, but a speed no standing robot reaches
         # (it keeps a near-singular step from throwing the controller's model away).
         qd_max[:3] = self.config.waist_speed_limit_m_s
@@ -380,7 +400,8 @@ class SlaveHrp2(Participant):
                 r, rdot, self._controller_hand_pose(hand)
             )
             self.hands[hand].set_target(target)
-            self.hand_tasks[hand].feedforward = feedforward
+            assert self.hands_task.feedforward is not None
+            self.hands_task.feedforward[self._hand_rows(hand)] = feedforward
         self._stabilize()
         began = time.perf_counter()
         position = np.zeros(self.nv)
@@ -407,6 +428,23 @@ class SlaveHrp2(Participant):
             start += n
         self._ref_to = target
         self._person()
+
+    def _hand_rows(self, hand: str) -> slice:
+        """The rows of ``hand`` in the hands' level (error, Jacobian, feed-forward)."""
+        return self.hands_feature.slices[HANDS.index(hand)]
+
+    def task_errors(self) -> dict[str, float]:
+        """|e| of each level of the stack in the controller's model, by task name, the hands'
+        level as one entry per hand (``hand_right``, ``hand_left``)."""
+        errors: dict[str, float] = {}
+        for task in self.stack.levels:
+            error = task.feature.compute_error(self.state)
+            if task is self.hands_task:
+                for hand in HANDS:
+                    errors[f"hand_{hand}"] = float(np.linalg.norm(error[self._hand_rows(hand)]))
+            else:
+                errors[task.name] = float(np.linalg.norm(error))
+        return errors
 
     def _controller_hand_pose(self, hand: str) -> TaskPose:
         """The hand's grasp pose in the controller's model (where the hand task has it)."""
@@ -483,6 +521,18 @@ class SlaveHrp2(Participant):
         right, left = np.mean(self._hands_history, axis=0)
         velocity = np.mean(self._intent_history, axis=0)
         pace = pace_step(velocity, yaw, self.config.walking.step_period_s, self.step_decision)
+        # The walk's way: how far the planned feet moved over the last two periods (none
+        # while standing). Hands moved against it (the person springing them back when a
+        # pull ends) set no pace: a reversal is asked for by where the hands are, beyond the
+        # dead band, not by a brief motion.
+        self._frame_history.append(centre)
+        way = centre - self._frame_history[0]
+        if self.walker.idle or float(np.hypot(*way)) < self.step_decision.min_step_m:
+            way = np.zeros(2)
+        c, s = math.cos(yaw), math.sin(yaw)
+        way = np.array([c * way[0] + s * way[1], -s * way[0] + c * way[1]])  # (forward, left)
+        if float(pace @ way) < 0.0:
+            pace = np.zeros(2)
         lead = self.step_decision.blocked_lead_m if self._hands_blocked(pace) else 0.0
         wish = decide_step(right, left, centre, yaw, self.step_decision, pace, lead)
         if self.walker.idle and not worth_starting(wish, self.step_decision):
@@ -490,8 +540,11 @@ class SlaveHrp2(Participant):
         was_walking = self.walker.walking
         decided = len(self.walker.decisions)
         began = time.perf_counter()
-        self.walker.request(*wish)
-        ref = self.walker.step(*self._measured_com())
+        # While the hands are moved on the walk's way, a wish that the planned steps have
+        # already covered marks time rather than ending the walk.
+        mark_time = float(pace @ way) > 0.0
+        self.walker.request(*wish, mark_time=mark_time)
+        ref = self.walker.step(*self._measured_com(), lean_xy_m=self.stabilizer.plan_lean_m)
         self.pg_ms.append((time.perf_counter() - began) * 1e3)
         self.step_wish = wish
         for t_s, foot in self.walker.decisions[decided:]:
@@ -741,11 +794,10 @@ class SlaveHrp2(Participant):
             values["step_wish"] = [float(v) for v in self.step_wish]
         values["joints_at_limit"] = float(self.joints_at_limit)
         values["stabilizer_offset"] = self.stabilizer.offset_m.tolist()
+        values["stabilizer_plan_lean"] = self.stabilizer.plan_lean_m.tolist()
         values["limit_loop_unconverged"] = float(self.limit_loop_unconverged)
-        for task in self.stack.levels:
-            values[f"error_{task.name}"] = float(
-                np.linalg.norm(task.feature.compute_error(self.state))
-            )
+        for name, error in self.task_errors().items():
+            values[f"error_{name}"] = error
         for hand in HANDS:
             values[f"person_force_{hand}"] = self.person_wrench[hand][:3].tolist()
         self.ctx.telemetry(t_ns, values)

@@ -1,6 +1,7 @@
 """The Stack of Tasks of the slave side (paper Sec. III-A, eq. (1)–(3), (5)).
 
-- :mod:`.feature`: :class:`Feature` (e, J), :class:`LinearFeature`, :class:`JointFeature`;
+- :mod:`.feature`: :class:`Feature` (e, J), :class:`LinearFeature`, :class:`JointFeature`,
+  :class:`ConcatenatedFeature` (several features in one level);
 - :mod:`.task`: :class:`Task`, ė* = ė_ff − λ e, row weights, activation;
 - :mod:`.stack`: :class:`Stack`, push / pop / up / down / remove and ``solve`` (eq. (3));
 - :mod:`.pinv`: the weighted (eq. (5)), rank-thresholded pseudo-inverse;
@@ -26,7 +27,7 @@ from sides.slave.sot.exceptions import (
     StructureError,
     TaskNotFoundError,
 )
-from sides.slave.sot.feature import Feature, JointFeature, LinearFeature
+from sides.slave.sot.feature import ConcatenatedFeature, Feature, JointFeature, LinearFeature
 from sides.slave.sot.limits import ClampResult, JointLimits, clamping_loop
 from sides.slave.sot.pinv import PinvOptions, gram_filter, pinv, singular_value_gain
 from sides.slave.sot.reference import (
@@ -41,6 +42,7 @@ __all__ = [
     "CasadiSolver",
     "ClampResult",
     "CompiledSolver",
+    "ConcatenatedFeature",
     "DimensionError",
     "DuplicateTaskError",
     "Feature",

@@ -16,6 +16,7 @@ their own files. Here are the generic ones, usable in tests and as building bloc
 
 from __future__ import annotations
 
+import itertools
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import Any
@@ -153,3 +154,45 @@ class JointFeature(Feature):
         """J = S, the constant selection matrix (m, n)."""
         del state
         return self._selection
+
+
+class ConcatenatedFeature(Feature):
+    """Several features as one level: e = [e₁; …; e_k], J = [J₁; …; J_k] (m = Σ m_i).
+
+    Features in one task share its priority: no one of them is solved in the null space of
+    another (sot-core's ``FeatureGeneric`` stacking; the paper's task 5, e_fr and e_fl, is one
+    such level). Each part keeps its own target; the returned e and J are this feature's
+    buffers, overwritten on the next call.
+
+    Attributes:
+        parts: the features, in row order.
+        slices: the rows of each part in e and J.
+    """
+
+    def __init__(self, parts: Sequence[Feature]) -> None:
+        """``parts``: at least one feature, all with the same number of columns n."""
+        parts = list(parts)
+        if not parts:
+            raise DimensionError("ConcatenatedFeature: needs at least one feature")
+        n_dof = parts[0].n_dof
+        if any(p.n_dof != n_dof for p in parts):
+            columns = [p.n_dof for p in parts]
+            raise DimensionError(f"ConcatenatedFeature: parts have different columns {columns}")
+        super().__init__(sum(p.dim for p in parts), n_dof)
+        self.parts: list[Feature] = parts
+        bounds = np.cumsum([0] + [p.dim for p in parts])
+        self.slices: list[slice] = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+        self._error = np.zeros(self.dim)
+        self._jacobian = np.zeros((self.dim, n_dof))
+
+    def compute_error(self, state: Any) -> FloatArray:
+        """e = [e₁; …; e_k]."""
+        for part, rows in zip(self.parts, self.slices, strict=True):
+            self._error[rows] = part.check_error(part.compute_error(state))
+        return self._error
+
+    def compute_jacobian(self, state: Any) -> FloatArray:
+        """J = [J₁; …; J_k]."""
+        for part, rows in zip(self.parts, self.slices, strict=True):
+            self._jacobian[rows] = part.check_jacobian(part.compute_jacobian(state))
+        return self._jacobian

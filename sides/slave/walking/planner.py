@@ -47,6 +47,7 @@ from sides.slave.walking.mpc import (
     MpcOutput,
     MpcWalkingGenerator,
     StateFeedback,
+    ZmpOffsets,
     support_schedule,
 )
 from sides.slave.walking.preview import (
@@ -126,6 +127,15 @@ class WalkingConfig(BaseModel):
         "reference, but in MuJoCo the measured ZMP's margin is not larger with it (3 m "
         "forward and back: 0.06 cm with, 0.01 cm without; 1 m sideways: 1.1 cm with, 1.95 cm "
         "without): there the stabilizer and the whole-body tracking dominate the ZMP error.",
+    )
+    plan_hand_lean: bool = Field(
+        True,
+        description="The generator plans the stabilizer's lean against the hands' measured "
+        "wrenches (:attr:`.stabilizer.BalanceStabilizer.plan_lean_m`, held over the horizon: "
+        "Harada et al. 2007) instead of the stabilizer adding it to the plan's CoM, so that "
+        "the plan is the CoM the robot is to have. Measured, 3 m forward and back with the "
+        "collaborator following (its ~40 N of drag lean the robot 3–5 cm): CoM RMS to the "
+        "plan 2.6 cm with the lean in the offset.",
     )
     mpc: MpcConfig = Field(
         default_factory=lambda: MpcConfig(
@@ -381,9 +391,17 @@ class PlannerPatternGenerator:
         """The steps completed (touched down) since the robot started, over all walks."""
         return self._steps_before + sum(1 for f in self._steps if f.t_s <= self.t_s)
 
-    def request(self, forward_m: float, left_m: float, turn_rad: float) -> None:
+    def request(
+        self, forward_m: float, left_m: float, turn_rad: float, *, mark_time: bool = False
+    ) -> None:
         """The step decision's wish for the body's displacement by the next step (0, 0, 0:
-        none), in the frame of :meth:`feet_frame`."""
+        none), in the frame of :meth:`feet_frame`.
+
+        ``mark_time``: while walking, a zero wish is a step in place rather than the end of
+        the walk (the site asks for it while the hands are being moved, when the steps
+        already planned cover where they are now but not where they are going: closing the
+        walk then would freeze the closing step at once, and a new walk starts a preview and
+        a step later). It never starts a walk."""
         moving = any(v != 0.0 for v in (forward_m, left_m, turn_rad))
         if self._end_s is not None and self.t_s >= self._end_s:  # the last walk is over
             self._restart()
@@ -394,13 +412,13 @@ class PlannerPatternGenerator:
             if self.mpc is None:
                 return
         if self.mpc is not None:
-            self._replan(forward_m, left_m, turn_rad)
+            self._replan(forward_m, left_m, turn_rad, mark_time)
             return
         if self._end_s is not None:  # closing: the last step is planned
             return
         if not self.queue.wants_step(self.t_s):
             return
-        if moving:
+        if moving or mark_time:
             self._append(forward_m, left_m, turn_rad)
         else:
             self._close()
@@ -469,7 +487,9 @@ class PlannerPatternGenerator:
             self._support.append(end)
         self._end_s = foot.t_s + self.double_support_s
 
-    def _replan(self, forward_m: float, left_m: float, turn_rad: float) -> None:
+    def _replan(
+        self, forward_m: float, left_m: float, turn_rad: float, mark_time: bool = False
+    ) -> None:
         """The online generator's footprints (they may change at any time): those inside
         ``mpc_window_s`` stay; the rest are planned again every period from the wish — the
         next step by it, and the steps after it by the same, up to ``queue_length`` ahead of
@@ -483,7 +503,7 @@ class PlannerPatternGenerator:
         self._frozen_logged = len(kept)
         if self._end_s is not None and len(kept) == len(self._steps):
             return  # the closing step is frozen: the walk ends as planned
-        moving = any(v != 0.0 for v in (forward_m, left_m, turn_rad))
+        moving = any(v != 0.0 for v in (forward_m, left_m, turn_rad)) or mark_time
         standing = self.queue.footprints[: len(self.queue.footprints) - len(self._steps)]
         if not kept and not moving:  # no step has frozen yet: no walk after all
             self._first_lift_s = None
@@ -532,13 +552,25 @@ class PlannerPatternGenerator:
         self,
         measured_com_xy: ArrayLike | None = None,
         measured_com_vel_xy: ArrayLike | None = None,
+        lean_xy_m: ArrayLike | None = None,
     ) -> WalkingReference:
         """Advance one period; the references at the new time. The online generator starts
         its QP from the measured CoM and velocity (x, y; the robot's, less any deliberate
         offset) where they are off its own state by more than the dead zones; the preview
-        control runs open loop (the paper's planner mode), and ignores them."""
+        control runs open loop (the paper's planner mode), and ignores them.
+
+        ``lean_xy_m`` (2,) [m], if given, is the static CoM shift Δc that keeps the robot's
+        ZMP at the footprints' reference under the hands' wrenches
+        (:func:`.stabilizer.wrench_com_offset`, filtered), held over the horizon. The
+        wrenches move the robot's ZMP from the cart-table's by −Δc, so the generator plans
+        the cart-table ZMP at p_ref + Δc: the preview tracks the shifted reference, the MPC
+        keeps p + (−Δc) in the soles (its known offsets). The returned ``zmp_m`` stays the
+        footprints' (where the feet are to feel the ZMP)."""
+        lean = np.zeros(2) if lean_xy_m is None else np.asarray(lean_xy_m, dtype=np.float64)
+        if lean.shape != (2,) or not np.all(np.isfinite(lean)):
+            raise ValueError(f"lean_xy_m must be 2 finite numbers, got {lean_xy_m!r}")
         if self.mpc is not None:
-            return self._step_mpc(measured_com_xy, measured_com_vel_xy)
+            return self._step_mpc(measured_com_xy, measured_com_vel_xy, lean)
         n = self.preview.reference_length
         ref = zmp_reference(
             self._support,
@@ -548,9 +580,9 @@ class PlannerPatternGenerator:
             double_support_ratio=self.config.double_support_ratio,
         )
         if self.second is None:
-            com, com_vel, _, _ = self.preview.step(ref)
+            com, com_vel, _, _ = self.preview.step(ref + lean)
         else:
-            com, com_vel = self._two_stages(ref)
+            com, com_vel = self._two_stages(ref, lean)
         self.t_s += self.dt_s
         feet = {side: self._foot(side) for side in ("right", "left")}
         return WalkingReference(
@@ -561,10 +593,11 @@ class PlannerPatternGenerator:
             self.walking,
         )
 
-    def _two_stages(self, zmp_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _two_stages(self, zmp_ref: np.ndarray, lean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The paper's two stages (:mod:`.second_stage`): stage one a preview ahead, on the
         reference from t + T; its CoM and the feet at t + T + dt into the buffer; stage two
-        on p_ref − p_mb over [t, t + T]; the CoM at t + dt is c₁ + Δc."""
+        on p_ref − p_mb over [t, t + T]; the CoM at t + dt is c₁ + Δc. Both references are
+        shifted by the ``lean`` (:meth:`step`)."""
         assert self.second is not None
         ahead = self.t_s + self.config.preview_s
         ref_ahead = zmp_reference(
@@ -574,11 +607,11 @@ class PlannerPatternGenerator:
             n_samples=self.preview.reference_length,
             double_support_ratio=self.config.double_support_ratio,
         )
-        com1, _, acc1, _ = self.preview.step(ref_ahead)
+        com1, _, acc1, _ = self.preview.step(ref_ahead + lean)
         soles = {side: self._foot(side, ahead + self.dt_s).position for side in ("right", "left")}
         height = self.com_height_m
         self.second.push(np.array([*com1, height]), np.array([*acc1, 0.0]), soles)
-        delta, delta_vel = self.second.correction(zmp_ref)
+        delta, delta_vel = self.second.correction(zmp_ref + lean)
         com_next = self.second.next[0][XY]
         vel_next = self._stage_one_velocity()
         return com_next + delta, vel_next + delta_vel
@@ -611,12 +644,16 @@ class PlannerPatternGenerator:
         return feedback.reset_value(measured, model, hold_bias=recovering, heading_rad=heading)
 
     def _step_mpc(
-        self, measured_com_xy: ArrayLike | None, measured_com_vel_xy: ArrayLike | None
+        self,
+        measured_com_xy: ArrayLike | None,
+        measured_com_vel_xy: ArrayLike | None,
+        lean: np.ndarray,
     ) -> WalkingReference:
         """One period of the online generator: the support polygons of the footprints over
         its horizon, one QP from the (measured) state, the state advanced by dt. While the
         measured state resets the generator's (and ``mpc_recovery_s`` after), the ZMP may
-        use the soles up to ``mpc_recovery_margin_m`` from their edges."""
+        use the soles up to ``mpc_recovery_margin_m`` from their edges. The hands' ``lean``
+        enters as a known ZMP offset −lean at every instant (:meth:`step`)."""
         assert self.mpc is not None
         cfg = self.config
         state = self.mpc.state
@@ -639,7 +676,7 @@ class PlannerPatternGenerator:
             sole_width_m=cfg.mpc.sole_width_m,
         )
         self.mpc.set_supports(schedule)
-        offsets = self._multibody_offsets if cfg.mpc_multibody_zmp else None
+        offsets = self._zmp_offsets(lean)
         out: MpcOutput = self.mpc.step(
             self.t_s,
             measured_com_xy=com,
@@ -657,6 +694,21 @@ class PlannerPatternGenerator:
             feet,
             self.walking,
         )
+
+    def _zmp_offsets(self, lean: np.ndarray) -> ZmpOffsets | None:
+        """The MPC's known ZMP offsets: −``lean`` (the hands' wrenches), plus the three-mass
+        model's when ``mpc_multibody_zmp``; None if there are none."""
+        multibody = self.config.mpc_multibody_zmp
+        if not multibody and not np.any(lean):
+            return None
+
+        def offsets(times_s: np.ndarray, com_m: np.ndarray, acc_m_s2: np.ndarray) -> np.ndarray:
+            delta = np.broadcast_to(-lean, (len(times_s), 2)).copy()
+            if multibody:
+                delta += self._multibody_offsets(times_s, com_m, acc_m_s2)
+            return delta
+
+        return offsets
 
     def _multibody_offsets(
         self, times_s: np.ndarray, com_m: np.ndarray, acc_m_s2: np.ndarray

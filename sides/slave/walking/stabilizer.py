@@ -100,6 +100,20 @@ disturbance goes away the offset leaves the limit at once. The clip is a last re
 limit is reached at speed, the commanded CoM stops abruptly, and on the real robot that is a
 ZMP transient.
 
+The feed-forward in the plan
+============================
+With a pattern generator, the lean Δc_f can be the generator's instead of an offset on its
+CoM (``plan_feedforward``; Harada et al., "Real-time planning of humanoid robot's gait for
+force-controlled manipulation", IEEE/ASME Trans. Mechatronics 12(1), 2007, plan the gait with
+the hand force so). The generator then plans its cart-table ZMP at p_ref + Δc_f (the wrench
+moves the robot's ZMP by s ≈ −Δc_f, so the feet still see p_ref), and its CoM carries the
+lean: the stiff robot's CoM follows the plan, not the plan plus a lean the plan does not
+know. :attr:`BalanceStabilizer.plan_lean_m` is clip(Δc_f, ±max_offset_m), for the generator;
+the offset is then what is left of the clipped sum, clip(Δc_f + Δc_I) − clip(Δc_f): the
+integral alone while neither is at the limit. The total CoM target (plan plus offset) is the
+same as with the lean in the offset, up to how closely the generator's CoM follows its shifted
+reference, which the integral takes up.
+
 No ZMP
 ======
 The measured ZMP may be NaN or infinite, or None: a lifted foot, no load. Then the integral and
@@ -275,6 +289,8 @@ class BalanceStabilizer:
         dt_s: float,
         config: StabilizerConfig = DEFAULT_CONFIG,
         gravity_m_s2: float = STANDARD_GRAVITY_M_S2,
+        *,
+        plan_feedforward: bool = False,
     ) -> None:
         """Set up the stabilizer for a robot of ``mass_kg`` with its CoM at ``com_height_m``.
 
@@ -284,12 +300,16 @@ class BalanceStabilizer:
             dt_s: the period of :meth:`update` [s], > 0.
             config: gains and limits (default :data:`DEFAULT_CONFIG`).
             gravity_m_s2: g [m/s²], > 0.
+            plan_feedforward: the pattern generator plans the lean (:attr:`plan_lean_m`), and
+                the offset leaves it out (see the module: the feed-forward in the plan).
 
         Raises:
             ValueError: an input is not finite and > 0, or the integral loop would be unstable
                 (zmp_integral_gain_per_s ≥ zmp_filter_time_s · g / com_height_m).
         """
         self.config: StabilizerConfig = config
+        self.plan_feedforward: bool = bool(plan_feedforward)
+        """The generator plans the lean Δc_f; the offset leaves it out."""
         self.mass_kg: float = check_positive(mass_kg, "mass_kg")
         self.com_height_m: float = check_positive(com_height_m, "com_height_m")
         self.dt_s: float = check_positive(dt_s, "dt_s")
@@ -313,6 +333,7 @@ class BalanceStabilizer:
         self._zmp_error_f = np.zeros(XY_DIM)
         self._integral = np.zeros(XY_DIM)
         self._offset = np.zeros(XY_DIM)
+        self._lean = np.zeros(XY_DIM)
 
     def reset(self) -> None:
         """Back to the initial state: every filter, the integral and the offset at zero."""
@@ -323,6 +344,7 @@ class BalanceStabilizer:
             self._zmp_error_f,
             self._integral,
             self._offset,
+            self._lean,
         ):
             state.fill(0.0)
 
@@ -330,6 +352,12 @@ class BalanceStabilizer:
     def offset_m(self) -> FloatArray:
         """Δc (2,) [m]: the offset returned by the last :meth:`update` (a copy)."""
         return self._offset.copy()
+
+    @property
+    def plan_lean_m(self) -> FloatArray:
+        """clip(Δc_f, ±max_offset_m) (2,) [m] after the last :meth:`update`, for the pattern
+        generator to plan, when ``plan_feedforward``; zeros otherwise (a copy)."""
+        return self._lean.copy()
 
     @property
     def feedforward_m(self) -> FloatArray:
@@ -359,7 +387,8 @@ class BalanceStabilizer:
     ) -> tuple[FloatArray, FloatArray]:
         """Advance one period dt. Returns (offset (2,) [m], its rate (2,) [m/s]).
 
-        The rate is (Δc_now − Δc_previous) / dt.
+        The rate is (Δc_now − Δc_previous) / dt. With ``plan_feedforward`` the offset leaves
+        out :attr:`plan_lean_m`, which the generator plans.
 
         Args:
             zmp_ref_xy_m: p_ref (2,) [m], world. Standing, this is the support polygon's centre.
@@ -405,6 +434,9 @@ class BalanceStabilizer:
         )
 
         self._offset[:] = np.clip(self._stage2 + self._integral, -limit, limit)
+        if self.plan_feedforward:
+            self._lean[:] = np.clip(self._stage2, -limit, limit)
+            self._offset -= self._lean
         rate = (self._offset - previous_offset) / self.dt_s
         return self._offset.copy(), rate
 

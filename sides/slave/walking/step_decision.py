@@ -31,6 +31,15 @@ corrects the offset. A step with the feed-forward never goes farther than the er
 the planned body never passes the hands: when they stop (a hand at the end of its reach stops
 too), nothing planned overshoots them, and the robot stops after the queue without stepping
 back.
+
+The site adds two rules about the walk's way (how the planned feet moved over the last two
+step periods; :meth:`sides.slave.site.SlaveHrp2._walk`): hands moved *against* it set no pace
+(a reversal is asked for by where the hands are, beyond the dead band, not by the person
+springing the hands back when a pull ends), and while they are moved *along* it a zero step
+marks time instead of ending the walk (:meth:`~.planner.PlannerPatternGenerator.request`): at
+the start of a walk the first footprints, decided in consecutive periods, cover where the
+hands are but not where they are going, and closing the walk there froze the closing step at
+once — a 20 N pull then stood still for 4 s until the next walk.
 """
 
 from __future__ import annotations
@@ -79,10 +88,13 @@ class StepDecisionConfig(BaseModel):
         "feed-forward of the module docstring).",
     )
     blocked_lead_m: float = Field(
-        0.1,
+        0.05,
         ge=0,
         description="How far the feed-forward may plan the body past the hands while they are "
-        "held back at the end of their reach (their position then understates the pull), m.",
+        "held back at the end of their reach (their position then understates the pull), m. "
+        "No more than the dead band: when the pull ends, the body the lead planned past the "
+        "hands must not read as a wish to step back (measured, 40 N pull on both hands: with "
+        "0.1 m the robot stepped back 5 cm 1.1 s after the pull).",
     )
     velocity_dead_band_m_s: float = Field(
         0.02,
