@@ -11,6 +11,7 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.slave.collaborator import CollaboratorConfig
+from sides.slave.walking.ankle_compliance import AnkleComplianceConfig
 from sides.slave.walking.estimator import ComEstimatorConfig
 from sides.slave.walking.planner import WalkingConfig
 from sides.slave.walking.stabilizer import StabilizerConfig
@@ -121,6 +122,11 @@ class SlaveSiteConfig(BaseModel):
         ),
         description="The balance stabilizer on the CoM reference (sides.slave.walking), slow "
         "on purpose: see STABILIZER_WRENCH_FILTER_S.",
+    )
+    ankle_compliance: AnkleComplianceConfig = Field(
+        default_factory=AnkleComplianceConfig,
+        description="Walking on: the foot damping control on the ankle servo references "
+        "(sides.slave.walking.ankle_compliance).",
     )
     walking: WalkingConfig = Field(
         default_factory=WalkingConfig, description="The planner mode (slave.walking: true)."

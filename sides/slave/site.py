@@ -67,7 +67,9 @@ from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
 from sides.slave.hand_reference import HandReference
 from sides.slave.robot import (
+    FEET,
     HumanoidModel,
+    foot_cop,
     hand_wrench,
     support_margin_m,
     support_polygon,
@@ -95,6 +97,7 @@ from sides.slave.walking import (
     WalkingReference,
     decide_step,
 )
+from sides.slave.walking.ankle_compliance import PITCH, ROLL, AnkleCompliance
 from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
 from sides.slave.walking.footsteps import Side, wrap_angle
 from sides.slave.walking.second_stage import leg_masses
@@ -213,7 +216,47 @@ class SlaveHrp2(Participant):
         self._hand_jacobian = np.zeros((6, self.nv))  # reused every control cycle
         self._ref_from: np.ndarray | None = None
         self._ref_to: np.ndarray | None = None
+        self.ankle_compliance = AnkleCompliance(config.ankle_compliance, self.control_dt_s)
+        self._ankle_refs = self._ankle_reference_indices()
         self._configure_rates()
+
+    def _ankle_reference_indices(self) -> dict[Side, tuple[int, int]]:
+        """Each ankle's (roll, pitch) joints' indices in the servo reference vector (the
+        limbs' actuators in order: :meth:`_control`), from HRP-2's names: LEG_JOINT5 rolls,
+        LEG_JOINT4 pitches (``sides/slave/model/hrp2.xml``)."""
+        names = [n for limb in self.robot.limbs.values() for n in limb.joint_names]
+        return {
+            side: (
+                names.index(f"{side[0].upper()}LEG_JOINT5"),
+                names.index(f"{side[0].upper()}LEG_JOINT4"),
+            )
+            for side in FEET
+        }
+
+    def _ankle_offsets(self, target: np.ndarray) -> None:
+        """The foot damping control's offsets added to the ankles' servo references in
+        ``target`` (walking on, ``slave.ankle_compliance.enabled``; the controller's model
+        keeps the posture's: sides.slave.walking.ankle_compliance)."""
+        if not self.config.ankle_compliance.enabled or self.walker is None:
+            return
+        zmp = self.sensed_to_controller.inverse().transform_point(
+            [self.zmp_ref[0], self.zmp_ref[1], 0.0]
+        )
+        feet = {}
+        for side in FEET:
+            foot = self.robot.feet[side]
+            cop, fz = foot_cop(self.robot, self.sim, side)
+            feet[side] = (
+                self.sim.site_xpos[foot.sole_site_id],
+                self.sim.site_xmat[foot.sole_site_id].reshape(3, 3),
+                foot.sole_half_size_m,
+                cop,
+                fz,
+            )
+        for side, offset in self.ankle_compliance.update(zmp[:2], feet).items():
+            roll, pitch = self._ankle_refs[side]
+            target[roll] += offset[ROLL]
+            target[pitch] += offset[PITCH]
 
     # -- set-up ---------------------------------------------------------------------------------
 
@@ -426,6 +469,7 @@ class SlaveHrp2(Participant):
             n = len(limb.actuator_ids)
             target[start : start + n] = self.state.q[limb.qpos_adr]
             start += n
+        self._ankle_offsets(target)
         self._ref_to = target
         self._person()
 

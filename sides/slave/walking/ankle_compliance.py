@@ -1,0 +1,167 @@
+"""Foot damping control: the ankle references comply with the measured ankle torques.
+
+The robot's joints are stiff position servos (``sides/slave/model/hrp2.xml``): the whole-body
+controller's joint references fix the feet's attitude, and what the ankles' torques are (so
+where each sole's centre of pressure is) follows from the body's dynamics, the servos' lag
+and the ground. The foot damping control of Kajita et al., "Biped walking stabilization
+based on linear inverted pendulum tracking" (IROS 2010, Sec. III-C, eq. 22) gives each ankle
+joint reference an offset Δθ that complies with the error of its measured torque,
+
+    Δθ̇ = (τ_m − τ_d) / D − Δθ / T_c ,
+
+D the damping (N·m·s/rad) and T_c the time constant that brings the offset back to zero
+(the controller's posture) when the torque error is gone; Caron et al., "Stair climbing
+stabilization of the HRP-4 humanoid robot using whole-body admittance control" (ICRA 2019,
+Sec. IV-B) write the same with the admittance A = 1/D. Here τ is the ground's moment on the
+foot about its sole point s, in the foot's frame (x forward, y left), so that a foot that
+rotates as the excess moment pushes it moves its centre of pressure toward the desired one.
+With the sole CoP p and the normal force f_z,
+
+    τ_x = (p_y − s_y) f_z,     τ_y = −(p_x − s_x) f_z ,
+
+so the torque error is set by the CoP error e = p_m − p_d (foot frame):
+
+    τ_m,x − τ_d,x = e_y f_z,     τ_m,y − τ_d,y = −e_x f_z .
+
+HRP-2's ankle pitch joint turns the foot about its y axis and the roll joint (distal) about
+its x axis, so the pitch offset integrates the y row and the roll offset the x row. Check:
+a CoP ahead of the desired one (e_x > 0) lowers the pitch reference (toe up), so the pitch
+servo presses the toe less and the CoP moves back.
+
+The desired CoP of each loaded foot is the point of its sole (kept ``cop_margin_m`` inside
+the edges) nearest to the pattern generator's ZMP (Kajita 2010's ZMP distributor: in single
+support the ZMP itself; in double support each foot's edge toward the other). A foot that
+carries less than ``min_load_N`` only lets its offset return (leak term alone), so the swing
+foot lands with the posture's attitude, and the offsets are clipped to ±``max_offset_rad``.
+
+On a stiff plant where the ankle torque answers the offset with the stiffness K (N·m/rad),
+the torque error decays at the rate K/D + 1/T_c (:meth:`AnkleCompliance.step` with the
+unit tests' plant).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import BaseModel, ConfigDict, Field
+
+from sides.slave.walking.footsteps import Side
+
+FloatArray = npt.NDArray[np.float64]
+
+SIDES: tuple[Side, Side] = ("right", "left")
+ROLL, PITCH = 0, 1
+"""The rows of an ankle's offset: (roll about the foot's x, pitch about its y), rad."""
+
+
+class AnkleComplianceConfig(BaseModel):
+    """The foot damping control (Kajita 2010, eq. 22; module docstring)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    enabled: bool = Field(
+        False, description="Offsets on the ankle servo references (off: the posture's)."
+    )
+    admittance_rad_per_Nms: float = Field(
+        5e-4,
+        gt=0,
+        description="A = 1/D: the ankle's rate per N·m of torque error, rad/(N·m·s). The "
+        "ankle servo (kp 20000 N·m/rad) answers a reference offset at once, so the loop's "
+        "rate is about kp·A; A = 5e-4 gives 10/s (0.1 s), well below the 200 Hz control "
+        "rate (Caron 2019's 0.01 on HRP-4's compliant ankles would be 200/s here).",
+    )
+    return_time_s: float = Field(
+        0.2,
+        gt=0,
+        description="T_c: the offsets return to zero with this time constant, s.",
+    )
+    max_offset_rad: float = Field(
+        0.1, gt=0, description="Each offset is clipped to ± this, rad (5.7°)."
+    )
+    min_load_N: float = Field(
+        30.0,
+        gt=0,
+        description="A foot carries load above this normal force, N (below: the offset only "
+        "returns; 5 % of the robot's weight, above the swing foot's sensor noise).",
+    )
+    cop_margin_m: float = Field(
+        0.02,
+        ge=0,
+        description="The desired CoP is kept this far inside the sole's edges, m (the "
+        "issue's 1 cm bound on the ZMP, and 1 cm for the servos' lag).",
+    )
+
+
+def desired_cop_m(
+    zmp_foot_m: npt.ArrayLike, half_size_m: npt.ArrayLike, margin_m: float
+) -> FloatArray:
+    """The sole's point nearest to the ZMP reference, both in the foot frame (x, y about
+    the sole point, m), with the sole a rectangle of half sizes ``half_size_m`` shrunk by
+    ``margin_m`` (never below zero)."""
+    half = np.maximum(np.asarray(half_size_m, dtype=float)[:2] - margin_m, 0.0)
+    return np.clip(np.asarray(zmp_foot_m, dtype=float)[:2], -half, half)
+
+
+def torque_error_nm(cop_error_m: npt.ArrayLike, normal_force_n: float) -> FloatArray:
+    """τ_m − τ_d of the ground's moment about the sole point, foot frame (x, y), from the
+    CoP error e = p_m − p_d: (e_y f_z, −e_x f_z) (module docstring)."""
+    e = np.asarray(cop_error_m, dtype=float)
+    return np.array([e[1] * normal_force_n, -e[0] * normal_force_n])
+
+
+class AnkleCompliance:
+    """Both ankles' reference offsets (roll, pitch), rad, by the foot damping control."""
+
+    def __init__(self, config: AnkleComplianceConfig, dt_s: float) -> None:
+        self.config = config
+        self.dt_s = dt_s
+        self.offsets_rad: dict[Side, FloatArray] = {side: np.zeros(2) for side in SIDES}
+
+    def reset(self) -> None:
+        """All offsets back to zero."""
+        for offset in self.offsets_rad.values():
+            offset[:] = 0.0
+
+    def step(self, side: Side, torque_error_nm: npt.ArrayLike | None) -> FloatArray:
+        """One control period of ``side``'s ankle: Δθ̇ = A (τ_m − τ_d) − Δθ / T_c, with the
+        leak term integrated exactly, then clipped (``torque_error_nm`` None: the foot
+        carries no load, only the leak). Returns the offset (roll, pitch), rad."""
+        cfg = self.config
+        offset = self.offsets_rad[side]
+        decay = math.exp(-self.dt_s / cfg.return_time_s)
+        drive = np.zeros(2)
+        if torque_error_nm is not None:
+            # The constant input's exact contribution over dt: A u T_c (1 − e^(−dt/T_c)).
+            drive = cfg.admittance_rad_per_Nms * np.asarray(torque_error_nm, dtype=float)
+            drive = drive * cfg.return_time_s * (1.0 - decay)
+        offset[:] = np.clip(offset * decay + drive, -cfg.max_offset_rad, cfg.max_offset_rad)
+        return offset.copy()
+
+    def update(
+        self,
+        zmp_ref_m: npt.ArrayLike,
+        feet: dict[Side, tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]],
+    ) -> dict[Side, FloatArray]:
+        """Both ankles' offsets for one control period.
+
+        Args:
+            zmp_ref_m: the pattern generator's ZMP (world x, y, m).
+            feet: per side (sole point s (3,), sole rotation R (3×3, world ← foot), sole
+                half sizes (3,), measured CoP (world x, y; NaN when unloaded), f_z (N)).
+
+        Returns the offsets (roll, pitch) per side, rad.
+        """
+        cfg = self.config
+        out: dict[Side, FloatArray] = {}
+        zmp = np.asarray(zmp_ref_m, dtype=float)
+        for side, (sole, rot, half, cop, fz) in feet.items():
+            error: FloatArray | None = None
+            if fz >= cfg.min_load_N and np.all(np.isfinite(cop)):
+                to_foot = rot[:2, :2].T  # a flat foot: its horizontal axes
+                wanted = desired_cop_m(to_foot @ (zmp[:2] - sole[:2]), half, cfg.cop_margin_m)
+                measured = to_foot @ (np.asarray(cop, dtype=float)[:2] - sole[:2])
+                error = torque_error_nm(measured - wanted, fz)
+            out[side] = self.step(side, error)
+        return out
