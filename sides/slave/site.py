@@ -233,15 +233,12 @@ class SlaveHrp2(Participant):
             for side in FEET
         }
 
-    def _ankle_offsets(self, target: np.ndarray) -> None:
-        """The foot damping control's offsets added to the ankles' servo references in
-        ``target`` (walking on, ``slave.ankle_compliance.enabled``; the controller's model
-        keeps the posture's: sides.slave.walking.ankle_compliance)."""
-        if not self.config.ankle_compliance.enabled or self.walker is None:
-            return
-        zmp = self.sensed_to_controller.inverse().transform_point(
-            [self.zmp_ref[0], self.zmp_ref[1], 0.0]
-        )
+    def _update_compliance(self, ref: WalkingReference) -> None:
+        """The foot damping and force difference controls' period (walking on,
+        ``slave.ankle_compliance.enabled``): from the ankle sensors and the pattern
+        generator's ZMP (in the sensed world); their offsets go to the ankles' servo
+        references (:meth:`_ankle_offsets`) and to the feet's heights (the feet task)."""
+        zmp = self.sensed_to_controller.inverse().transform_point([ref.zmp_m[0], ref.zmp_m[1], 0.0])
         feet = {}
         for side in FEET:
             foot = self.robot.feet[side]
@@ -253,12 +250,19 @@ class SlaveHrp2(Participant):
                 cop,
                 fz,
             )
-        for side, offset in self.ankle_compliance.update(zmp[:2], feet).items():
+        double = all(ref.feet[side].in_contact for side in FEET) and ref.walking
+        self.ankle_compliance.update(zmp[:2], feet, double_support=double)
+
+    def _ankle_offsets(self, target: np.ndarray) -> None:
+        """The foot damping control's offsets added to the ankles' servo references in
+        ``target`` (the controller's model keeps the posture's:
+        sides.slave.walking.ankle_compliance)."""
+        if not self.config.ankle_compliance.enabled or self.walker is None:
+            return
+        for side, offset in self.ankle_compliance.offsets_rad.items():
             roll, pitch = self._ankle_refs[side]
             target[roll] += offset[ROLL]
             target[pitch] += offset[PITCH]
-
-    # -- set-up ---------------------------------------------------------------------------------
 
     def _configure_rates(self) -> None:
         net = self.ctx.scenario.network
@@ -607,9 +611,15 @@ class SlaveHrp2(Participant):
         heading = quat_from_yaw(turns[0] + wrap_angle(turns[1] - turns[0]) / 2.0)
         self.waist.set_target(quat_multiply(heading, self._upright0["waist"]))
         self.chest.set_target(quat_multiply(heading, self._upright0["chest"]))
+        heights = {side: 0.0 for side in FEET}
+        if self.config.ankle_compliance.enabled:
+            self._update_compliance(ref)
+            heights = self.ankle_compliance.height_offsets_m()
         self.feet.set_target(
-            TaskPose(feet["right"].position, feet["right"].quat),
-            TaskPose(feet["left"].position, feet["left"].quat),
+            *(
+                TaskPose(feet[side].position + np.array([0.0, 0.0, heights[side]]), feet[side].quat)
+                for side in ("right", "left")
+            )
         )
         self.feet_task.feedforward = np.concatenate([feet["right"].twist, feet["left"].twist])
         self.zmp_ref = ref.zmp_m.copy()

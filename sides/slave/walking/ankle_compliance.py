@@ -37,6 +37,17 @@ foot lands with the posture's attitude, and the offsets are clipped to ±``max_o
 On a stiff plant where the ankle torque answers the offset with the stiffness K (N·m/rad),
 the torque error decays at the rate K/D + 1/T_c (:meth:`AnkleCompliance.step` with the
 unit tests' plant).
+
+Foot force difference control (Kajita 2010, Sec. III-D, eq. 24): in double support the
+feet's heights get the offsets ±Δz/2 (left +, right −) with
+
+    Δż = K_f ((f_L − f_R)_m − (f_L − f_R)_d) − Δz / T_f ,
+
+the desired normal forces f_R,d = α F, f_L,d = (1 − α) F of the measured total F, α the
+ZMP reference's place between the soles (its projection on the segment from the left sole
+point to the right one, clipped to [0, 1]). A foot that carries less than it should is
+lowered: a late-landing front foot is pressed on the floor within the short double support.
+Outside double support Δz only returns.
 """
 
 from __future__ import annotations
@@ -86,6 +97,17 @@ class AnkleComplianceConfig(BaseModel):
         description="A foot carries load above this normal force, N (below: the offset only "
         "returns; 5 % of the robot's weight, above the swing foot's sensor noise).",
     )
+    force_difference_gain_m_per_ns: float = Field(
+        0.0,
+        ge=0,
+        description="K_f of the foot force difference control, m/(N·s) (0: off).",
+    )
+    force_difference_return_s: float = Field(
+        0.2, gt=0, description="T_f: the feet's height offset returns with this, s."
+    )
+    max_height_offset_m: float = Field(
+        0.02, gt=0, description="|Δz| of the force difference control is clipped to this, m."
+    )
     cop_margin_m: float = Field(
         0.02,
         ge=0,
@@ -118,11 +140,37 @@ class AnkleCompliance:
         self.config = config
         self.dt_s = dt_s
         self.offsets_rad: dict[Side, FloatArray] = {side: np.zeros(2) for side in SIDES}
+        #: Δz = the left foot's height offset less the right's, m (force difference control).
+        self.height_difference_m = 0.0
 
     def reset(self) -> None:
         """All offsets back to zero."""
         for offset in self.offsets_rad.values():
             offset[:] = 0.0
+        self.height_difference_m = 0.0
+
+    def height_offsets_m(self) -> dict[Side, float]:
+        """The feet's height offsets: left +Δz/2, right −Δz/2, m."""
+        half = self.height_difference_m / 2.0
+        return {"right": -half, "left": half}
+
+    def step_force_difference(self, error_n: float | None) -> float:
+        """One control period of Δż = K_f e − Δz / T_f with e = (f_L − f_R)_m − (f_L − f_R)_d
+        (None: not in double support, the leak alone), clipped; returns Δz, m."""
+        cfg = self.config
+        decay = math.exp(-self.dt_s / cfg.force_difference_return_s)
+        drive = 0.0
+        if error_n is not None:
+            drive = cfg.force_difference_gain_m_per_ns * error_n
+            drive *= cfg.force_difference_return_s * (1.0 - decay)
+        self.height_difference_m = float(
+            np.clip(
+                self.height_difference_m * decay + drive,
+                -cfg.max_height_offset_m,
+                cfg.max_height_offset_m,
+            )
+        )
+        return self.height_difference_m
 
     def step(self, side: Side, torque_error_nm: npt.ArrayLike | None) -> FloatArray:
         """One control period of ``side``'s ankle: Δθ̇ = A (τ_m − τ_d) − Δθ / T_c, with the
@@ -143,6 +191,7 @@ class AnkleCompliance:
         self,
         zmp_ref_m: npt.ArrayLike,
         feet: dict[Side, tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]],
+        double_support: bool = False,
     ) -> dict[Side, FloatArray]:
         """Both ankles' offsets for one control period.
 
@@ -151,7 +200,11 @@ class AnkleCompliance:
             feet: per side (sole point s (3,), sole rotation R (3×3, world ← foot), sole
                 half sizes (3,), measured CoP (world x, y; NaN when unloaded), f_z (N)).
 
-        Returns the offsets (roll, pitch) per side, rad.
+            double_support: both feet are to be on the floor (the plan's): the force
+                difference control acts (module docstring).
+
+        Returns the offsets (roll, pitch) per side, rad (the height offsets:
+        :meth:`height_offsets_m`).
         """
         cfg = self.config
         out: dict[Side, FloatArray] = {}
@@ -164,4 +217,25 @@ class AnkleCompliance:
                 measured = to_foot @ (np.asarray(cop, dtype=float)[:2] - sole[:2])
                 error = torque_error_nm(measured - wanted, fz)
             out[side] = self.step(side, error)
+        force_error: float | None = None
+        if double_support and cfg.force_difference_gain_m_per_ns > 0.0:
+            right, left = feet["right"], feet["left"]
+            f_right, f_left = max(right[4], 0.0), max(left[4], 0.0)
+            alpha = right_share(zmp[:2], right[0][:2], left[0][:2])
+            total = f_right + f_left
+            desired = (1.0 - alpha) * total - alpha * total
+            force_error = (f_left - f_right) - desired
+        self.step_force_difference(force_error)
         return out
+
+
+def right_share(zmp_m: npt.ArrayLike, right_m: npt.ArrayLike, left_m: npt.ArrayLike) -> float:
+    """α: the right foot's share of the normal force for the ZMP ``zmp_m`` between the sole
+    points (x, y): its projection on the segment left → right, 0 at the left, 1 at the
+    right, clipped to [0, 1] (Kajita 2010's ZMP distributor)."""
+    right, left = np.asarray(right_m, dtype=float), np.asarray(left_m, dtype=float)
+    span = right - left
+    length2 = float(span @ span)
+    if length2 <= 0.0:
+        return 0.5
+    return float(np.clip((np.asarray(zmp_m, dtype=float) - left) @ span / length2, 0.0, 1.0))
