@@ -146,6 +146,9 @@ class Variant:
     fallback_margin_m: float | None = None
     align_to_phases: bool | None = None
     lateral_gain: float | None = None
+    ankle_compliance: bool | None = None
+    """The robot site's foot damping and force difference controls on or off
+    (``slave.ankle_compliance.enabled``; both generators)."""
 
     def wish(self, generator: Generator, stride_m: float) -> float:
         """The scripted forward wish that makes strides of ``stride_m`` with ``generator``."""
@@ -204,6 +207,7 @@ VARIANTS: dict[str, Variant] = {
     "no-control-sample": Variant(constrain_control_sample=False),
     "margin-2cm": Variant(safety_margin_m=DIAGNOSIS_MARGIN_M),
     "raw-wish": Variant(wish_per_stride=1.0),
+    "ankle-compliance": Variant(ankle_compliance=True),
 }
 """The online generator's settings the benchmark can run with (``--variant``)."""
 
@@ -216,7 +220,12 @@ def make_site(
     """A walking robot site with ``generator``, the step period ``step_period_s`` and the
     online generator's settings of ``variant``."""
     walking = variant.walking(step_period_s)
-    config: SlaveSiteConfig = CONFIG.model_copy(update={"walking": walking})
+    update: dict[str, object] = {"walking": walking}
+    if variant.ankle_compliance is not None:
+        update["ankle_compliance"] = CONFIG.ankle_compliance.model_copy(
+            update={"enabled": variant.ankle_compliance}
+        )
+    config: SlaveSiteConfig = CONFIG.model_copy(update=update)
     ctx = site_context("slave", walking_scenario(generator))
     ctx.log.setLevel(logging.CRITICAL)  # a fall is an expected outcome here
     logging.getLogger(MPC_LOGGER).setLevel(logging.ERROR)  # counted: infeasible_qps()
@@ -549,7 +558,8 @@ def main() -> int:
         "--variant",
         choices=sorted(VARIANTS),
         default="product",
-        help="the online generator's settings (diagnosis; the preview ignores them)",
+        help="the online generator's settings (diagnosis; the preview ignores them but "
+        "ankle-compliance)",
     )
     parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS)
     parser.add_argument("--lengths", nargs="+", type=float, default=list(STEP_LENGTHS_M))

@@ -80,13 +80,15 @@ class AnkleComplianceConfig(BaseModel):
         gt=0,
         description="A = 1/D: the ankle's rate per N·m of torque error, rad/(N·m·s). The "
         "ankle servo (kp 20000 N·m/rad) answers a reference offset at once, so the loop's "
-        "rate is about kp·A; A = 5e-4 gives 10/s (0.1 s), well below the 200 Hz control "
-        "rate (Caron 2019's 0.01 on HRP-4's compliant ankles would be 200/s here).",
+        "rate is up to kp·A. Measured, MPC, 0.2 m strides every 0.5 s (force difference "
+        "off): 5e-4 took the foot tilt from 2.76° to 1.09° (margin −0.56 → −0.39 cm), "
+        "2e-3 gave 1.57°; with 5e-3 and 1e-2 (Caron 2019's value on HRP-4) the robot fell.",
     )
     return_time_s: float = Field(
         0.2,
         gt=0,
-        description="T_c: the offsets return to zero with this time constant, s.",
+        description="T_c: the offsets return to zero with this time constant, s (0.1 s: "
+        "0.2 m every 0.5 s, margin −0.26 cm against −0.03 cm with 0.2 s).",
     )
     max_offset_rad: float = Field(
         0.1, gt=0, description="Each offset is clipped to ± this, rad (5.7°)."
@@ -98,9 +100,13 @@ class AnkleComplianceConfig(BaseModel):
         "returns; 5 % of the robot's weight, above the swing foot's sensor noise).",
     )
     force_difference_gain_m_per_ns: float = Field(
-        0.0,
+        2.5e-4,
         ge=0,
-        description="K_f of the foot force difference control, m/(N·s) (0: off).",
+        description="K_f of the foot force difference control, m/(N·s) (0: off). Measured, "
+        "MPC, 0.15 m strides every 0.5 s (ZMP margin / foot tilt): 1.9 cm / 0.69° with "
+        "2.5e-4, 0.98 cm with 3e-4, 0.5 cm with 3.5e-4, −0.02 cm with 1e-4; the robot fell "
+        "with 1e-3 (and 0.2 m strides: 1e-3 and 3e-3 fell, 2e-4 to 5e-4 gave −0.9 to 0.07 "
+        "cm); without either control −0.03 cm / 0.72°.",
     )
     force_difference_return_s: float = Field(
         0.2, gt=0, description="T_f: the feet's height offset returns with this, s."
