@@ -73,7 +73,14 @@ class AnkleComplianceConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     enabled: bool = Field(
-        False, description="Offsets on the ankle servo references (off: the posture's)."
+        False,
+        description="Offsets on the ankle servo references and the feet's heights (off: the "
+        "posture's). Off by default: measured with tests/benchmarks/bench_push.py "
+        "--variant ankle-compliance, MPC, it takes 0.15 m strides every 0.5 s within the "
+        "bounds (ZMP margin 1.9 cm, tilt 0.69°; without: −0.03 cm / 0.72°) — the best speed "
+        "0.259 (0.2 m at 0.8 s) → 0.295 m/s — but 0.2 m strides every 0.5 s stay outside "
+        "(−0.27 cm, 1.15°) and the result swings with K_f (0.5–1.9 cm for 2.5e-4–3.5e-4): "
+        "not the issue's twice the planner mode.",
     )
     admittance_rad_per_Nms: float = Field(
         5e-4,
