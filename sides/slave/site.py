@@ -220,6 +220,8 @@ class SlaveHrp2(Participant):
         self._ankle_refs = self._ankle_reference_indices()
         self._configure_rates()
 
+    # -- set-up ---------------------------------------------------------------------------------
+
     def _ankle_reference_indices(self) -> dict[Side, tuple[int, int]]:
         """Each ankle's (roll, pitch) joints' indices in the servo reference vector (the
         limbs' actuators in order: :meth:`_control`), from HRP-2's names: LEG_JOINT5 rolls,
