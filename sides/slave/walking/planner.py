@@ -33,6 +33,11 @@ from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.master.poses import quat_from_yaw, quat_multiply
+from sides.slave.walking.capture import (
+    CaptureStepConfig,
+    capture_step_offset,
+    divergent_component,
+)
 from sides.slave.walking.footsteps import (
     Footprint,
     FootstepQueue,
@@ -216,6 +221,12 @@ class WalkingConfig(BaseModel):
         "(the swing foot's target); those after it are replanned every period from the step "
         "decision, s.",
     )
+    mpc_capture_step: CaptureStepConfig = Field(
+        default_factory=CaptureStepConfig,
+        description="With the MPC, the next footprint beyond mpc_window_s moves by a share "
+        "of the measured DCM error (:mod:`.capture`): the footstep adaptation a pushed "
+        "robot steps out with.",
+    )
     mpc_start_delay_s: float = Field(
         0.8,
         gt=0,
@@ -364,6 +375,8 @@ class PlannerPatternGenerator:
         #: Every footprint planned, with the time it was decided (s): the walk's log.
         self.decisions: list[tuple[float, Footprint]] = []
         self._frozen_logged = 0  # the MPC's: steps of this walk logged as decided
+        #: Δf (forward, lateral) m: the MPC's next unfrozen step is moved by it (:mod:`.capture`).
+        self.capture_offset_m = np.zeros(2)
 
     # -- footprints -------------------------------------------------------------------------
 
@@ -428,9 +441,21 @@ class PlannerPatternGenerator:
         sign = 1.0 if side == "left" else -1.0
         return sign * self.width_m + left_m
 
-    def _append(self, forward_m: float, left_m: float, turn_rad: float) -> Footprint:
+    def _append(
+        self,
+        forward_m: float,
+        left_m: float,
+        turn_rad: float,
+        offset_m: np.ndarray | None = None,
+    ) -> Footprint:
+        """The next footprint for the wish, moved by ``offset_m`` (forward, lateral) m in the
+        last footprint's frame (the capture step, :mod:`.capture`) before the step limits
+        clip it."""
         side = other(self.queue.last.side)
-        foot = self.queue.propose(forward_m, self._lateral(side, left_m), turn_rad)
+        forward, lateral = forward_m, self._lateral(side, left_m)
+        if offset_m is not None:
+            forward, lateral = forward + float(offset_m[0]), lateral + float(offset_m[1])
+        foot = self.queue.propose(forward, lateral, turn_rad)
         self._steps.append(foot)
         if self.mpc is None:  # the MPC's footprints are decided when they freeze (_replan)
             self.decisions.append((self.t_s, foot))
@@ -494,7 +519,9 @@ class PlannerPatternGenerator:
         ``mpc_window_s`` stay; the rest are planned again every period from the wish — the
         next step by it, and the steps after it by the same, up to ``queue_length`` ahead of
         now (the MPC's horizon sees the walk go on) — or, for a zero wish, one closing step
-        (before any step has frozen, the walk is called off)."""
+        (before any step has frozen, the walk is called off). The first replanned step is
+        moved by the capture step ``capture_offset_m`` (:mod:`.capture`), the later ones
+        follow it."""
         cfg = self.config
         horizon = self.t_s + cfg.mpc_window_s
         kept = [f for f in self._steps if f.t_s <= horizon]
@@ -517,8 +544,8 @@ class PlannerPatternGenerator:
             self._close()
             return
         ahead = sum(1 for f in kept if f.t_s > self.t_s)
-        for _ in range(max(cfg.queue_length - ahead, 1)):
-            self._append(forward_m, left_m, turn_rad)
+        for k in range(max(cfg.queue_length - ahead, 1)):
+            self._append(forward_m, left_m, turn_rad, self.capture_offset_m if k == 0 else None)
 
     def _restart(self) -> None:
         """Standing again after a walk: the last two footprints are the standing feet."""
@@ -658,6 +685,7 @@ class PlannerPatternGenerator:
         cfg = self.config
         state = self.mpc.state
         feedback = self._feedback
+        self.capture_offset_m = self._capture_offset(measured_com_xy, measured_com_vel_xy, state)
         com = self._measured(measured_com_xy, state[0], feedback.position)
         vel = self._measured(measured_com_vel_xy, state[1], feedback.velocity)
         if com is not None or vel is not None:
@@ -694,6 +722,26 @@ class PlannerPatternGenerator:
             feet,
             self.walking,
         )
+
+    def _capture_offset(
+        self,
+        measured_com_xy: ArrayLike | None,
+        measured_com_vel_xy: ArrayLike | None,
+        state: np.ndarray,
+    ) -> np.ndarray:
+        """The capture step Δf (forward, lateral) m for the next replanned footprint
+        (:func:`.capture.capture_step_offset`): the measured DCM ξ = c + ċ/ω less the MPC
+        state's (before this period's reset), less the feedback's slow biases b_c + b_v/ω,
+        in the feet's heading frame. Zero when off or without both measurements."""
+        cap = self.config.mpc_capture_step
+        if not cap.enabled or measured_com_xy is None or measured_com_vel_xy is None:
+            return np.zeros(2)
+        omega = math.sqrt(self.gravity_m_s2 / self.com_height_m)
+        measured = divergent_component(measured_com_xy, measured_com_vel_xy, omega)
+        model = divergent_component(state[0], state[1], omega)
+        bias = self._feedback.position.bias + self._feedback.velocity.bias / omega
+        _, heading = self.feet_frame()
+        return capture_step_offset(measured - model - bias, heading, cap)
 
     def _zmp_offsets(self, lean: np.ndarray) -> ZmpOffsets | None:
         """The MPC's known ZMP offsets: −``lean`` (the hands' wrenches), plus the three-mass
