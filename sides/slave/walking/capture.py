@@ -22,10 +22,17 @@ push), beyond a dead zone δ that the unpushed walk does not leave:
 
     d = R(ψ)ᵀ (e − b),     Δf = κ ∘ sign(d) max(|d| − δ, 0)        (forward, lateral) .
 
-The planner adds Δf to the next unfrozen step (in the previous footprint's frame) before
-:func:`.footsteps.clip_step` applies the step limits, so the lateral spacing stays in
-[min_width, max_width] on the foot's own side (the feet never cross); the steps after it
-follow the moved footprint (they are planned from it).
+The planner (:class:`.planner.PlannerPatternGenerator`) adds Δf to the next unfrozen step
+(in the previous footprint's frame) before :func:`.footsteps.clip_step` applies the step
+limits, so the lateral spacing stays in [min_width, max_width] on the foot's own side (the
+feet never cross); the steps after it follow the moved footprint (they are planned from it).
+At mid single support the next unfrozen touchdown is a whole step away (1.1 s with 0.8 s
+steps and the 0.8 s frozen window), so the footprint the swing foot is flying to, frozen,
+is retargeted too: toward its nominal place plus Δf (clipped likewise), at a bounded speed v
+(:attr:`CaptureStepConfig.swing_retarget_m_s`), so that the minimum-jerk swing
+(:func:`.swing.swing_pose`), which interpolates toward it, moves by at most v dt per period
+instead of jumping. For a sideways push away from the swing foot (the swing foot on the far
+side) that brings it in to the narrowest spacing, under the pushed CoM.
 """
 
 from __future__ import annotations
@@ -46,25 +53,55 @@ class CaptureStepConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     lateral_gain: float = Field(
-        0.0,
+        1.0,
         ge=0,
         description="κ_l, the share of the lateral DCM error (beyond the dead zone) the next "
-        "unfrozen footprint is moved by; 0: the footprints are never adapted.",
+        "footprints are moved by; 0 (with forward_gain 0): the footprints are never adapted. "
+        "Measured (tests/benchmarks/bench_push.py, 0.1 s push on the waist at mid single "
+        "support, 0.1 m strides, scans in 10–20 N steps): with the swing retarget and the "
+        "feedback hold, κ_l = 1 survives 320 N sideways (without the capture step: 270 N); "
+        "κ_l = 0.75 and 1.5 without the retarget did no better than 1.",
     )
     forward_gain: float = Field(
         0.0,
         ge=0,
-        description="κ_f, the same along the heading.",
+        description="κ_f, the same along the heading. 0: forward, the measured CoM resets the "
+        "MPC's state instead (mpc_feedback_dead_zone_m), which survives more (a forward push "
+        "at mid single support: 360 N with the reset, 340 N open loop with κ_f = 1).",
     )
     dead_zone_m: float = Field(
-        0.03,
+        0.07,
         ge=0,
-        description="δ, the DCM error (less its bias) below which no footprint moves, m.",
+        description="δ, the DCM error (less its bias) below which no footprint moves, m. "
+        "Measured: unpushed (0.1 m strides every 0.8 s) the lateral error stays within "
+        "3.6 cm, a 360 N forward push makes 5.9 cm sideways (which must not hold the forward "
+        "feedback: with δ = 4 cm the forward push survived 340 N instead of 360 N); a "
+        "sideways push of 250 N or more, 12–17 cm.",
+    )
+    feedback_hold_s: float = Field(
+        1.0,
+        ge=0,
+        description="While the capture step moves a footprint sideways, and this long after, "
+        "the measured CoM does not reset the MPC's state (along the heading either), s. "
+        "After a sideways push the feet slip and roll (the right foot 9 cm back at 300 N) and "
+        "the CoM estimate, which takes the loaded foot on its footprint, jumps by as much "
+        "forward: resetting the plan to it chased a phantom. Measured, sideways with κ_l = 1: "
+        "300 N survived with a 1 s hold (and with 2 s), 260 N failed with none; holding only "
+        "while the footprint moves (0 s), 260 N failed as well.",
+    )
+    swing_retarget_m_s: float = Field(
+        0.3,
+        ge=0,
+        description="The footprint the swing foot is flying to (frozen) moves toward its "
+        "nominal place plus the capture step, within the step limits, at most this fast, "
+        "m/s (the swing trajectory follows it: no jump); 0: the swing target never moves. "
+        "Measured, sideways with κ_l = 1: 300 N survived, 310 N fell without; 320 N "
+        "survived, 340 N fell with 0.3 m/s (0.6 m/s: 330 N fell).",
     )
 
     @property
     def enabled(self) -> bool:
-        """True if some footprint may move."""
+        """True if a footprint may move (a gain is positive)."""
         return self.lateral_gain > 0.0 or self.forward_gain > 0.0
 
 

@@ -43,6 +43,8 @@ from sides.slave.walking.footsteps import (
     FootstepQueue,
     Side,
     StepLimits,
+    clip_step,
+    footprint_after,
     other,
     wrap_angle,
 )
@@ -377,6 +379,9 @@ class PlannerPatternGenerator:
         self._frozen_logged = 0  # the MPC's: steps of this walk logged as decided
         #: Δf (forward, lateral) m: the MPC's next unfrozen step is moved by it (:mod:`.capture`).
         self.capture_offset_m = np.zeros(2)
+        #: The swing targets as they froze, by touchdown time (s): the retarget's nominal.
+        self._swing_nominal: dict[float, Footprint] = {}
+        self._capture_hold_until_s = -math.inf  # no state reset until then (:mod:`.capture`)
 
     # -- footprints -------------------------------------------------------------------------
 
@@ -537,6 +542,7 @@ class PlannerPatternGenerator:
             self._steps = []
             self.queue.footprints = standing
             return
+        kept = self._retarget_swing(kept, standing)
         self.queue.footprints = standing + kept
         self._steps = kept
         self._end_s = None
@@ -546,6 +552,45 @@ class PlannerPatternGenerator:
         ahead = sum(1 for f in kept if f.t_s > self.t_s)
         for k in range(max(cfg.queue_length - ahead, 1)):
             self._append(forward_m, left_m, turn_rad, self.capture_offset_m if k == 0 else None)
+
+    def _retarget_swing(self, kept: list[Footprint], standing: list[Footprint]) -> list[Footprint]:
+        """``kept`` with the footprint the swing foot is flying to (if any, and the capture
+        step on) moved toward its nominal place (as frozen) plus ``capture_offset_m``, the
+        step from the support foot clipped to the limits (:func:`~.footsteps.clip_step`), by
+        at most ``mpc_capture_step.swing_retarget_m_s`` · dt (:mod:`.capture`)."""
+        cap = self.config.mpc_capture_step
+        if not cap.enabled or cap.swing_retarget_m_s <= 0.0:
+            return kept
+        single = self.config.step_period_s - self.double_support_s
+        prints = standing + kept
+        for j in range(max(len(standing), 1), len(prints)):
+            foot = prints[j]
+            if foot.t_s <= self.t_s:
+                continue  # landed
+            if self.t_s < foot.t_s - single:
+                break  # not lifted yet: not the swing foot's target
+            support = prints[j - 1]
+            nominal = self._swing_nominal.setdefault(foot.t_s, foot)
+            forward, left, turn = nominal.relative_to(support)
+            step = clip_step(
+                forward + float(self.capture_offset_m[0]),
+                left + float(self.capture_offset_m[1]),
+                turn,
+                foot.side,
+                self.config.limits,
+            )
+            goal = footprint_after(support, *step, t_s=foot.t_s)
+            delta = np.array([goal.x_m - foot.x_m, goal.y_m - foot.y_m])
+            distance = float(np.hypot(*delta))
+            reach = cap.swing_retarget_m_s * self.dt_s
+            if distance > reach:
+                delta *= reach / distance
+            if distance > 0.0:
+                moved = replace(foot, x_m=foot.x_m + delta[0], y_m=foot.y_m + delta[1])
+                kept = [moved if f is foot else f for f in kept]
+            break
+        self._swing_nominal = {t: f for t, f in self._swing_nominal.items() if t > self.t_s}
+        return kept
 
     def _restart(self) -> None:
         """Standing again after a walk: the last two footprints are the standing feet."""
@@ -688,6 +733,10 @@ class PlannerPatternGenerator:
         self.capture_offset_m = self._capture_offset(measured_com_xy, measured_com_vel_xy, state)
         com = self._measured(measured_com_xy, state[0], feedback.position)
         vel = self._measured(measured_com_vel_xy, state[1], feedback.velocity)
+        if self.capture_offset_m[1] != 0.0:  # a sideways push: the capture step takes over
+            self._capture_hold_until_s = self.t_s + cfg.mpc_capture_step.feedback_hold_s
+        if self.t_s <= self._capture_hold_until_s:
+            com = vel = None
         if com is not None or vel is not None:
             feedback.recovery_until_s = self.t_s + cfg.mpc_recovery_s
         margin = None
