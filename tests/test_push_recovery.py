@@ -7,9 +7,11 @@ bounds; both generators walk the same 0.1 m strides, the wish being each step).
 
 The issue's first comparative claim holds forward and is asserted: walking, the online
 generator survives a larger forward push than the planner mode (measured with the model's
-elliptic friction: mpc 356 N, fell at 366 N; preview 338 N, fell at 347 N). It does not hold
-sideways (mpc 253 N, preview 300 N: with its footprints fixed the MPC cannot step out;
-footstep adaptation is not built), nor does the second one, twice the planner mode's speed
+elliptic friction: mpc 356 N, fell at 366 N; preview 338 N, fell at 347 N), and sideways
+since the MPC adapts its footsteps (sides/slave/walking/capture.py: mpc 309 N, fell at 319 N;
+preview 291 N, fell at 300 N; scanned in 5 N steps, mpc survives every push of 285–320 N, the
+preview none of 300–330 N; with the footprints fixed: mpc 253 N). The second claim, twice
+the planner mode's speed
 within the bounds (``bench_push.py --skip-push``: mpc 0.259 m/s, 0.2 m strides every 0.8 s;
 preview 0.194 m/s, 0.15 m every 0.8 s (its 0.2 m strides keep the ZMP only 0.8 cm inside):
 1.34×; with 0.5 s steps the MPC stays within the bounds for 0.1 m strides only (0.198 m/s):
@@ -32,6 +34,10 @@ FATAL_FORWARD_PUSH_N = 450.0
 #: A forward push the online generator survives walking and the planner mode does not (measured
 #: limits: mpc 356 N, preview 338 N, fell at 347 N).
 MPC_ONLY_FORWARD_PUSH_N = 350.0
+#: A sideways push (to the left) the online generator survives walking and the planner mode
+#: does not (measured limits: mpc 309 N, fell at 319 N; preview 291 N, fell at 300 N; mpc
+#: survives 300, 305, 310, 315 and 320 N, the preview none of them).
+MPC_ONLY_SIDEWAYS_PUSH_N = 305.0
 #: A sideways push both survive standing (measured: 506 N both).
 SURVIVED_SIDEWAYS_STANDING_PUSH_N = 300.0
 #: The walk both do within the bounds: 0.8 s steps (the paper's), the measured waist speed at
@@ -64,6 +70,15 @@ def test_the_online_generator_survives_a_larger_forward_push_than_the_planner_mo
     the same walk, with the same stabilizer — the MPC walks on, the preview falls."""
     assert run_push("mpc", "x", MPC_ONLY_FORWARD_PUSH_N, "walking").survived
     assert not run_push("preview", "x", MPC_ONLY_FORWARD_PUSH_N, "walking").survived
+
+
+@pytest.mark.slow
+def test_the_online_generator_survives_a_larger_sideways_push_than_the_planner_mode() -> None:
+    """The issue's claim, sideways: a 305 N, 0.1 s push to the left at mid single support
+    of the right swing (the left foot supports) — the MPC steps its feet toward the push
+    (the capture step) and walks on, the preview, on its fixed footprints, falls."""
+    assert run_push("mpc", "y", MPC_ONLY_SIDEWAYS_PUSH_N, "walking").survived
+    assert not run_push("preview", "y", MPC_ONLY_SIDEWAYS_PUSH_N, "walking").survived
 
 
 @pytest.mark.slow

@@ -146,6 +146,7 @@ class Variant:
     fallback_margin_m: float | None = None
     align_to_phases: bool | None = None
     lateral_gain: float | None = None
+    capture_lateral_gain: float | None = None
 
     def wish(self, generator: Generator, stride_m: float) -> float:
         """The scripted forward wish that makes strides of ``stride_m`` with ``generator``."""
@@ -177,6 +178,10 @@ class Variant:
         ):
             if value is not None:
                 update[key] = value
+        if self.capture_lateral_gain is not None:
+            update["mpc_capture_step"] = CONFIG.walking.mpc_capture_step.model_copy(
+                update={"lateral_gain": self.capture_lateral_gain}
+            )
         if mpc:
             update["mpc"] = CONFIG.walking.mpc.model_copy(update=mpc)
         return CONFIG.walking.model_copy(update=update)
@@ -204,6 +209,7 @@ VARIANTS: dict[str, Variant] = {
     "no-control-sample": Variant(constrain_control_sample=False),
     "margin-2cm": Variant(safety_margin_m=DIAGNOSIS_MARGIN_M),
     "raw-wish": Variant(wish_per_stride=1.0),
+    "fixed-footprints": Variant(capture_lateral_gain=0.0),
 }
 """The online generator's settings the benchmark can run with (``--variant``)."""
 

@@ -6,7 +6,8 @@ fixed in advance (:mod:`.preview`), a quadratic program (QP) is re-solved every 
 support area of that sample (Wieber, "Trajectory free linear model predictive control for
 stable walking in the presence of strong perturbations", Humanoids 2006; Herdt et al.,
 "Online walking motion generation with automatic footstep placement", Adv. Robotics 2010 —
-the footsteps are given here, not optimized).
+the footsteps are given here, not optimized: the planner moves them after a push by the
+measured capture point instead, :mod:`.capture`).
 
 Prediction model (Wieber 2006 notation)
 =======================================

@@ -195,7 +195,10 @@ class WalkingConfig(BaseModel):
         "0: laterally open loop — with the footprints fixed, a sideways-pushed state is not "
         "capturable on the planned feet within the model's soles, and the stiff whole-body "
         "tracking of the unchanged plan recovers more (measured, 0.1 s push on the waist at "
-        "mid single support: 291 N open loop, 187 N with the state reset).",
+        "mid single support: 291 N open loop, 187 N with the state reset). A sideways push "
+        "is met by moving the footprints instead (mpc_capture_step); with it, κ = 1 here "
+        "absorbed the error the capture step reads (300 N: the next footprint moved 1 cm, "
+        "not 11 cm, and the robot fell).",
     )
     mpc_feedback_bias_s: float = Field(
         1.0,
