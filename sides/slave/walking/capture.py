@@ -70,13 +70,17 @@ class CaptureStepConfig(BaseModel):
         "at mid single support: 360 N with the reset, 340 N open loop with κ_f = 1).",
     )
     dead_zone_m: float = Field(
-        0.07,
+        0.10,
         ge=0,
         description="δ, the DCM error (less its bias) below which no footprint moves, m. "
-        "Measured: unpushed (0.1 m strides every 0.8 s) the lateral error stays within "
-        "3.6 cm, a 360 N forward push makes 5.9 cm sideways (which must not hold the forward "
-        "feedback: with δ = 4 cm the forward push survived 340 N instead of 360 N); a "
-        "sideways push of 250 N or more, 12–17 cm.",
+        "Measured (0.1 m strides every 0.8 s, 0.1 s pushes at mid single support of a right "
+        "swing): unpushed the lateral error stays within 3.6 cm; a 360 N forward push makes "
+        "5.9 cm sideways (with δ = 4 cm that held the forward feedback: 340 N survived "
+        "forward instead of 360 N); a push to the left of 250 N or more, 12–17 cm. Pushed "
+        "to the right (toward the swing foot, which catches it), the robot rebounds and the "
+        "error reaches 17 cm the other way: with δ = 7 cm the capture step over-stepped it "
+        "and 250 and 300 N fell (fixed footprints: 350 N survived, 400 N fell); with 10 cm, "
+        "every push to the right up to 400 N survived, to the left up to 310 N (320 N fell).",
     )
     feedback_hold_s: float = Field(
         1.0,
