@@ -57,10 +57,12 @@ class CaptureStepConfig(BaseModel):
         ge=0,
         description="κ_l, the share of the lateral DCM error (beyond the dead zone) the next "
         "footprints are moved by; 0 (with forward_gain 0): the footprints are never adapted. "
-        "Measured (tests/benchmarks/bench_push.py, 0.1 s push on the waist at mid single "
-        "support, 0.1 m strides, scans in 10–20 N steps): with the swing retarget and the "
-        "feedback hold, κ_l = 1 survives 320 N sideways (without the capture step: 270 N); "
-        "κ_l = 0.75 and 1.5 without the retarget did no better than 1.",
+        "Measured (tests/benchmarks/bench_push.py --directions y --conditions walking: 0.1 s "
+        "push to the left on the waist at mid single support, 0.1 m strides every 0.8 s): "
+        "with these defaults 319 N survived (fell at 328 N), with κ_l = 0 (fixed footprints) "
+        "253 N (fell at 262 N). Scanned (δ = 4 cm, no retarget, no hold): κ_l = 0.75 and 1.5 "
+        "fell at 260 N, κ_l = 1 survived 280 N; with δ = 7 cm, retarget and hold, κ_l = 0.5 "
+        "fell at 320 N as well.",
     )
     forward_gain: float = Field(
         0.0,
@@ -89,9 +91,10 @@ class CaptureStepConfig(BaseModel):
         "the measured CoM does not reset the MPC's state (along the heading either), s. "
         "After a sideways push the feet slip and roll (the right foot 9 cm back at 300 N) and "
         "the CoM estimate, which takes the loaded foot on its footprint, jumps by as much "
-        "forward: resetting the plan to it chased a phantom. Measured, sideways with κ_l = 1: "
-        "300 N survived with a 1 s hold (and with 2 s), 260 N failed with none; holding only "
-        "while the footprint moves (0 s), 260 N failed as well.",
+        "forward: resetting the plan to it chased a phantom. Measured, pushed to the left "
+        "with κ_l = 1, δ = 7 cm, no retarget: 300 N survived with a 1 s hold (and with 2 s "
+        "or 0.5 s); without a hold, 280 N fell; holding only while the footprint moves "
+        "(0 s), 260 N fell; the hold without moving the footprints, 300 N fell.",
     )
     swing_retarget_m_s: float = Field(
         0.3,
@@ -99,8 +102,8 @@ class CaptureStepConfig(BaseModel):
         description="The footprint the swing foot is flying to (frozen) moves toward its "
         "nominal place plus the capture step, within the step limits, at most this fast, "
         "m/s (the swing trajectory follows it: no jump); 0: the swing target never moves. "
-        "Measured, sideways with κ_l = 1: 300 N survived, 310 N fell without; 320 N "
-        "survived, 340 N fell with 0.3 m/s (0.6 m/s: 330 N fell).",
+        "Measured, pushed to the left with κ_l = 1, δ = 7 cm: without, 300 N survived and "
+        "310 N fell; with 0.3 m/s, 320 N survived and 340 N fell (0.6 m/s: 330 N fell).",
     )
 
     @property
