@@ -8,9 +8,9 @@ bounds; both generators walk the same 0.1 m strides, the wish being each step).
 The issue's first comparative claim holds forward and is asserted: walking, the online
 generator survives a larger forward push than the planner mode (measured with the model's
 elliptic friction: mpc 356 N, fell at 366 N; preview 338 N, fell at 347 N), and sideways
-since the MPC adapts its footsteps (sides/slave/walking/capture.py: mpc 309 N, fell at 319 N;
-preview 291 N, fell at 300 N; scanned in 5 N steps, mpc survives every push of 285–320 N, the
-preview none of 300–330 N; with the footprints fixed: mpc 253 N). The second claim, twice
+since the MPC adapts its footsteps (sides/slave/walking/capture.py: mpc 319 N, fell at 328 N;
+preview 291 N, fell at 300 N; scanned, mpc survives 290, 300, 305 and 310 N, the preview none
+of 300–330 N; with the footprints fixed: mpc 253 N, fell at 262 N). The second claim, twice
 the planner mode's speed
 within the bounds (``bench_push.py --skip-push``: mpc 0.259 m/s, 0.2 m strides every 0.8 s;
 preview 0.194 m/s, 0.15 m every 0.8 s (its 0.2 m strides keep the ZMP only 0.8 cm inside):
@@ -35,8 +35,8 @@ FATAL_FORWARD_PUSH_N = 450.0
 #: limits: mpc 356 N, preview 338 N, fell at 347 N).
 MPC_ONLY_FORWARD_PUSH_N = 350.0
 #: A sideways push (to the left) the online generator survives walking and the planner mode
-#: does not (measured limits: mpc 309 N, fell at 319 N; preview 291 N, fell at 300 N; mpc
-#: survives 300, 305, 310, 315 and 320 N, the preview none of them).
+#: does not (measured limits: mpc 319 N, fell at 328 N; preview 291 N, fell at 300 N; mpc
+#: survives 300, 305 and 310 N, the preview none of them).
 MPC_ONLY_SIDEWAYS_PUSH_N = 305.0
 #: A sideways push both survive standing (measured: 506 N both).
 SURVIVED_SIDEWAYS_STANDING_PUSH_N = 300.0

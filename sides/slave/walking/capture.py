@@ -93,8 +93,9 @@ class CaptureStepConfig(BaseModel):
         "the CoM estimate, which takes the loaded foot on its footprint, jumps by as much "
         "forward: resetting the plan to it chased a phantom. Measured, pushed to the left "
         "with κ_l = 1, δ = 7 cm, no retarget: 300 N survived with a 1 s hold (and with 2 s "
-        "or 0.5 s); without a hold, 280 N fell; holding only while the footprint moves "
-        "(0 s), 260 N fell; the hold without moving the footprints, 300 N fell.",
+        "or 0.5 s); without a hold 260 and 300 N fell (280 N survived); holding only while "
+        "the footprint moves (0 s), 260 N fell; the hold without moving the footprints, "
+        "300 N fell.",
     )
     swing_retarget_m_s: float = Field(
         0.3,
