@@ -20,10 +20,15 @@ first motion a whole horizon ahead. While the requests go on, a footprint is app
 time fewer than ``queue_length`` are planned (the paper: "a new footprint is then added each
 time one step has been executed"); footprints inside ``window_s`` never change. When the
 requests stop, one closing step brings the feet side by side, and the walk ends.
+
+With the online generator (MPC), the footprints beyond ``mpc_window_s`` are replanned every
+period, and after a push the capture step (:mod:`.capture`, ``mpc_capture_step``) moves the
+next of them, and the frozen one the swing foot is flying to, by the measured DCM error.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, replace
 from typing import Literal
@@ -68,6 +73,8 @@ from sides.slave.walking.preview import (
 )
 from sides.slave.walking.second_stage import LegMasses, SecondStage, multibody_zmp
 from sides.slave.walking.swing import swing_pose
+
+LOGGER = logging.getLogger(__name__)
 
 XY = slice(0, 2)
 MPC_SAFETY_MARGIN_M = 0.045
@@ -223,8 +230,8 @@ class WalkingConfig(BaseModel):
         0.8,
         ge=0,
         description="With the MPC, footprints planted closer than this in time never change "
-        "(the swing foot's target); those after it are replanned every period from the step "
-        "decision, s.",
+        "(the swing foot's target; only the capture step retargets it, after a push); those "
+        "after it are replanned every period from the step decision, s.",
     )
     mpc_capture_step: CaptureStepConfig = Field(
         default_factory=CaptureStepConfig,
@@ -590,6 +597,13 @@ class PlannerPatternGenerator:
                 delta *= reach / distance
             if distance > 0.0:
                 moved = replace(foot, x_m=foot.x_m + delta[0], y_m=foot.y_m + delta[1])
+                LOGGER.debug(
+                    "capture step at %.3f s: the %s swing target to (%.3f, %.3f) m",
+                    self.t_s,
+                    foot.side,
+                    moved.x_m,
+                    moved.y_m,
+                )
                 kept = [moved if f is foot else f for f in kept]
             break
         self._swing_nominal = {t: f for t, f in self._swing_nominal.items() if t > self.t_s}
