@@ -32,7 +32,16 @@ is retargeted too: toward its nominal place plus Δf (clipped likewise), at a bo
 (:attr:`CaptureStepConfig.swing_retarget_m_s`), so that the minimum-jerk swing
 (:func:`.swing.swing_pose`), which interpolates toward it, moves by at most v dt per period
 instead of jumping. For a sideways push away from the swing foot (the swing foot on the far
-side) that brings it in to the narrowest spacing, under the pushed CoM.
+side) that brings it in to the narrowest spacing, under the pushed CoM (the
+swing foot moves at most v · (the rest of its swing), so the retarget is partial).
+
+Why this rule rather than footprints as QP variables (Herdt et al., "Online walking motion
+generation with automatic footstep placement", Adv. Robotics 2010): the next footprint the
+QP could move is, at mid single support, a whole step beyond the frozen window, so the swing
+target would have to be retargeted outside the QP either way; the rule leaves the QP's shape
+(DAQP's fixed sparsity, :mod:`.mpc`) and its 0.1 ms solves untouched; and the pushed robot
+is far from the cart-table model (its waist rolls 8–15° about the support sole's edge, its
+feet slip 5–10 cm), so what the footprints gain is measured in MuJoCo, not predicted.
 """
 
 from __future__ import annotations
