@@ -146,6 +146,7 @@ class Variant:
     fallback_margin_m: float | None = None
     align_to_phases: bool | None = None
     lateral_gain: float | None = None
+    capture_lateral_gain: float | None = None
     ankle_compliance: bool | None = None
     """The robot site's foot damping and force difference controls on or off
     (``slave.ankle_compliance.enabled``; both generators)."""
@@ -180,6 +181,10 @@ class Variant:
         ):
             if value is not None:
                 update[key] = value
+        if self.capture_lateral_gain is not None:
+            update["mpc_capture_step"] = CONFIG.walking.mpc_capture_step.model_copy(
+                update={"lateral_gain": self.capture_lateral_gain}
+            )
         if mpc:
             update["mpc"] = CONFIG.walking.mpc.model_copy(update=mpc)
         return CONFIG.walking.model_copy(update=update)
@@ -208,6 +213,7 @@ VARIANTS: dict[str, Variant] = {
     "margin-2cm": Variant(safety_margin_m=DIAGNOSIS_MARGIN_M),
     "raw-wish": Variant(wish_per_stride=1.0),
     "ankle-compliance": Variant(ankle_compliance=True),
+    "fixed-footprints": Variant(capture_lateral_gain=0.0),
 }
 """The online generator's settings the benchmark can run with (``--variant``)."""
 

@@ -20,10 +20,15 @@ first motion a whole horizon ahead. While the requests go on, a footprint is app
 time fewer than ``queue_length`` are planned (the paper: "a new footprint is then added each
 time one step has been executed"); footprints inside ``window_s`` never change. When the
 requests stop, one closing step brings the feet side by side, and the walk ends.
+
+With the online generator (MPC), the footprints beyond ``mpc_window_s`` are replanned every
+period, and after a push the capture step (:mod:`.capture`, ``mpc_capture_step``) moves the
+next of them, and the frozen one the swing foot is flying to, by the measured DCM error.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, replace
 from typing import Literal
@@ -33,11 +38,18 @@ from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.master.poses import quat_from_yaw, quat_multiply
+from sides.slave.walking.capture import (
+    CaptureStepConfig,
+    capture_step_offset,
+    divergent_component,
+)
 from sides.slave.walking.footsteps import (
     Footprint,
     FootstepQueue,
     Side,
     StepLimits,
+    clip_step,
+    footprint_after,
     other,
     wrap_angle,
 )
@@ -61,6 +73,8 @@ from sides.slave.walking.preview import (
 )
 from sides.slave.walking.second_stage import LegMasses, SecondStage, multibody_zmp
 from sides.slave.walking.swing import swing_pose
+
+LOGGER = logging.getLogger(__name__)
 
 XY = slice(0, 2)
 MPC_SAFETY_MARGIN_M = 0.045
@@ -188,7 +202,10 @@ class WalkingConfig(BaseModel):
         "0: laterally open loop — with the footprints fixed, a sideways-pushed state is not "
         "capturable on the planned feet within the model's soles, and the stiff whole-body "
         "tracking of the unchanged plan recovers more (measured, 0.1 s push on the waist at "
-        "mid single support: 291 N open loop, 187 N with the state reset).",
+        "mid single support: 291 N open loop, 187 N with the state reset). A sideways push "
+        "is met by moving the footprints instead (mpc_capture_step); with it, κ = 1 here "
+        "absorbed the error the capture step reads (300 N: the next footprint moved 1 cm, "
+        "not 11 cm, and the robot fell).",
     )
     mpc_feedback_bias_s: float = Field(
         1.0,
@@ -213,8 +230,14 @@ class WalkingConfig(BaseModel):
         0.8,
         ge=0,
         description="With the MPC, footprints planted closer than this in time never change "
-        "(the swing foot's target); those after it are replanned every period from the step "
-        "decision, s.",
+        "(the swing foot's target; only the capture step retargets it, after a push); those "
+        "after it are replanned every period from the step decision, s.",
+    )
+    mpc_capture_step: CaptureStepConfig = Field(
+        default_factory=CaptureStepConfig,
+        description="With the MPC, the next footprint beyond mpc_window_s moves by a share "
+        "of the measured DCM error (:mod:`.capture`): the footstep adaptation a pushed "
+        "robot steps out with.",
     )
     mpc_start_delay_s: float = Field(
         0.8,
@@ -364,6 +387,11 @@ class PlannerPatternGenerator:
         #: Every footprint planned, with the time it was decided (s): the walk's log.
         self.decisions: list[tuple[float, Footprint]] = []
         self._frozen_logged = 0  # the MPC's: steps of this walk logged as decided
+        #: Δf (forward, lateral) m: the MPC's next unfrozen step is moved by it (:mod:`.capture`).
+        self.capture_offset_m = np.zeros(2)
+        #: The swing targets as they froze, by touchdown time (s): the retarget's nominal.
+        self._swing_nominal: dict[float, Footprint] = {}
+        self._capture_hold_until_s = -math.inf  # no state reset until then (:mod:`.capture`)
 
     # -- footprints -------------------------------------------------------------------------
 
@@ -428,9 +456,21 @@ class PlannerPatternGenerator:
         sign = 1.0 if side == "left" else -1.0
         return sign * self.width_m + left_m
 
-    def _append(self, forward_m: float, left_m: float, turn_rad: float) -> Footprint:
+    def _append(
+        self,
+        forward_m: float,
+        left_m: float,
+        turn_rad: float,
+        offset_m: np.ndarray | None = None,
+    ) -> Footprint:
+        """The next footprint for the wish, moved by ``offset_m`` (forward, lateral) m in the
+        last footprint's frame (the capture step, :mod:`.capture`) before the step limits
+        clip it."""
         side = other(self.queue.last.side)
-        foot = self.queue.propose(forward_m, self._lateral(side, left_m), turn_rad)
+        forward, lateral = forward_m, self._lateral(side, left_m)
+        if offset_m is not None:
+            forward, lateral = forward + float(offset_m[0]), lateral + float(offset_m[1])
+        foot = self.queue.propose(forward, lateral, turn_rad)
         self._steps.append(foot)
         if self.mpc is None:  # the MPC's footprints are decided when they freeze (_replan)
             self.decisions.append((self.t_s, foot))
@@ -494,7 +534,9 @@ class PlannerPatternGenerator:
         ``mpc_window_s`` stay; the rest are planned again every period from the wish — the
         next step by it, and the steps after it by the same, up to ``queue_length`` ahead of
         now (the MPC's horizon sees the walk go on) — or, for a zero wish, one closing step
-        (before any step has frozen, the walk is called off)."""
+        (before any step has frozen, the walk is called off). The first replanned step is
+        moved by the capture step ``capture_offset_m`` (:mod:`.capture`), the later ones
+        follow it."""
         cfg = self.config
         horizon = self.t_s + cfg.mpc_window_s
         kept = [f for f in self._steps if f.t_s <= horizon]
@@ -510,6 +552,7 @@ class PlannerPatternGenerator:
             self._steps = []
             self.queue.footprints = standing
             return
+        kept = self._retarget_swing(kept, standing)
         self.queue.footprints = standing + kept
         self._steps = kept
         self._end_s = None
@@ -517,8 +560,54 @@ class PlannerPatternGenerator:
             self._close()
             return
         ahead = sum(1 for f in kept if f.t_s > self.t_s)
-        for _ in range(max(cfg.queue_length - ahead, 1)):
-            self._append(forward_m, left_m, turn_rad)
+        for k in range(max(cfg.queue_length - ahead, 1)):
+            self._append(forward_m, left_m, turn_rad, self.capture_offset_m if k == 0 else None)
+
+    def _retarget_swing(self, kept: list[Footprint], standing: list[Footprint]) -> list[Footprint]:
+        """``kept`` with the footprint the swing foot is flying to (if any, and the capture
+        step on) moved toward its nominal place (as frozen) plus ``capture_offset_m``, the
+        step from the support foot clipped to the limits (:func:`~.footsteps.clip_step`), by
+        at most ``mpc_capture_step.swing_retarget_m_s`` · dt (:mod:`.capture`)."""
+        cap = self.config.mpc_capture_step
+        if not cap.enabled or cap.swing_retarget_m_s <= 0.0:
+            return kept
+        single = self.config.step_period_s - self.double_support_s
+        prints = standing + kept
+        for j in range(max(len(standing), 1), len(prints)):
+            foot = prints[j]
+            if foot.t_s <= self.t_s:
+                continue  # landed
+            if self.t_s < foot.t_s - single:
+                break  # not lifted yet: not the swing foot's target
+            support = prints[j - 1]
+            nominal = self._swing_nominal.setdefault(foot.t_s, foot)
+            forward, left, turn = nominal.relative_to(support)
+            step = clip_step(
+                forward + float(self.capture_offset_m[0]),
+                left + float(self.capture_offset_m[1]),
+                turn,
+                foot.side,
+                self.config.limits,
+            )
+            goal = footprint_after(support, *step, t_s=foot.t_s)
+            delta = np.array([goal.x_m - foot.x_m, goal.y_m - foot.y_m])
+            distance = float(np.hypot(*delta))
+            reach = cap.swing_retarget_m_s * self.dt_s
+            if distance > reach:
+                delta *= reach / distance
+            if distance > 0.0:
+                moved = replace(foot, x_m=foot.x_m + delta[0], y_m=foot.y_m + delta[1])
+                LOGGER.debug(
+                    "capture step at %.3f s: the %s swing target to (%.3f, %.3f) m",
+                    self.t_s,
+                    foot.side,
+                    moved.x_m,
+                    moved.y_m,
+                )
+                kept = [moved if f is foot else f for f in kept]
+            break
+        self._swing_nominal = {t: f for t, f in self._swing_nominal.items() if t > self.t_s}
+        return kept
 
     def _restart(self) -> None:
         """Standing again after a walk: the last two footprints are the standing feet."""
@@ -658,8 +747,13 @@ class PlannerPatternGenerator:
         cfg = self.config
         state = self.mpc.state
         feedback = self._feedback
+        self.capture_offset_m = self._capture_offset(measured_com_xy, measured_com_vel_xy, state)
         com = self._measured(measured_com_xy, state[0], feedback.position)
         vel = self._measured(measured_com_vel_xy, state[1], feedback.velocity)
+        if self.capture_offset_m[1] != 0.0:  # a sideways push: the capture step takes over
+            self._capture_hold_until_s = self.t_s + cfg.mpc_capture_step.feedback_hold_s
+        if self.t_s <= self._capture_hold_until_s:
+            com = vel = None
         if com is not None or vel is not None:
             feedback.recovery_until_s = self.t_s + cfg.mpc_recovery_s
         margin = None
@@ -694,6 +788,26 @@ class PlannerPatternGenerator:
             feet,
             self.walking,
         )
+
+    def _capture_offset(
+        self,
+        measured_com_xy: ArrayLike | None,
+        measured_com_vel_xy: ArrayLike | None,
+        state: np.ndarray,
+    ) -> np.ndarray:
+        """The capture step Δf (forward, lateral) m for the next replanned footprint
+        (:func:`.capture.capture_step_offset`): the measured DCM ξ = c + ċ/ω less the MPC
+        state's (before this period's reset), less the feedback's slow biases b_c + b_v/ω,
+        in the feet's heading frame. Zero when off or without both measurements."""
+        cap = self.config.mpc_capture_step
+        if not cap.enabled or measured_com_xy is None or measured_com_vel_xy is None:
+            return np.zeros(2)
+        omega = math.sqrt(self.gravity_m_s2 / self.com_height_m)
+        measured = divergent_component(measured_com_xy, measured_com_vel_xy, omega)
+        model = divergent_component(state[0], state[1], omega)
+        bias = self._feedback.position.bias + self._feedback.velocity.bias / omega
+        _, heading = self.feet_frame()
+        return capture_step_offset(measured - model - bias, heading, cap)
 
     def _zmp_offsets(self, lean: np.ndarray) -> ZmpOffsets | None:
         """The MPC's known ZMP offsets: −``lean`` (the hands' wrenches), plus the three-mass

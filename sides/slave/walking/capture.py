@@ -1,0 +1,147 @@
+"""Footstep adaptation of the online generator from the measured divergent component of motion.
+
+With its footprints fixed, the MPC (:mod:`.mpc`) cannot step out of a sideways push: the ZMP
+is bounded by the planned soles, and a pushed state whose divergent component lies beyond
+them is not capturable. The next footprint that is not frozen yet (``mpc_window_s``) is moved
+instead, by the measured error of the divergent component of motion (DCM), the capture point
+of the linear inverted pendulum (Pratt et al., "Capture point: a step toward humanoid push
+recovery", Humanoids 2006; Englsberger et al., "Three-dimensional bipedal walking control
+based on divergent component of motion", IEEE T-RO 2015):
+
+    ξ = c + ċ / ω,      ω = √(g / z_c),      ξ̇ = ω (ξ − p) .
+
+For the plan's ZMP p, an error e = ξ_measured − ξ_plan obeys ė = ω e: the robot's DCM stays
+off the plan's by e (and more), and a footprint that keeps the plan's DCM-to-foot offset
+must move by e e^{ω Δt} (Δt to its touchdown; Englsberger 2015, Sec. IV). That factor
+(~30 for the next unfrozen step, 1 s ahead) assumes the ZMP follows the plan; the stiff
+whole-body tracking of the real robot pulls the CoM back toward the plan, so the step is
+moved by a measured share κ of the error instead (:class:`CaptureStepConfig`). The error is
+taken in the feet's frame (forward, lateral: the heading ψ), less the slow bias of the
+measured CoM from the plan's (the multibody CoM trails the cart-table's while walking: not a
+push), beyond a dead zone δ that the unpushed walk does not leave:
+
+    d = R(ψ)ᵀ (e − b),     Δf = κ ∘ sign(d) max(|d| − δ, 0)        (forward, lateral) .
+
+The planner (:class:`.planner.PlannerPatternGenerator`) adds Δf to the next unfrozen step
+(in the previous footprint's frame) before :func:`.footsteps.clip_step` applies the step
+limits, so the lateral spacing stays in [min_width, max_width] on the foot's own side (the
+feet never cross); the steps after it follow the moved footprint (they are planned from it).
+At mid single support the next unfrozen touchdown is a whole step away (1.1 s with 0.8 s
+steps and the 0.8 s frozen window), so the footprint the swing foot is flying to, frozen,
+is retargeted too: toward its nominal place plus Δf (clipped likewise), at a bounded speed v
+(:attr:`CaptureStepConfig.swing_retarget_m_s`), so that the minimum-jerk swing
+(:func:`.swing.swing_pose`), which interpolates toward it, moves by at most v dt per period
+instead of jumping. For a sideways push away from the swing foot (the swing foot on the far
+side) that brings it in to the narrowest spacing, under the pushed CoM (the
+swing foot moves at most v · (the rest of its swing), so the retarget is partial).
+
+Why this rule rather than footprints as QP variables (Herdt et al., "Online walking motion
+generation with automatic footstep placement", Adv. Robotics 2010): the next footprint the
+QP could move is, at mid single support, a whole step beyond the frozen window, so the swing
+target would have to be retargeted outside the QP either way; the rule leaves the QP's shape
+(DAQP's fixed sparsity, :mod:`.mpc`) and its 0.1 ms solves untouched; and the pushed robot
+is far from the cart-table model (its waist rolls 8–15° about the support sole's edge, its
+feet slip 5–10 cm), so what the footprints gain is measured in MuJoCo, not predicted.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+from pydantic import BaseModel, ConfigDict, Field
+
+from sides.slave.walking.preview import XY_DIM, FloatArray, _finite_array
+from sides.slave.walking.stabilizer import check_positive
+
+
+class CaptureStepConfig(BaseModel):
+    """The online generator's footstep adaptation (module docstring)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    lateral_gain: float = Field(
+        1.0,
+        ge=0,
+        description="κ_l, the share of the lateral DCM error (beyond the dead zone) the next "
+        "footprints are moved by; 0 (with forward_gain 0): the footprints are never adapted. "
+        "Measured (tests/benchmarks/bench_push.py --directions y --conditions walking: 0.1 s "
+        "push to the left on the waist at mid single support, 0.1 m strides every 0.8 s): "
+        "with these defaults 319 N survived (fell at 328 N), with κ_l = 0 (fixed footprints) "
+        "253 N (fell at 262 N). Scanned (δ = 4 cm, no retarget, no hold): κ_l = 0.75 and 1.5 "
+        "fell at 260 N, κ_l = 1 survived 280 N; with δ = 7 cm, retarget and hold, κ_l = 0.5 "
+        "fell at 320 N as well.",
+    )
+    forward_gain: float = Field(
+        0.0,
+        ge=0,
+        description="κ_f, the same along the heading. 0: forward, the measured CoM resets the "
+        "MPC's state instead (mpc_feedback_dead_zone_m), which survives more (a forward push "
+        "at mid single support: 360 N with the reset, 340 N open loop with κ_f = 1).",
+    )
+    dead_zone_m: float = Field(
+        0.10,
+        ge=0,
+        description="δ, the DCM error (less its bias) below which no footprint moves, m. "
+        "Measured (0.1 m strides every 0.8 s, 0.1 s pushes at mid single support of a right "
+        "swing): unpushed the lateral error stays within 3.6 cm; a 360 N forward push makes "
+        "5.9 cm sideways (with δ = 4 cm that held the forward feedback: 340 N survived "
+        "forward instead of 360 N); a push to the left of 250 N or more, 12–17 cm. Pushed "
+        "to the right (toward the swing foot, which catches it), the robot rebounds and the "
+        "error reaches 17 cm the other way: with δ = 7 cm the capture step over-stepped it "
+        "and 250 and 300 N fell (fixed footprints: 350 N survived, 400 N fell); with 10 cm, "
+        "every push to the right up to 400 N survived, to the left up to 310 N (320 N fell).",
+    )
+    feedback_hold_s: float = Field(
+        1.0,
+        ge=0,
+        description="While the capture step moves a footprint sideways, and this long after, "
+        "the measured CoM does not reset the MPC's state (along the heading either), s. "
+        "After a sideways push the feet slip and roll (the right foot 9 cm back at 300 N) and "
+        "the CoM estimate, which takes the loaded foot on its footprint, jumps by as much "
+        "forward: resetting the plan to it chased a phantom. Measured, pushed to the left "
+        "with κ_l = 1, δ = 7 cm, no retarget: 300 N survived with a 1 s hold (and with 2 s "
+        "or 0.5 s); without a hold 260 and 300 N fell (280 N survived); holding only while "
+        "the footprint moves (0 s), 260 N fell; the hold without moving the footprints, "
+        "300 N fell.",
+    )
+    swing_retarget_m_s: float = Field(
+        0.3,
+        ge=0,
+        description="The footprint the swing foot is flying to (frozen) moves toward its "
+        "nominal place plus the capture step, within the step limits, at most this fast, "
+        "m/s (the swing trajectory follows it: no jump); 0: the swing target never moves. "
+        "Measured, pushed to the left with κ_l = 1, δ = 7 cm: without, 300 N survived and "
+        "310 N fell; with 0.3 m/s, 320 N survived and 340 N fell (0.6 m/s: 330 N fell).",
+    )
+
+    @property
+    def enabled(self) -> bool:
+        """True if a footprint may move (a gain is positive)."""
+        return self.lateral_gain > 0.0 or self.forward_gain > 0.0
+
+
+def divergent_component(com_xy: ArrayLike, com_vel_xy: ArrayLike, omega_1_s: float) -> FloatArray:
+    """ξ = c + ċ / ω (2,) [m] of the CoM ``com_xy`` [m] and velocity ``com_vel_xy`` [m/s]
+    for the pendulum's ω [1/s] (Englsberger 2015, eq. 5)."""
+    check_positive(omega_1_s, "omega_1_s")
+    com = _finite_array(com_xy, (XY_DIM,), "com_xy")
+    vel = _finite_array(com_vel_xy, (XY_DIM,), "com_vel_xy")
+    return com + vel / omega_1_s
+
+
+def capture_step_offset(
+    dcm_error_xy_m: ArrayLike,
+    heading_rad: float,
+    config: CaptureStepConfig,
+) -> FloatArray:
+    """Δf (forward, lateral) [m] in the heading frame for the DCM error e − b (2, world) [m]:
+    κ ∘ sign(d) max(|d| − δ, 0), d = R(ψ)ᵀ (e − b) (module docstring)."""
+    error = _finite_array(dcm_error_xy_m, (XY_DIM,), "dcm_error_xy_m")
+    if not math.isfinite(heading_rad):
+        raise ValueError(f"heading_rad must be finite, got {heading_rad!r}")
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    deviation = np.array([c * error[0] + s * error[1], -s * error[0] + c * error[1]])
+    beyond = np.sign(deviation) * np.maximum(np.abs(deviation) - config.dead_zone_m, 0.0)
+    return np.array([config.forward_gain, config.lateral_gain]) * beyond
