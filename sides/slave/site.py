@@ -571,16 +571,10 @@ class SlaveHrp2(Participant):
         right, left = np.mean(self._hands_history, axis=0)
         velocity = np.mean(self._intent_history, axis=0)
         pace = pace_step(velocity, yaw, self.config.walking.step_period_s, self.step_decision)
-        # The walk's way: how far the planned feet moved over the last two periods (none
-        # while standing). Hands moved against it (the person springing them back when a
-        # pull ends) set no pace: a reversal is asked for by where the hands are, beyond the
-        # dead band, not by a brief motion.
-        self._frame_history.append(centre)
-        way = centre - self._frame_history[0]
-        if self.walker.idle or float(np.hypot(*way)) < self.step_decision.min_step_m:
-            way = np.zeros(2)
-        c, s = math.cos(yaw), math.sin(yaw)
-        way = np.array([c * way[0] + s * way[1], -s * way[0] + c * way[1]])  # (forward, left)
+        # Hands moved against the walk's way (the person springing them back when a pull
+        # ends) set no pace: a reversal is asked for by where the hands are, beyond the dead
+        # band, not by a brief motion.
+        way = self._walk_way(centre, yaw)
         if float(pace @ way) < 0.0:
             pace = np.zeros(2)
         lead = self.step_decision.blocked_lead_m if self._hands_blocked(pace) else 0.0
@@ -636,6 +630,18 @@ class SlaveHrp2(Participant):
                 np.clip(task.activation + np.sign(goal - task.activation) * rate, 0.0, 1.0)
             )
         return ref.com_m, ref.com_velocity_m_s
+
+    def _walk_way(self, centre_xy_m: np.ndarray, yaw_rad: float) -> np.ndarray:
+        """The walk's way (forward, left) m in the feet's frame: how far the planned feet's
+        centre moved over the last two step periods (one footprint is appended per period,
+        so one period may hold no change); zeros while standing or below a step."""
+        assert self.walker is not None
+        self._frame_history.append(centre_xy_m)
+        way = centre_xy_m - self._frame_history[0]
+        if self.walker.idle or float(np.hypot(*way)) < self.step_decision.min_step_m:
+            return np.zeros(2)
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        return np.array([c * way[0] + s * way[1], -s * way[0] + c * way[1]])
 
     def _hands_blocked(self, pace_m: np.ndarray) -> bool:
         """True if a hand is held back at the end of its reach in the direction of the pace
