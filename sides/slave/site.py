@@ -44,7 +44,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless cameras; must precede MuJo
 
 import base64
 import io
-import math
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -99,7 +98,7 @@ from sides.slave.walking import (
 )
 from sides.slave.walking.ankle_compliance import PITCH, ROLL, AnkleCompliance
 from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
-from sides.slave.walking.footsteps import Side, wrap_angle
+from sides.slave.walking.footsteps import Side, in_heading_frame, wrap_angle
 from sides.slave.walking.second_stage import leg_masses
 from sides.slave.walking.step_decision import (
     hands_in_waist_frame,
@@ -640,8 +639,7 @@ class SlaveHrp2(Participant):
         way = centre_xy_m - self._frame_history[0]
         if self.walker.idle or float(np.hypot(*way)) < self.step_decision.min_step_m:
             return np.zeros(2)
-        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-        return np.array([c * way[0] + s * way[1], -s * way[0] + c * way[1]])
+        return in_heading_frame(way, yaw_rad)
 
     def _hands_blocked(self, pace_m: np.ndarray) -> bool:
         """True if a hand is held back at the end of its reach in the direction of the pace

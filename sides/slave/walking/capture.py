@@ -52,6 +52,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
+from sides.slave.walking.footsteps import in_heading_frame
 from sides.slave.walking.preview import XY_DIM, FloatArray, _finite_array
 from sides.slave.walking.stabilizer import check_positive
 
@@ -141,7 +142,6 @@ def capture_step_offset(
     error = _finite_array(dcm_error_xy_m, (XY_DIM,), "dcm_error_xy_m")
     if not math.isfinite(heading_rad):
         raise ValueError(f"heading_rad must be finite, got {heading_rad!r}")
-    c, s = math.cos(heading_rad), math.sin(heading_rad)
-    deviation = np.array([c * error[0] + s * error[1], -s * error[0] + c * error[1]])
+    deviation = in_heading_frame(error, heading_rad)
     beyond = np.sign(deviation) * np.maximum(np.abs(deviation) - config.dead_zone_m, 0.0)
     return np.array([config.forward_gain, config.lateral_gain]) * beyond

@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
 Side = Literal["right", "left"]
@@ -33,6 +35,14 @@ def wrap_angle(angle_rad: float) -> float:
     """``angle_rad`` in (−π, π]."""
     wrapped = math.remainder(angle_rad, 2.0 * math.pi)
     return math.pi if wrapped == -math.pi else wrapped
+
+
+def in_heading_frame(xy: ArrayLike, heading_rad: float) -> np.ndarray:
+    """A horizontal vector (x, y, world) in the frame turned by ``heading_rad``: R(ψ)ᵀ v,
+    (forward, left)."""
+    x, y = np.asarray(xy, dtype=np.float64)[:2]
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    return np.array([c * x + s * y, -s * x + c * y])
 
 
 @dataclass(frozen=True)

@@ -333,7 +333,6 @@ class BalanceStabilizer:
         self._zmp_error_f = np.zeros(XY_DIM)
         self._integral = np.zeros(XY_DIM)
         self._offset = np.zeros(XY_DIM)
-        self._lean = np.zeros(XY_DIM)
 
     def reset(self) -> None:
         """Back to the initial state: every filter, the integral and the offset at zero."""
@@ -344,7 +343,6 @@ class BalanceStabilizer:
             self._zmp_error_f,
             self._integral,
             self._offset,
-            self._lean,
         ):
             state.fill(0.0)
 
@@ -357,7 +355,10 @@ class BalanceStabilizer:
     def plan_lean_m(self) -> FloatArray:
         """clip(Δc_f, ±max_offset_m) (2,) [m] after the last :meth:`update`, for the pattern
         generator to plan, when ``plan_feedforward``; zeros otherwise (a copy)."""
-        return self._lean.copy()
+        if not self.plan_feedforward:
+            return np.zeros(XY_DIM)
+        limit = self.config.max_offset_m
+        return np.clip(self._stage2, -limit, limit)
 
     @property
     def feedforward_m(self) -> FloatArray:
@@ -435,8 +436,7 @@ class BalanceStabilizer:
 
         self._offset[:] = np.clip(self._stage2 + self._integral, -limit, limit)
         if self.plan_feedforward:
-            self._lean[:] = np.clip(self._stage2, -limit, limit)
-            self._offset -= self._lean
+            self._offset -= self.plan_lean_m
         rate = (self._offset - previous_offset) / self.dt_s
         return self._offset.copy(), rate
 

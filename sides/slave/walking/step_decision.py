@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
-from sides.slave.walking.footsteps import wrap_angle
+from sides.slave.walking.footsteps import in_heading_frame, wrap_angle
 
 
 class StepDecisionConfig(BaseModel):
@@ -145,8 +145,7 @@ def pace_step(
     vx, vy = np.asarray(hands_velocity_m_s, dtype=float)[:2]
     if not config.keep_pace or math.hypot(vx, vy) < config.velocity_dead_band_m_s:
         return np.zeros(2)
-    c, s = math.cos(waist_yaw_rad), math.sin(waist_yaw_rad)
-    return np.array([c * vx + s * vy, -s * vx + c * vy]) * float(step_period_s)
+    return in_heading_frame((vx, vy), waist_yaw_rad) * float(step_period_s)
 
 
 def decide_step(
