@@ -19,6 +19,20 @@ preview 0.194 m/s, 0.15 m every 0.8 s (its 0.2 m strides keep the ZMP only 0.8 c
 stiff) — the servos, kv / kp = 50 ms behind their references, make the swing foot lag its
 plan, and the ZMP reaches the toe mid-swing and the rear heel in the double support), so
 those are not asserted; what both do now is, so that a regression of either shows.
+
+Why the faster walks leave the bounds (measured, 0.2 m strides every 0.5 s, MPC): in single
+support the measured ZMP swings from the support sole's toe (+10 cm from its centre, the
+swing leg accelerating forward) to its heel (−10 cm, decelerating), against ±5 cm at 0.8 s:
+the swing leg's pitch momentum, which the cart-table leaves out (min-jerk swing: peak
+acceleration 5.77 × 0.4 m / (0.4 s)² = 14 m/s²). The landing foot then bears no load during
+the whole 0.1 s double support (it touches down late, behind its servos), so the ZMP stays
+at the rear heel. The three-mass ZMP in the MPC (``mpc_multibody_zmp``) cuts the sagittal
+swing to about ±2 cm but moves the lateral ZMP to the sole's inner edge, and falls; its
+sagittal part alone with a 0.1 double-support share walks 0.15 m every 0.5 s within the
+bounds (1.8 cm) but not at neighbouring settings (0.5× or 1.5× the offsets: 0.8 and 0.0 cm),
+and not 0.2 m (−0.3 cm). Velocity feed-forward in the servo references (ctrl = q + (kv/kp) q̇,
+a PD on the reference's velocity) made every walk worse (preview, 0.15 m every 0.8 s: 3.6 →
+0.0 cm, with the legs alone 0.2 cm): the stabilizer is tuned on the lagging servos.
 """
 
 from __future__ import annotations

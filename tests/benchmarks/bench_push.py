@@ -26,11 +26,11 @@ push ended. The largest push survived is found by bisection on the force between
 Speed. The robot walks ``SPEED_STEPS`` steps of each length with each step period (preview:
 the paper's 0.8 s; mpc: also the shorter ones), then stops; a walk counts when the robot did
 not fall, the ZMP measured at the ankles stayed at least 1 cm inside the support polygon and
-the feet under 1° throughout. The table gives the nominal speed (wished length / period) and
-the waist's measured speed between the touchdowns of steps ``SPEED_FROM_STEP`` and
-``SPEED_TO_STEP`` (its stride: that speed × the period); the best is the fastest measured
-speed of a walk that counts. (Both generators read the wish as each step's displacement; the
-measured speed is the one that counts.)
+the feet under 1° throughout, until ``SETTLE_AFTER_WALK_S`` after the walk ended. The table
+gives the nominal speed (wished length / period) and the waist's measured speed between the
+touchdowns of steps ``SPEED_FROM_STEP`` and ``SPEED_TO_STEP`` (its stride: that speed × the
+period); the best is the fastest measured speed of a walk that counts. (Both generators read
+the wish as each step's displacement; the measured speed is the one that counts.)
 """
 
 from __future__ import annotations
@@ -113,8 +113,11 @@ SPEED_FROM_STEP = 2
 SPEED_TO_STEP = 7
 """…to this one's, steps."""
 SPEED_STEPS_MEASURED = (SPEED_FROM_STEP, SPEED_TO_STEP)
-SETTLE_AFTER_WALK_S = 1.0
-"""A speed run ends this long after the walk did, s."""
+SETTLE_AFTER_WALK_S = 3.0
+"""A speed run ends this long after the walk did, s: a walk the robot does not stand after
+does not count. (With 1 s, an MPC walk of 0.2 m strides every 0.5 s was not seen to fall:
+it stopped with the collaborator pushing on the hands, the ZMP at the toes, and tipped over
+forward 2.3 s after its last step.)"""
 MAX_SPEED_RUN_S = 30.0
 """…or at this time at the latest, s."""
 ZMP_MARGIN_MIN_M = 0.01
