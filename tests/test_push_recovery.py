@@ -29,10 +29,18 @@ the whole 0.1 s double support (it touches down late, behind its servos), so the
 at the rear heel. The three-mass ZMP in the MPC (``mpc_multibody_zmp``) cuts the sagittal
 swing to about ±2 cm but moves the lateral ZMP to the sole's inner edge, and falls; its
 sagittal part alone with a 0.1 double-support share walks 0.15 m every 0.5 s within the
-bounds (1.8 cm) but not at neighbouring settings (0.5× or 1.5× the offsets: 0.8 and 0.0 cm),
+bounds (1.8 cm) but not at neighbouring settings (0.5× or 1.5× the offsets: 0.8 and 0.7 cm),
 and not 0.2 m (−0.3 cm). Velocity feed-forward in the servo references (ctrl = q + (kv/kp) q̇,
 a PD on the reference's velocity) made every walk worse (preview, 0.15 m every 0.8 s: 3.6 →
-0.0 cm, with the legs alone 0.2 cm): the stabilizer is tuned on the lagging servos.
+0.0 cm, with the legs alone 0.2 cm): the stabilizer is tuned on the lagging servos. On the
+swing leg alone, from the foot's planned twist (ctrl += (kv/kp) J_leg⁻¹ ν_foot, zero at
+lift-off and touchdown) it does what it should: the swing foot, 9 cm behind its plan at
+0.5 s steps (50 ms × its 1.9 m/s peak), stays within 1 cm and lands on time, the CoM trails
+the plan by 1.3 cm instead of 3.5 and the feet tilt 0.99° instead of 2.76° — yet the margin
+stays at −0.1 cm (with the joint inertia's acceleration term too: −0.45 cm), and the planner
+mode's 0.15 m @ 0.8 s loses margin (3.6 → 1.5 cm). The rest is the double support: the
+landing sole, 1–1.5 mm above its plan and tilted 0.5°, carries 50–90 N of 570 N, so the
+weight moves over only at lift-off and the ZMP sits on the new support's heel.
 """
 
 from __future__ import annotations
