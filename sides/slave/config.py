@@ -14,6 +14,7 @@ from sides.slave.collaborator import CollaboratorConfig
 from sides.slave.walking.ankle_compliance import AnkleComplianceConfig
 from sides.slave.walking.estimator import ComEstimatorConfig
 from sides.slave.walking.planner import WalkingConfig
+from sides.slave.walking.servo_feedforward import SwingFeedforwardConfig
 from sides.slave.walking.stabilizer import StabilizerConfig
 from sides.slave.walking.step_decision import StepDecisionConfig
 
@@ -127,6 +128,11 @@ class SlaveSiteConfig(BaseModel):
         default_factory=AnkleComplianceConfig,
         description="Walking on: the foot damping control on the ankle servo references "
         "(sides.slave.walking.ankle_compliance).",
+    )
+    swing_feedforward: SwingFeedforwardConfig = Field(
+        default_factory=SwingFeedforwardConfig,
+        description="Walking on: the swing leg's servo references lead by the servos' lag "
+        "(sides.slave.walking.servo_feedforward).",
     )
     walking: WalkingConfig = Field(
         default_factory=WalkingConfig, description="The planner mode (slave.walking: true)."

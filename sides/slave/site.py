@@ -100,6 +100,11 @@ from sides.slave.walking.ankle_compliance import PITCH, ROLL, AnkleCompliance
 from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
 from sides.slave.walking.footsteps import Side, in_heading_frame, wrap_angle
 from sides.slave.walking.second_stage import leg_masses
+from sides.slave.walking.servo_feedforward import (
+    leg_joint_velocity,
+    servo_lag_s,
+    sole_jacobian,
+)
 from sides.slave.walking.step_decision import (
     hands_in_waist_frame,
     pace_step,
@@ -217,6 +222,8 @@ class SlaveHrp2(Participant):
         self._ref_to: np.ndarray | None = None
         self.ankle_compliance = AnkleCompliance(config.ankle_compliance, self.control_dt_s)
         self._ankle_refs = self._ankle_reference_indices()
+        self._servo_lag_s = servo_lag_s(self.model, self.robot.actuator_ids)
+        self._leg_refs = self._leg_reference_slices()
         self._configure_rates()
 
     # -- set-up ---------------------------------------------------------------------------------
@@ -233,6 +240,33 @@ class SlaveHrp2(Participant):
             )
             for side in FEET
         }
+
+    def _leg_reference_slices(self) -> dict[Side, tuple[np.ndarray, slice]]:
+        """Each leg's dofs and its joints' slice of the servo reference vector (the limbs'
+        actuators in order: :meth:`_control`), from HRP-2's limb names (``RLEG``, ``LLEG``)."""
+        legs, start = {}, 0
+        for name, limb in self.robot.limbs.items():
+            n = len(limb.actuator_ids)
+            for side in FEET:
+                if name == f"{side[0].upper()}LEG":
+                    legs[side] = (limb.dof_adr, slice(start, start + n))
+            start += n
+        return legs
+
+    def _swing_feedforward(self, target: np.ndarray) -> None:
+        """The swing leg's servo references in ``target`` lead by τ_s J_leg⁻¹ ν_foot
+        (sides.slave.walking.servo_feedforward; walking, ``slave.swing_feedforward``)."""
+        config = self.config.swing_feedforward
+        ref = self.walk_ref
+        if not config.enabled or ref is None:
+            return
+        for side, (dofs, refs) in self._leg_refs.items():
+            if ref.feet[side].in_contact:
+                continue
+            sole = self.robot.feet[side].sole_site_id
+            jacobian = sole_jacobian(self.state.model, self.state.data, sole, dofs)
+            qdot = leg_joint_velocity(jacobian, ref.feet[side].twist, config.damping)
+            target[refs] += self._servo_lag_s[refs] * qdot
 
     def _update_compliance(self, ref: WalkingReference) -> None:
         """The foot damping and force difference controls' period (walking on,
@@ -475,6 +509,7 @@ class SlaveHrp2(Participant):
             target[start : start + n] = self.state.q[limb.qpos_adr]
             start += n
         self._ankle_offsets(target)
+        self._swing_feedforward(target)
         self._ref_to = target
         self._person()
 

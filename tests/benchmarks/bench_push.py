@@ -153,6 +153,9 @@ class Variant:
     ankle_compliance: bool | None = None
     """The robot site's foot damping and force difference controls on or off
     (``slave.ankle_compliance.enabled``; both generators)."""
+    swing_feedforward: bool | None = None
+    """The swing leg's servo feed-forward on or off (``slave.swing_feedforward.enabled``;
+    both generators)."""
 
     def wish(self, generator: Generator, stride_m: float) -> float:
         """The scripted forward wish that makes strides of ``stride_m`` with ``generator``."""
@@ -217,6 +220,7 @@ VARIANTS: dict[str, Variant] = {
     "raw-wish": Variant(wish_per_stride=1.0),
     "ankle-compliance": Variant(ankle_compliance=True),
     "fixed-footprints": Variant(capture_lateral_gain=0.0),
+    "swing-feedforward": Variant(swing_feedforward=True),
 }
 """The online generator's settings the benchmark can run with (``--variant``)."""
 
@@ -233,6 +237,10 @@ def make_site(
     if variant.ankle_compliance is not None:
         update["ankle_compliance"] = CONFIG.ankle_compliance.model_copy(
             update={"enabled": variant.ankle_compliance}
+        )
+    if variant.swing_feedforward is not None:
+        update["swing_feedforward"] = CONFIG.swing_feedforward.model_copy(
+            update={"enabled": variant.swing_feedforward}
         )
     config: SlaveSiteConfig = CONFIG.model_copy(update=update)
     ctx = site_context("slave", walking_scenario(generator))
