@@ -218,7 +218,8 @@ class HumanoidModel:
         keyframe_id: the keyframe ``half_sitting``.
         qpos_half_sitting, ctrl_half_sitting: its ``qpos`` (37) and servo targets (30).
         actuator_ids: all 30 servos in limb order; ``actuated_dof_adr``: their joints'
-            ``qvel`` addresses, in the same order.
+            ``qvel`` addresses, in the same order; ``reference_slices``: per limb name, its
+            servos' slice of that order (of a vector of servo references).
         total_mass_kg: the robot's mass (the subtree of ``WAIST``).
     """
 
@@ -249,6 +250,11 @@ class HumanoidModel:
         }
         self.actuator_ids = np.concatenate([limb.actuator_ids for limb in self.limbs.values()])
         self.actuated_dof_adr = np.concatenate([limb.dof_adr for limb in self.limbs.values()])
+        self.reference_slices: dict[str, slice] = {}
+        start = 0
+        for name, limb in self.limbs.items():
+            self.reference_slices[name] = slice(start, start + len(limb.actuator_ids))
+            start += len(limb.actuator_ids)
         self.total_mass_kg = float(m.body_subtreemass[self.waist_body_id])
 
     def make_data(self, keyframe: str | None = HALF_SITTING) -> mujoco.MjData:

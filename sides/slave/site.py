@@ -222,8 +222,7 @@ class SlaveHrp2(Participant):
         self._ref_to: np.ndarray | None = None
         self.ankle_compliance = AnkleCompliance(config.ankle_compliance, self.control_dt_s)
         self._ankle_refs = self._ankle_reference_indices()
-        self._servo_lag_s = servo_lag_s(self.model, self.robot.actuator_ids)
-        self._leg_refs = self._leg_reference_slices()
+        self._swing_leg_refs = self._swing_legs()
         self._configure_rates()
 
     # -- set-up ---------------------------------------------------------------------------------
@@ -241,32 +240,35 @@ class SlaveHrp2(Participant):
             for side in FEET
         }
 
-    def _leg_reference_slices(self) -> dict[Side, tuple[np.ndarray, slice]]:
-        """Each leg's dofs and its joints' slice of the servo reference vector (the limbs'
-        actuators in order: :meth:`_control`), from HRP-2's limb names (``RLEG``, ``LLEG``)."""
-        legs, start = {}, 0
-        for name, limb in self.robot.limbs.items():
-            n = len(limb.actuator_ids)
-            for side in FEET:
-                if name == f"{side[0].upper()}LEG":
-                    legs[side] = (limb.dof_adr, slice(start, start + n))
-            start += n
+    def _swing_legs(self) -> dict[Side, tuple[np.ndarray, slice, np.ndarray]]:
+        """Each leg's dofs, its servos' slice of the reference vector (:meth:`_control`) and
+        their lag k_v / k_p (s), from HRP-2's limb names (``RLEG``, ``LLEG``); empty when
+        ``slave.swing_feedforward`` is off (the model's servos are then not read)."""
+        if not self.config.swing_feedforward.enabled:
+            return {}
+        legs = {}
+        for side in FEET:
+            name = f"{side[0].upper()}LEG"
+            limb = self.robot.limbs[name]
+            lag = servo_lag_s(self.model, limb.actuator_ids)
+            legs[side] = (limb.dof_adr, self.robot.reference_slices[name], lag)
         return legs
 
     def _swing_feedforward(self, target: np.ndarray) -> None:
         """The swing leg's servo references in ``target`` lead by τ_s J_leg⁻¹ ν_foot
         (sides.slave.walking.servo_feedforward; walking, ``slave.swing_feedforward``)."""
-        config = self.config.swing_feedforward
         ref = self.walk_ref
-        if not config.enabled or ref is None:
+        if ref is None:
             return
-        for side, (dofs, refs) in self._leg_refs.items():
+        for side, (dofs, refs, lag_s) in self._swing_leg_refs.items():
             if ref.feet[side].in_contact:
                 continue
             sole = self.robot.feet[side].sole_site_id
             jacobian = sole_jacobian(self.state.model, self.state.data, sole, dofs)
-            qdot = leg_joint_velocity(jacobian, ref.feet[side].twist, config.damping)
-            target[refs] += self._servo_lag_s[refs] * qdot
+            twist = ref.feet[side].twist
+            target[refs] += lag_s * leg_joint_velocity(
+                jacobian, twist, self.config.swing_feedforward.damping
+            )
 
     def _update_compliance(self, ref: WalkingReference) -> None:
         """The foot damping and force difference controls' period (walking on,
@@ -503,11 +505,8 @@ class SlaveHrp2(Participant):
         # servos, and the wrist sensors would measure the shaking.
         self._ref_from = self.sim.ctrl[self.robot.actuator_ids].copy()
         target = np.empty_like(self._ref_from)
-        start = 0
-        for limb in self.robot.limbs.values():
-            n = len(limb.actuator_ids)
-            target[start : start + n] = self.state.q[limb.qpos_adr]
-            start += n
+        for name, limb in self.robot.limbs.items():
+            target[self.robot.reference_slices[name]] = self.state.q[limb.qpos_adr]
         self._ankle_offsets(target)
         self._swing_feedforward(target)
         self._ref_to = target

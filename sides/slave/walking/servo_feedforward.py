@@ -24,7 +24,7 @@ Measured, MPC, 0.2 m strides every 0.5 s: the swing foot's largest distance from
 by 1.3 cm instead of 3.5; the feet tilt 0.99° instead of 2.76°. But the walks' ZMP margins
 (``tests/benchmarks/bench_push.py --skip-push --variant swing-feedforward``) do not improve:
 0.2 m @ 0.5 s −0.44 cm (−0.56 without), and at the paper's 0.8 s both generators lose margin
-(preview, 0.15 m strides: 3.61 → 1.44 cm; MPC, 0.2 m: 2.26 → 0.48 cm): the MPC's best speed
+(preview, 0.15 m strides: 3.58 → 1.44 cm; MPC, 0.2 m: 2.26 → 0.48 cm): the MPC's best speed
 within the bounds drops from 0.259 to 0.198 m/s, the preview's 0.15 m walk still counts
 (0.198 m/s). What then limits the walk is the double support (tests/test_push_recovery.py):
 hence off by default.
@@ -57,7 +57,7 @@ class SwingFeedforwardConfig(BaseModel):
         description="Walking, the swing leg's servo references lead by τ_s J_leg⁻¹ ν_foot. "
         "Off by default: it makes the swing foot track its plan (0.5 s steps: 9.8 → 1.2 cm), "
         "but both generators lose ZMP margin at the paper's 0.8 s (preview, 0.15 m strides: "
-        "3.61 → 1.44 cm; MPC, 0.2 m: 2.26 → 0.48 cm) and the MPC's 0.5 s steps stay outside "
+        "3.58 → 1.44 cm; MPC, 0.2 m: 2.26 → 0.48 cm) and the MPC's 0.5 s steps stay outside "
         "the bounds (module docstring).",
     )
     damping: float = Field(
