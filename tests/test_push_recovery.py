@@ -43,26 +43,26 @@ landing sole, 1–1.5 mm above its plan and tilted 0.5°, carries 50–90 N of 5
 weight moves over only at lift-off and the ZMP sits on the new support's heel.
 
 Why no setting found reaches the bound (0.2 m strides every 0.5 s, MPC): the ZMP's offset from
-the cart-table's, measured (the ankle sensors' ZMP less c − (z_c/g) c̈ of the measured CoM
-and the hands' wrenches), spans −8.4 … +11.1 cm along the feet through single support, about
-the whole 19.7 cm the 1 cm bound leaves of the sole. Cancelling it takes a CoM that sways with
-it at the single support's 2.5 Hz, and the stance legs' servos (50 ms) lose 62 % of such a
+the cart-table's, measured (the ankle sensors' ZMP less c − (z_c/g) c̈ of the measured CoM and
+the hands' wrenches), spans −8.4 … +11.1 cm along the feet through single support, about the
+whole 19.7 cm the 1 cm bound leaves of the sole. Cancelling it takes a CoM that sways with it
+at the single support's 2.5 Hz, and the stance legs' servos (50 ms) lose 62 % of such a
 correction (|1 − 1/(1 + 2πf τ_s j)|). Fed that measured offset back, as the MPC's known ZMP
-offsets on the same walk (iterated twice), the margin goes from −0.44 to −0.32 cm; with the
-hands' part in it too, to −1.5 cm. Every change that makes the legs follow their references
-sooner lowers the margins, at 0.8 s as well (MPC, 0.2 m @ 0.8 s, 2.26 cm in the product):
-leg servos 4× stiffer (kp 80000, kv 2000): −0.71 cm (the preview's 0.15 m: 3.58 → 0.89 cm),
-with the foot damping control at three gains no better; the CoM task's reference led by 25 ms
-(c + 0.025 ċ): 0.03 cm; the stance legs' servo feed-forward blended with the swing
-feed-forward by the planned load share: the robot fell — the legs' 50 ms lag is the
-compliance the position-controlled robot's contacts rely on. A random search of 40 settings
-of the foot damping and force difference gains, the swing feed-forward and the double
-support share (0.1–0.25) gave at best 0.03 cm: in every one the ZMP reaches a sole's edge.
-Longer strides instead of shorter steps do not help: 0.25 m strides fall at 0.6–0.8 s.
-Nor can the upper body take the swing legs' pitch momentum (Kajita's resolved momentum
-control: the CoM level given a fourth row, the centroidal angular momentum about the lateral
-axis held at zero, the legs, waist and chest free): at 0.2 m @ 0.8 s the chest pitched −1.5 …
-+12° each step and then stayed on its −5° limit, and the robot fell.
+offsets on the same walk (iterated twice, the swing feed-forward on), the margin goes from
+−0.44 to −0.32 cm; with the hands' part in it too, to −1.5 cm. Every change that makes the legs
+follow their references sooner lowers the margins, at 0.8 s as well (MPC, 0.2 m @ 0.8 s, 2.26
+cm in the product): leg servos 4× stiffer (kp 80000, kv 2000): −0.77 cm (the preview's 0.15 m:
+3.58 → 0.89 cm), with the foot damping control at three gains no better; the CoM task's
+reference led by 25 ms (c + 0.025 ċ): 0.58 cm; the stance legs' servo feed-forward blended with
+the swing feed-forward by the planned load share: the robot fell — the legs' 50 ms lag is the
+compliance the position-controlled robot's contacts rely on. A random search of 40 settings of
+the foot damping and force difference gains, the swing feed-forward and the double support
+share (0.1–0.25) gave at best 0.03 cm at 0.5 s: in every one the ZMP reaches a sole's edge.
+Longer strides instead of shorter steps do not help: 0.25 m strides fall at 0.6–0.8 s. Nor can
+the upper body take the swing legs' pitch momentum (Kajita's resolved momentum control: the CoM
+level given a fourth row, the centroidal angular momentum about the lateral axis held at zero,
+the legs, waist and chest free): at 0.2 m @ 0.8 s the chest pitched −1.5 … +12° each step and
+then stayed on its −5° limit, and the robot fell.
 """
 
 from __future__ import annotations
