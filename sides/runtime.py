@@ -125,6 +125,13 @@ class SiteContext:
     log: logging.Logger
     #: Wall-clock measurements of the current step, published on ``<site>/timing``.
     timing: dict[str, float] = field(default_factory=dict)
+    #: Per-tick wall-clock costs of the current step (ms, in tick order), published with
+    #: ``timing`` as ``Timing.samples``: what p50 and p99 over single ticks are computed from.
+    samples: dict[str, list[float]] = field(default_factory=dict)
+
+    def sample(self, name: str, value_ms: float) -> None:
+        """Add one tick's cost (ms) to the series ``name`` of the current step's timing."""
+        self.samples.setdefault(name, []).append(value_ms)
 
     def publish(self, suffix: str, cls: type[Message], **fields: Any) -> Message:
         """Publish a message at the end of the current step (see :meth:`Outbox.publish`)."""
@@ -579,7 +586,7 @@ class Runtime:
     def _queue_timing(self, p: Participant, t_ns: int, stepped_s: float, waited_s: float) -> None:
         """Queue the step's timing record (wall-clock costs and rejected-message counts)."""
         values = {"step_ms": stepped_s * 1e3, "wait_ms": waited_s * 1e3, **p.ctx.timing}
-        p.ctx.timing = {}
+        samples, p.ctx.timing, p.ctx.samples = p.ctx.samples, {}, {}
         p.ctx.outbox.publish(
             keys.timing(self.role),
             Timing,
@@ -587,6 +594,7 @@ class Runtime:
             site=self.role,
             values=values,
             rejected=dict(sorted(self.decoder.rejected.items())),
+            samples=samples,
         )
 
     def _abort(self, p: Participant, reason: str) -> int:

@@ -27,6 +27,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    NonNegativeFloat,
     NonNegativeInt,
     ValidationError,
 )
@@ -221,6 +222,11 @@ class Timing(Message):
     values: Annotated[dict[str, float], AfterValidator(_sorted)] = Field(default_factory=dict)
     rejected: Annotated[dict[str, NonNegativeInt], AfterValidator(_sorted)] = Field(
         default_factory=dict
+    )
+    samples: Annotated[dict[str, list[NonNegativeFloat]], AfterValidator(_sorted)] = Field(
+        default_factory=dict,
+        description="per-tick wall-clock costs of the step (e.g. tick_ms: one entry per "
+        "control tick, in tick order), ms",
     )
 
 
