@@ -398,3 +398,36 @@ def test_a_pull_on_both_hands_walks_the_robot_after_it_and_it_stops(
         feet_x[foot.side] = foot.x_m
     assert forward >= 3, decisions
     assert max(t for t, _ in decisions) <= pull_s + 2 * period_s, decisions
+
+
+def test_four_control_periods_step_like_one_communication_step() -> None:
+    """Realtime mode steps the site one control period (5 ms) at a time: 4 × 5 ms give the
+    same state, the same messages (telemetry once, at the communication step's end; slave/out
+    at the link rate) and the same per-tick samples as one 20 ms step."""
+    from sides.slave.config import CONFIG
+
+    assert SlaveHrp2.realtime_step_ns == round(CONFIG.control_period_s * NS_PER_S)
+    period = SlaveHrp2.realtime_step_ns
+    assert period is not None and STEP_NS % period == 0
+    whole = SlaveHrp2(site_context("slave", _scenario()))
+    parts = SlaveHrp2(site_context("slave", _scenario()))
+    inbox = _master_pull(20.0, 1)  # due at t = 0: a force that moves the hands
+    for k in range(3):
+        t_ns = k * STEP_NS
+        whole.step(t_ns, STEP_NS, inbox if k == 0 else [])
+        for i in range(STEP_NS // period):
+            parts.step(t_ns + i * period, period, inbox if k == 0 and i == 0 else [])
+        sent_whole, sent_parts = whole.ctx.outbox.take(), parts.ctx.outbox.take()
+        assert [key for key, _, _ in sent_whole] == [key for key, _, _ in sent_parts]
+        assert sum("telemetry" in key for key, _, _ in sent_parts) == 1
+        for (_, a, _), (_, b, _) in zip(sent_whole, sent_parts, strict=True):
+            assert a == b
+        assert whole.ctx.timing.keys() == parts.ctx.timing.keys()
+        assert {n: len(v) for n, v in whole.ctx.samples.items()} == {
+            n: len(v) for n, v in parts.ctx.samples.items()
+        } == {"control_ms": 4, "mj_step_ms": 20, "cycle_ms": 4}
+        whole.ctx.samples.clear()
+        parts.ctx.samples.clear()
+    np.testing.assert_array_equal(whole.sim.qpos, parts.sim.qpos)
+    np.testing.assert_array_equal(whole.sim.qvel, parts.sim.qvel)
+    np.testing.assert_array_equal(whole.state.q, parts.state.q)

@@ -129,6 +129,9 @@ class SlaveHrp2(Participant):
     """The robot site: the humanoid in MuJoCo, the Stack of Tasks, the collaborator."""
 
     role: ClassVar[str] = "slave"
+    #: Realtime mode steps one control period at a time (the default config's; a site with
+    #: another ``control_period_s`` is still stepped correctly, by any multiple of 1 ms).
+    realtime_step_ns: ClassVar[int | None] = round(CONFIG.control_period_s * NS_PER_S)
 
     def __init__(self, ctx: SiteContext, config: SlaveSiteConfig = CONFIG) -> None:
         super().__init__(ctx)
@@ -144,6 +147,7 @@ class SlaveHrp2(Participant):
         self.state = RobotState(self.model, q=self.sim.qpos.copy())  # the controller's model
         self.nv = self.model.nv
         self._ticks = 0
+        self._cycle_began = 0.0  # perf_counter at the current control period's start
         self._build_stack()
         sc = ctx.scenario.slave
         b_trans, b_rot = sc.hand_admittance.damping_Ns_per_m, sc.hand_admittance.damping_Nms_per_rad
@@ -510,7 +514,6 @@ class SlaveHrp2(Participant):
         self._ankle_offsets(target)
         self._swing_feedforward(target)
         self._ref_to = target
-        self._person()
 
     def _hand_rows(self, hand: str) -> slice:
         """The rows of ``hand`` in the hands' level (error, Jacobian, feed-forward)."""
@@ -788,20 +791,44 @@ class SlaveHrp2(Participant):
         self._configure_rates()
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
-        self.solve_ms = []
-        self.pg_ms = []
-        self.limit_solves = 0
+        """Advance from ``t_ns`` by ``h_ns``, any multiple of the 1 ms physics step: one
+        communication step (lockstep) or one control period (realtime,
+        :attr:`realtime_step_ns`). The controller runs every ``control_period_s``, the
+        collaborator after it, then the physics ticks; telemetry and the step's timing values
+        go out when a communication step ends, ``slave/out`` and the cameras at their rates.
+
+        Per-tick samples (``ctx.sample``, wall time in ms): ``control_ms`` each controller
+        cycle (:meth:`_control`, no physics), ``mj_step_ms`` each physics step,
+        ``cycle_ms`` each whole control period (the controller, the collaborator and its
+        physics steps)."""
+        step_ns = self.ctx.scenario.step_ns
+        if t_ns % step_ns == 0:  # a communication step begins: its timing values restart
+            self.solve_ms = []
+            self.pg_ms = []
+            self.limit_solves = 0
+        sample = self.ctx.sample
+        clock = time.perf_counter
         for tick, arrived in self.ticker(t_ns, h_ns, inbox):
             self._receive(arrived)
-            if self._ticks % self.control_every == 0 and not self.fell:
-                self._control()
-            phase = (self._ticks % self.control_every + 1) / self.control_every
+            phase_ticks = self._ticks % self.control_every
+            if phase_ticks == 0:
+                self._cycle_began = clock()
+                if not self.fell:
+                    self._control()
+                    sample("control_ms", (clock() - self._cycle_began) * 1e3)
+                    self._person()
+            phase = (phase_ticks + 1) / self.control_every
             if self._ref_to is not None:
                 self.sim.ctrl[self.robot.actuator_ids] = self._ref_from + phase * (
                     self._ref_to - self._ref_from
                 )
+            began = clock()
             mujoco.mj_step(self.model, self.sim)
+            ended = clock()
+            sample("mj_step_ms", (ended - began) * 1e3)
             self._ticks += 1
+            if self._ticks % self.control_every == 0:
+                sample("cycle_ms", (ended - self._cycle_began) * 1e3)
             t_end = tick + self.dt_ns
             if t_end // self.out_period_ns > tick // self.out_period_ns:
                 self._publish_out(t_end)
@@ -810,8 +837,14 @@ class SlaveHrp2(Participant):
                 and t_end // self.camera_period_ns > tick // self.camera_period_ns
             ):
                 self._camera(t_end)
+        if (t_ns + h_ns) % step_ns == 0:  # a communication step ends
+            self._end_of_step(t_ns + h_ns)
+
+    def _end_of_step(self, t_ns: int) -> None:
+        """The fall check, the telemetry and the timing values of the communication step
+        that ends at ``t_ns``."""
         self._check_fall()
-        self._telemetry(t_ns + h_ns)
+        self._telemetry(t_ns)
         if self.solve_ms:
             self.ctx.timing["sot_solve_ms"] = max(self.solve_ms)
             self.ctx.timing["sot_solves"] = float(self.limit_solves)
