@@ -423,9 +423,11 @@ def test_four_control_periods_step_like_one_communication_step() -> None:
         for (_, a, _), (_, b, _) in zip(sent_whole, sent_parts, strict=True):
             assert a == b
         assert whole.ctx.timing.keys() == parts.ctx.timing.keys()
-        assert {n: len(v) for n, v in whole.ctx.samples.items()} == {
-            n: len(v) for n, v in parts.ctx.samples.items()
-        } == {"control_ms": 4, "mj_step_ms": 20, "cycle_ms": 4}
+        assert (
+            {n: len(v) for n, v in whole.ctx.samples.items()}
+            == {n: len(v) for n, v in parts.ctx.samples.items()}
+            == {"control_ms": 4, "mj_step_ms": 20, "cycle_ms": 4}
+        )
         whole.ctx.samples.clear()
         parts.ctx.samples.clear()
     np.testing.assert_array_equal(whole.sim.qpos, parts.sim.qpos)
