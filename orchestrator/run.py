@@ -67,6 +67,8 @@ SALVAGE_GRACE_S = 0.5
 #: How long a lost site's process may take to be reaped, for its exit status in the error.
 EXIT_STATUS_WAIT_S = 0.3
 DONE_PREFIX = "clock/done/"
+#: How often the orchestrator says which sites are still building their generated code.
+BUILD_PROGRESS_PERIOD_S = 10.0
 #: The sites whose step runs first, in parallel; the network's step follows theirs.
 SITES_BEFORE_NETWORK = ("master", "slave")
 NS_PER_S = 1_000_000_000
@@ -111,6 +113,7 @@ class Orchestrator:
         self.queue: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
         self.sites: dict[str, SiteProcess] = {}
         self.alive: set[str] = set()
+        self.building: set[str] = set()  # sites whose ``building`` token is up
         self.recorder: Recorder | None = None
         self.collector = StepCollector(ROLES)
         self.session: zenoh.Session | None = None
@@ -124,6 +127,8 @@ class Orchestrator:
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._data: zenoh.Subscriber[zenoh.Sample] | None = None  # every key, for recording
         self._cpu_mark = time.thread_time()
+        self._waits = 0  # blocking waits since the last timing record
+        self._wait_s = 0.0
         self.rejected_by_sites: Counter[str] = Counter()
 
     # -- bus --------------------------------------------------------------------------------------
@@ -140,6 +145,10 @@ class Orchestrator:
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         tag = "up" if sample.kind == zenoh.SampleKind.PUT else "down"
+        self.queue.put((tag, str(sample.key_expr), b""))
+
+    def _on_building(self, sample: zenoh.Sample) -> None:
+        tag = "building" if sample.kind == zenoh.SampleKind.PUT else "built"
         self.queue.put((tag, str(sample.key_expr), b""))
 
     def _serve_config(self, queryable: zenoh.Queryable, stop: threading.Event) -> None:
@@ -220,6 +229,9 @@ class Orchestrator:
             live = session.liveliness().declare_subscriber(
                 self.space.key(keys.alive("*")), direct_callback(self._on_liveliness), history=True
             )
+            builds = session.liveliness().declare_subscriber(
+                self.space.key(keys.building("*")), direct_callback(self._on_building), history=True
+            )
             # The token last: a peer that sees it already knows the subscriptions above.
             token = session.liveliness().declare_token(self.space.key(keys.alive("orchestrator")))
             try:
@@ -249,6 +261,7 @@ class Orchestrator:
                 sub.undeclare()
                 done_sub.undeclare()
                 live.undeclare()
+                builds.undeclare()
                 token.undeclare()
                 stop_serving.set()
                 server.join(timeout=1.0)
@@ -344,13 +357,34 @@ class Orchestrator:
                 )
 
     def _wait_for_sites(self) -> None:
-        deadline = time.monotonic() + self.opts.start_timeout_s
+        """Wait until every site's liveliness token is up.
+
+        A site that says it is building its generated code (its ``building`` token) is
+        waited for without a timeout, for as long as it lives: a first run on a cold build
+        cache takes as long as the compiler does. Every other site must be up within
+        ``start_timeout_s`` of the start, or of the end of its build; a local site whose
+        process dies is reported at once (the queue's poll checks the processes).
+        """
+        start = time.monotonic()
+        deadline = dict.fromkeys(ROLES, start + self.opts.start_timeout_s)
+        shown = start
         while not all(role in self.alive for role in ROLES):
-            if time.monotonic() > deadline:
-                missing = [r for r in ROLES if r not in self.alive]
+            now = time.monotonic()
+            for role in ROLES:
+                if role in self.building:
+                    deadline[role] = now + self.opts.start_timeout_s
+            late = [r for r in ROLES if r not in self.alive and now > deadline[r]]
+            if late:
                 raise RunFailedError(
-                    f"site(s) {', '.join(missing)} did not come up within "
+                    f"site(s) {', '.join(late)} did not come up within "
                     f"{self.opts.start_timeout_s:.0f} s (run id {self.run_id})"
+                )
+            if self.building and now - shown > BUILD_PROGRESS_PERIOD_S:
+                shown = now
+                log.info(
+                    "waiting for %s: building generated code (%.0f s so far)",
+                    ", ".join(sorted(self.building)),
+                    now - start,
                 )
             self._poll(timeout_s=POLL_S, started=False)
         log.info("all sites are up: %s", ", ".join(ROLES))
@@ -389,6 +423,14 @@ class Orchestrator:
             return None
         if tag == "interrupt":
             raise RunFailedError(self._interrupted or "interrupted")
+        if tag in ("building", "built"):
+            role = key.rsplit("/", 1)[-1]
+            if tag == "building":
+                self.building.add(role)
+                log.info("the %s site is building its generated code", role)
+            else:
+                self.building.discard(role)
+            return None
         if tag in ("up", "down"):
             role = key.rsplit("/", 1)[-1]
             if tag == "up":
@@ -448,22 +490,27 @@ class Orchestrator:
     # -- lockstep ---------------------------------------------------------------------------------
 
     def _lockstep(self) -> None:
-        """The master algorithm of DESIGN.md §2, step by step.
+        """The master algorithm of DESIGN.md §2, with its lookahead.
 
-        Step k + 1 is granted as soon as every site reported *done* for step k
-        (the network's done means every message of step k is on its way to
-        the step it is due in). Recording lags behind: a step is written, in
-        order, once every message its done reports count has arrived, while
-        the sites work on the next steps; at most ``RECORD_LAG_STEPS`` steps
-        may wait, and at the end every step is written.
+        Step j is granted once every site reported *done* for step j − L, L the scenario's
+        lookahead (``Scenario.lookahead_steps``; L = 1 is plain lockstep: step k + 1 is
+        granted when every site reported step k). A grant is only a permission: what
+        paces the sites is their delivery batches, which the network publishes L steps
+        ahead, so a site runs up to L steps ahead of the others and seldom waits.
+        Recording lags behind: a step is written, in order, once every message its done
+        reports count has arrived, while the sites work on the next steps; at most
+        ``RECORD_LAG_STEPS`` steps may wait, and at the end every step is written.
         """
         sc = self.scenario
         h = sc.step_ns
+        lookahead = sc.lookahead_steps
+        granted = 0
+        done_at = time.perf_counter()
         with RunProgress(sc.duration_s, enabled=self.opts.progress) as progress:
             for k in range(sc.n_steps):
-                t = k * h
-                granted_at = time.perf_counter()
-                self._own[k] = self._grant(k, t, h)
+                while granted < sc.n_steps and granted <= k - 1 + lookahead:
+                    self._own[granted] = self._grant(granted, granted * h, h)
+                    granted += 1
                 # Record while only the network works (its step follows the sites'): on a
                 # small machine the recorder then takes no core from a site.
                 self._wait(lambda k=k: self.collector.sites_done(k, SITES_BEFORE_NETWORK), k)
@@ -472,8 +519,10 @@ class Orchestrator:
                     self._wait(self._oldest_step_complete, self._recorded, DRAIN_POLL_S)
                     self._record_complete_steps(upto=k - 1)
                 self._wait(lambda k=k: self.collector.all_done(k), k)
-                self._step_wall_s[k] = time.perf_counter() - granted_at
-                self._sim_ns = t + h
+                now = time.perf_counter()
+                self._step_wall_s[k] = now - done_at  # from step k - 1 complete to step k
+                done_at = now
+                self._sim_ns = (k + 1) * h
                 set_sim_time(self._sim_ns)
                 progress.update(self._sim_ns / NS_PER_S)
             last = sc.n_steps - 1
@@ -488,6 +537,10 @@ class Orchestrator:
     def _wait(self, condition: Callable[[], bool], k: int, poll_s: float = POLL_S) -> None:
         """Handle bus traffic until ``condition`` holds; fail the run after the step timeout."""
         deadline = time.monotonic() + self.opts.step_timeout_s
+        if condition():
+            return
+        began = time.perf_counter()
+        self._waits += 1
         while not condition():
             if time.monotonic() > deadline:
                 raise RunFailedError(
@@ -496,6 +549,7 @@ class Orchestrator:
                     + "; ".join(self.collector.missing(k))
                 )
             self._poll(timeout_s=poll_s)
+        self._wait_s += time.perf_counter() - began
 
     def _record_complete_steps(self, upto: int) -> None:
         """Write every step up to ``upto`` that is complete, in order, stopping at the first gap."""
@@ -547,7 +601,7 @@ class Orchestrator:
                 tag, key, payload = self.queue.get_nowait()
             except queue.Empty:
                 return
-            suffix = self.space.suffix(key) if tag not in ("interrupt", "up", "down") else None
+            suffix = self.space.suffix(key) if tag == "sample" else None
             if suffix is not None:
                 self._accept(suffix, payload)
 
@@ -579,9 +633,13 @@ class Orchestrator:
                 "step_wall_ms": step_wall_s * 1e3,
                 "record_ms": (time.perf_counter() - began) * 1e3,
                 "cpu_ms": (cpu_now - self._cpu_mark) * 1e3,  # main thread since the last record
+                # Blocking waits (for done reports or messages) since the last record.
+                "waits": float(self._waits),
+                "wait_ms": self._wait_s * 1e3,
             },
         )
         self._cpu_mark = cpu_now
+        self._waits, self._wait_s = 0, 0.0
         self.recorder.write(keys.timing("orchestrator"), timing, timing.encode())
 
     # -- realtime ---------------------------------------------------------------------------------

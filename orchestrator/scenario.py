@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import copy
 import difflib
+import functools
 import json
 import math
 import re
@@ -107,6 +108,7 @@ FIXED_PATHS: tuple[str, ...] = (
     "seed",
     "mode",
     "step_ms",
+    "lookahead",
     "duration_s",
     "coupling",
     "launch",
@@ -564,6 +566,13 @@ class Scenario(_Model):
         description="Communication step h of lockstep mode, a whole number of ms "
         "(the sites' physics runs at 1 ms).",
     )
+    lookahead: bool = Field(
+        True,
+        description="lockstep: let a site run ahead of the others by as many steps as no "
+        "message can be due for it yet, floor(d_min / step_ms) with d_min the smallest "
+        "one-way delay of the run (delay_ms - 3*jitter_ms, events included); the recording "
+        "is the same as without it. false: the sites meet every step.",
+    )
     coupling: Literal["end_effector", "posture_reflecting"] = Field(
         "end_effector",
         description="Master–slave coupling: end_effector (paper Fig. 2); posture_reflecting "
@@ -689,6 +698,40 @@ class Scenario(_Model):
         """The events whose t falls in [k·h, (k+1)·h), in file order (t = duration_s falls in
         the last step)."""
         return [event for event in self.events if self.step_of(event.t) == k]
+
+    @functools.cached_property
+    def smallest_delay_ms(self) -> float:
+        """d_min: the smallest one-way delay any message of the run can have, ms.
+
+        The jitter is a normal truncated at ±3σ, so a message is never due sooner than
+        ``delay_ms - 3*jitter_ms`` after it is sent; the minimum runs over both directions
+        and over the link as loaded and after each event (in time order), since an event
+        may shorten the delay mid-run.
+        """
+        states = [self]
+        state = self
+        for event in sorted(self.events, key=lambda e: e.t):
+            state = state.apply_set(event.set)
+            states.append(state)
+        return min(
+            getattr(sc.network, direction).delay_ms - 3 * getattr(sc.network, direction).jitter_ms
+            for sc in states
+            for direction in ("master_to_slave", "slave_to_master")
+        )
+
+    @property
+    def lookahead_steps(self) -> int:
+        """L: how many steps ahead of step k the delivery batches are known in lockstep.
+
+        A message sampled in step k (in [k·h, (k+1)·h)) is due no sooner than k·h + d_min,
+        so in step k + ⌊d_min / h⌋ or later: once every site has reported step k, the
+        batches up to step k + L are complete (conservative synchronization, after
+        Chandy–Misra–Bryant). L = 1 is plain lockstep (DESIGN.md §2), which is also what
+        ``lookahead: false`` runs.
+        """
+        if self.mode != "lockstep" or not self.lookahead:
+            return 1
+        return max(1, math.floor((self.smallest_delay_ms + _TOLERANCE_MS) / self.step_ms))
 
     # ---- changes ---------------------------------------------------------------------------
 

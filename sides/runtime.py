@@ -25,6 +25,7 @@ import fnmatch
 import functools
 import json
 import logging
+import os
 import queue
 import signal
 import sys
@@ -34,7 +35,7 @@ from abc import ABC, abstractmethod
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import zenoh
 
@@ -72,6 +73,29 @@ EXIT_BAD_INPUT = 2
 GIL_SWITCH_INTERVAL_S = 0.0005
 
 
+#: Thread-pool sizes of the native libraries (OpenBLAS, OpenMP, MKL) in a site process.
+#: A site's matrices are small (36 × 36 at most): a pool of threads per process only makes
+#: three processes on two cores pre-empt each other inside every product (measured: the
+#: robot's stack solve 30× slower in a run than alone).
+NATIVE_THREAD_VARIABLES: tuple[str, ...] = (
+    "OPENBLAS_NUM_THREADS",
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+)
+
+
+def limit_native_threads() -> None:
+    """One native thread per site process, unless the environment already says otherwise.
+
+    Must run before numpy (or anything linking a BLAS) is imported: the pools are sized
+    when the library loads.
+    """
+    if "numpy" in sys.modules:
+        log.warning("numpy is already imported: its BLAS thread pool keeps its size")
+    for name in NATIVE_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
+
 def direct_callback(fn: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback:
     """A Zenoh callback run in Zenoh's own thread (it only enqueues, so it never blocks).
 
@@ -95,22 +119,38 @@ class Inbound:
     payload: bytes
 
 
+_Queued = TypeVar("_Queued", tuple[str, Message], tuple[str, Message, int | None])
+
+
 class Outbox:
-    """Messages a participant publishes during a step; numbers them per key."""
+    """Messages a participant publishes during a step; numbers them per key.
+
+    Each message is counted in the *done* report of one step: by default the step that
+    publishes it, or a later one named by ``count_in_step`` (the network publishes a
+    delivery batch several steps ahead with lookahead, yet counts it in the step plain
+    lockstep would publish it in, so that both modes report and record the same).
+    """
 
     def __init__(self) -> None:
         self._seq: dict[str, int] = defaultdict(int)
-        self._pending: list[tuple[str, Message]] = []
+        self._pending: list[tuple[str, Message, int | None]] = []
 
-    def publish(self, suffix: str, cls: type[Message], **fields: Any) -> Message:
+    def publish(
+        self, suffix: str, cls: type[Message], count_in_step: int | None = None, **fields: Any
+    ) -> Message:
         """Build a ``cls`` message with the next sequence number of ``suffix`` and queue it."""
         msg = cls(seq=self._seq[suffix], **fields)
         self._seq[suffix] += 1
-        self._pending.append((suffix, msg))
+        self._pending.append((suffix, msg, count_in_step))
         return msg
 
     def take(self) -> list[tuple[str, Message]]:
         """The queued messages, in publication order; empties the queue."""
+        return [(suffix, msg) for suffix, msg, _ in self.take_counted()]
+
+    def take_counted(self) -> list[tuple[str, Message, int | None]]:
+        """The queued messages with the step each is counted in (None: the current one), in
+        publication order; empties the queue."""
         out, self._pending = self._pending, []
         return out
 
@@ -133,9 +173,11 @@ class SiteContext:
         """Add one tick's cost (ms) to the series ``name`` of the current step's timing."""
         self.samples.setdefault(name, []).append(value_ms)
 
-    def publish(self, suffix: str, cls: type[Message], **fields: Any) -> Message:
+    def publish(
+        self, suffix: str, cls: type[Message], count_in_step: int | None = None, **fields: Any
+    ) -> Message:
         """Publish a message at the end of the current step (see :meth:`Outbox.publish`)."""
-        return self.outbox.publish(suffix, cls, **fields)
+        return self.outbox.publish(suffix, cls, count_in_step, **fields)
 
     def telemetry(self, t_ns: int, values: dict[str, float | list[float]]) -> None:
         """Publish named internal signals sampled at ``t_ns`` on ``<site>/telemetry``."""
@@ -221,6 +263,43 @@ class Ticker:
         self._carried = list(pending[i:])
 
 
+class BlockingWaits:
+    """The blocking waits of a lockstep process: when it could compute but lacked an input.
+
+    A wait starts when the next step cannot run at once (its grant, its delivery batch or
+    the other sites' *done* reports have not arrived) and ends when the step runs. Per step
+    :meth:`take` gives ``waits`` (0 or 1), ``wait_ms`` (the wall time blocked) and which
+    input it waited for first (``waits_grant``, ``waits_batch``, ``waits_done``); with
+    lookahead most steps find their inputs already there and report no wait.
+    """
+
+    KINDS: ClassVar[tuple[str, ...]] = ("grant", "batch", "done")
+
+    def __init__(self) -> None:
+        self._ready_at = time.perf_counter()
+        self._kind: str | None = None
+
+    def ready(self) -> None:
+        """The process finished a step and is ready for the next one."""
+        self._ready_at = time.perf_counter()
+        self._kind = None
+
+    def blocked(self, kind: str) -> None:
+        """The next step cannot run yet for want of ``kind`` (the first reason counts)."""
+        if self._kind is None:
+            self._kind = kind
+
+    def take(self) -> dict[str, float]:
+        """The wait before the step about to run, as timing values (see the class)."""
+        waited = self._kind is not None
+        out = {
+            "waits": float(waited),
+            "wait_ms": (time.perf_counter() - self._ready_at) * 1e3 if waited else 0.0,
+        }
+        out |= {f"waits_{kind}": float(self._kind == kind) for kind in self.KINDS}
+        return out
+
+
 def fetch_scenario(
     session: zenoh.Session, space: keys.KeySpace, timeout_s: float
 ) -> dict[str, Any]:
@@ -275,6 +354,8 @@ class Runtime:
         self._stop_reason: str | None = None
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._published_seq: dict[str, int] = defaultdict(int)
+        #: Per step, per key: the messages counted in that step's *done* so far.
+        self._counts: dict[int, dict[str, int]] = {}
         self._session: zenoh.Session | None = None
         self.participant: Participant | None = None
         self._up: set[str] = set()  # roles whose liveliness token is visible
@@ -330,34 +411,48 @@ class Runtime:
             self._publishers[suffix] = pub
         return pub
 
-    def _flush(self, outbox: Outbox, counts: dict[str, int]) -> None:
-        """Publish everything queued, control traffic first; add to the per-key counts."""
-        for suffix, msg in self._ordered(outbox.take()):
+    def _count(self, k: int, items: list[tuple[str, Message, int | None]]) -> None:
+        """Add ``items`` to the per-key counts of the step each is counted in (default k)."""
+        for suffix, _, step in items:
+            step = k if step is None else step
+            if step < k:
+                raise SiteError(
+                    f"a message on {suffix} is counted in step {step}, already reported "
+                    f"(this is step {k})"
+                )
+            per_key = self._counts.setdefault(step, {})
+            per_key[suffix] = per_key.get(suffix, 0) + 1
+
+    def _flush(self, outbox: Outbox, k: int) -> None:
+        """Publish everything queued in step k, control traffic first, and count it."""
+        items = self._ordered(outbox.take_counted())
+        self._count(k, items)
+        for suffix, msg, _ in items:
             self._publisher(suffix).put(msg.encode())
-            counts[suffix] = counts.get(suffix, 0) + 1
 
     @staticmethod
-    def _ordered(items: list[tuple[str, Message]]) -> list[tuple[str, Message]]:
+    def _ordered(items: list[_Queued]) -> list[_Queued]:
+        """``items`` with control traffic first, each group in publication order."""
         control = [i for i in items if _matches(i[0], CONTROL_KEYS)]
         return control + [i for i in items if not _matches(i[0], CONTROL_KEYS)]
 
-    def _finish_step(self, p: Participant, k: int, t_end_ns: int, counts: dict[str, int]) -> None:
+    def _finish_step(self, p: Participant, k: int, t_end_ns: int) -> None:
         """End of step k: control traffic, then *done* (counting everything), then the rest.
 
         The network and the orchestrator wait for *done*; telemetry, timing and
         statistics follow it (they are counted in it), off the critical path.
         """
-        items = self._ordered(p.ctx.outbox.take())
-        for suffix, _ in items:
-            counts[suffix] = counts.get(suffix, 0) + 1
-        split = sum(1 for suffix, _ in items if _matches(suffix, CONTROL_KEYS))
-        for suffix, msg in items[:split]:
+        items = self._ordered(p.ctx.outbox.take_counted())
+        self._count(k, items)
+        counts = self._counts.pop(k, {})
+        split = sum(1 for suffix, _, _ in items if _matches(suffix, CONTROL_KEYS))
+        for suffix, msg, _ in items[:split]:
             self._publisher(suffix).put(msg.encode())
         done = Done(
             t_ns=t_end_ns, seq=k, site=self.role, step=k, counts=dict(sorted(counts.items()))
         )
         self._publisher(keys.done(self.role)).put(done.encode())
-        for suffix, msg in items[split:]:
+        for suffix, msg, _ in items[split:]:
             self._publisher(suffix).put(msg.encode())
 
     @staticmethod
@@ -390,7 +485,17 @@ class Runtime:
                 outbox=Outbox(),
                 log=logging.getLogger(cls.__module__),
             )
-            self.participant = cls(ctx)
+            # A site builds its generated code (FMUs, solvers) as it is made, which can take
+            # a minute on a cold cache: the token tells the orchestrator to wait for it, with
+            # no timeout, for as long as the token (the process) lives.
+            building = session.liveliness().declare_token(self.space.key(keys.building(self.role)))
+            log.info("%s site: building %s (its generated code)", self.role, cls.__name__)
+            began = time.perf_counter()
+            try:
+                self.participant = cls(ctx)
+            finally:
+                building.undeclare()
+            log.info("%s site built in %.1f s", self.role, time.perf_counter() - began)
             log.info("%s site %s ready for run %s", self.role, cls.__name__, self.space.run_id)
             subscriptions = [
                 session.declare_subscriber(self.space.key(keys.GRANT), self._enqueue("grant")),
@@ -464,8 +569,7 @@ class Runtime:
         consumed: dict[str, int] = defaultdict(int)
         k = 0
         granted = -1
-        counts: dict[str, int] = {}
-        wait_started = time.perf_counter()
+        waits = BlockingWaits()
         cpu_mark = time.thread_time()
         while True:
             try:
@@ -502,17 +606,18 @@ class Runtime:
             while True:
                 grant = grants.get(k)
                 if grant is None or not self._peers_ready(p):
+                    waits.blocked("grant")
                     break
                 if granted < k:
                     granted = k
                     self._set_sim_time(grant.t_ns)
                     p.on_grant(k, grant.t_ns, grant.h_ns)
-                    self._flush(p.ctx.outbox, counts)
-                    wait_started = time.perf_counter()
+                    self._flush(p.ctx.outbox, k)
                 inbox = self._inputs(p, k, batches, dones, gathered, consumed)
                 if inbox is None:
+                    waits.blocked("batch" if p.receives_batches and k not in batches else "done")
                     break
-                waited = time.perf_counter() - wait_started
+                p.ctx.timing.update(waits.take())
                 self._apply_events(p, grant.events)
                 began = time.perf_counter()
                 p.step(grant.t_ns, grant.h_ns, inbox)
@@ -521,9 +626,9 @@ class Runtime:
                 cpu_now = time.thread_time()
                 p.ctx.timing["cpu_ms"] = (cpu_now - cpu_mark) * 1e3  # main thread, whole step
                 cpu_mark = cpu_now
-                self._queue_timing(p, grant.t_ns + grant.h_ns, stepped, waited)
-                self._finish_step(p, k, grant.t_ns + grant.h_ns, counts)
-                counts = {}
+                self._queue_timing(p, grant.t_ns + grant.h_ns, stepped)
+                self._finish_step(p, k, grant.t_ns + grant.h_ns)
+                waits.ready()
                 grants.pop(k, None)
                 batches.pop(k, None)
                 k += 1
@@ -583,9 +688,9 @@ class Runtime:
             log.info("applied %s", ev.set)
             p.on_set(dict(ev.set))
 
-    def _queue_timing(self, p: Participant, t_ns: int, stepped_s: float, waited_s: float) -> None:
+    def _queue_timing(self, p: Participant, t_ns: int, stepped_s: float) -> None:
         """Queue the step's timing record (wall-clock costs and rejected-message counts)."""
-        values = {"step_ms": stepped_s * 1e3, "wait_ms": waited_s * 1e3, **p.ctx.timing}
+        values = {"step_ms": stepped_s * 1e3, **p.ctx.timing}
         samples, p.ctx.timing, p.ctx.samples = p.ctx.samples, {}, {}
         p.ctx.outbox.publish(
             keys.timing(self.role),
@@ -614,7 +719,6 @@ class Runtime:
         epoch_ns: int | None = None
         pending: list[Inbound] = []
         k = 0
-        counts: dict[str, int] = {}
         while True:
             timeout = POLL_S  # before the start, and after the last step until the end event
             if epoch_ns is not None and k * h_ns < scenario.duration_ns:
@@ -672,7 +776,7 @@ class Runtime:
             stepped = time.perf_counter() - began
             p.ctx.timing["late_ms"] = max(p.ctx.timing.get("late_ms", 0.0), late_ns * 1e-6)
             if (t_ns + h_ns) % scenario.step_ns == 0:  # one timing record per communication step
-                self._queue_timing(p, t_ns + h_ns, stepped, 0.0)
-            self._flush(p.ctx.outbox, counts)
-            counts = {}
+                self._queue_timing(p, t_ns + h_ns, stepped)
+            self._flush(p.ctx.outbox, k)
+            self._counts.clear()  # no done reports in realtime mode
             k += 1

@@ -9,6 +9,8 @@ from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
+import pytest
+
 from orchestrator.scenario import Scenario
 from sides.bus import keys
 from sides.bus.messages import (
@@ -33,9 +35,9 @@ MS = 1_000_000
 S = 1_000_000_000
 
 
-def make_scenario(changes: dict[str, Any] | None = None) -> Scenario:
+def make_scenario(changes: dict[str, Any] | None = None, **top: Any) -> Scenario:
     """The 1-DOF example with dotted-path ``changes``, without its events, 60 s long."""
-    return example_scenario(changes, events=[], duration_s=60)
+    return example_scenario(changes, **{"events": [], "duration_s": 60, **top})
 
 
 def link(delay: float = 140, jitter: float = 2, loss: float = 0.0) -> dict[str, float]:
@@ -136,6 +138,17 @@ class Harness:
             self.delivered_by_step.append(counts)
             self.k += 1
 
+    def delivered_up_to_batch(self, key: str, step: int) -> int:
+        """Deliveries of ``key`` in the batches of steps <= ``step`` (both recipients)."""
+        return sum(
+            1
+            for batches in self.batches.values()
+            for b in batches
+            if b.step <= step
+            for item in b.items
+            if item.key == key
+        )
+
     def items(self, recipient: str) -> list[tuple[int, Delivery]]:
         """(batch step, delivery) of everything delivered to ``recipient``."""
         return [(b.step, item) for b in self.batches[recipient] for item in b.items]
@@ -147,25 +160,30 @@ class Harness:
 # -- batches --------------------------------------------------------------------------------------
 
 
-def test_step_zero_batches_are_empty_for_both_recipients() -> None:
-    hx = Harness(lossless())
+@pytest.mark.parametrize("lookahead", [False, True])
+def test_the_first_lookahead_batches_are_empty_for_both_recipients(lookahead: bool) -> None:
+    hx = Harness(lossless(lookahead=lookahead))
+    steps = hx.ctx.scenario.lookahead_steps
+    assert steps == (6 if lookahead else 1)  # floor((140 - 3·2) / 20)
     hx.site.on_grant(0, 0, hx.h)
     hx._collect()
     for recipient in ("master", "slave"):
-        assert len(hx.batches[recipient]) == 1
-        b0 = hx.batches[recipient][0]
-        assert (b0.step, b0.t_ns, b0.seq, b0.items) == (0, 0, 0, [])
+        assert len(hx.batches[recipient]) == steps
+        for j, b in enumerate(hx.batches[recipient]):
+            assert (b.step, b.t_ns, b.seq, b.items) == (j, j * hx.h, j, [])
 
 
-def test_one_batch_per_recipient_per_step() -> None:
-    hx = Harness(lossless())
+@pytest.mark.parametrize("lookahead", [False, True])
+def test_one_batch_per_recipient_per_step(lookahead: bool) -> None:
+    hx = Harness(lossless(lookahead=lookahead))
     n = 50
+    ahead = hx.ctx.scenario.lookahead_steps
     hx.run(n)
     for recipient in ("master", "slave"):
         batches = hx.batches[recipient]
-        assert [b.step for b in batches] == list(range(n + 1))
-        assert [b.seq for b in batches] == list(range(n + 1))
-        assert [b.t_ns for b in batches] == [s * hx.h for s in range(n + 1)]
+        assert [b.step for b in batches] == list(range(n + ahead))
+        assert [b.seq for b in batches] == list(range(n + ahead))
+        assert [b.t_ns for b in batches] == [s * hx.h for s in range(n + ahead)]
         # sample 0 is taken at 20 ms, so nothing is due before 154 ms: steps 0..6 are empty
         assert all(not b.items for b in batches[:7])
         assert sum(len(b.items) for b in batches) >= n - 8
@@ -285,7 +303,7 @@ def test_loss_of_twenty_percent() -> None:
 
 
 def test_an_event_changes_the_loss_measured_after_it() -> None:
-    hx = Harness(lossless())
+    hx = Harness(lossless(duration_s=100))  # the 3010 steps below fit in the run
     n = 1500
     hx.run(n)
     # as the runtime applies a grant's events: new scenario, on_set, then the step
@@ -362,8 +380,8 @@ def test_link_stats_every_second_agree_with_deliveries() -> None:
             ("slave_to_master", keys.SLAVE_OUT),
         }
         for (direction, key), e in entries.items():
-            delivered = sum(c[key] for c in hx.delivered_by_step[: k + 1])
-            assert e.delivered == delivered, (direction, k)
+            # as of the batch of step k + 1, the last one plain lockstep has built by then
+            assert e.delivered == hx.delivered_up_to_batch(key, k + 1), (direction, k)
             assert e.offered == k + 1
             assert e.sent == k + 1
             assert e.thinned == 0
@@ -431,3 +449,52 @@ def test_the_two_directions_draw_independently() -> None:
     lost_s2m = set(range(290)) - set(hx.delivered_seqs("master", keys.SLAVE_OUT))
     assert lost_m2s and lost_s2m
     assert lost_m2s != lost_s2m
+
+
+# -- lookahead ------------------------------------------------------------------------------------
+
+#: The link changes mid-run: the delay shortened (d_min 134 → 69 ms, so L = 3), jitter, loss.
+LINK_EVENTS = [
+    {"t": 1.0, "set": {"network.master_to_slave.delay_ms": 75.0}},
+    {
+        "t": 1.5,
+        "set": {"network.slave_to_master.jitter_ms": 8.0, "network.slave_to_master.loss": 0.2},
+    },
+    {
+        "t": 2.2,
+        "set": {"network.master_to_slave.delay_ms": 200.0, "network.master_to_slave.loss": 0.1},
+    },
+]
+
+
+def _run_with_events(lookahead: bool, n: int) -> Harness:
+    sc = make_scenario(
+        {"network.master_to_slave": link(), "network.slave_to_master": link()},
+        events=LINK_EVENTS,
+        duration_s=n * 0.02,
+        lookahead=lookahead,
+    )
+    hx = Harness(sc)
+    for _ in range(n):  # as the runtime applies a grant's events: set, on_set, then the step
+        for event in sc.events_in_step(hx.k):
+            hx.ctx.scenario = hx.ctx.scenario.apply_set(event.set)
+            hx.site.on_set(event.set)
+        hx.run(1)
+    return hx
+
+
+def test_lookahead_is_the_smallest_delay_over_the_run_in_steps() -> None:
+    assert _run_with_events(True, 150).ctx.scenario.lookahead_steps == 3  # floor(69 / 20)
+    assert _run_with_events(False, 150).ctx.scenario.lookahead_steps == 1
+
+
+def test_lookahead_builds_the_same_batches_and_statistics_as_plain_lockstep() -> None:
+    """Batches built L steps ahead hold exactly what plain lockstep delivers, step by step,
+    and the statistics of each second are the same, while the link changes mid-run."""
+    n = 200
+    plain, ahead = _run_with_events(False, n), _run_with_events(True, n)
+    for recipient in ("master", "slave"):
+        assert plain.batches[recipient] == ahead.batches[recipient]
+        assert sum(len(b.items) for b in plain.batches[recipient]) > n / 2
+    assert [s for _, s in plain.stats] == [s for _, s in ahead.stats]
+    assert ahead.stats[-1][1].late_deliveries == 0

@@ -51,6 +51,11 @@ def alive(site: str) -> str:
     return f"alive/{site}"
 
 
+def building(site: str) -> str:
+    """Liveliness token of a site that is building its generated code (before ``alive``)."""
+    return f"building/{site}"
+
+
 def check_run_id(run_id: str) -> str:
     """Return ``run_id`` if it is a valid single key chunk, else raise ValueError."""
     if not _RUN_ID.match(run_id):

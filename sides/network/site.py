@@ -8,7 +8,12 @@ sample is sent (rate), when it is due (delay, jitter) or that it is lost
 Lockstep (DESIGN.md §2, step 3): once the site holds every message the other
 sites published in step k (their *done* counts tell it), it runs the links up
 to the end of step k and publishes, per recipient, the delivery batch of step
-k + 1: every message due in [t + h, t + 2h), of any key, in order of due time.
+k + L: every message due in [t + L·h, t + (L+1)·h), of any key, in order of due
+time. L is the scenario's lookahead (``Scenario.lookahead_steps``): no message
+sampled after step k can be due before step k + L + 1, so that batch is complete.
+L = 1 is plain lockstep. Batch j is counted in the *done* report of step j − 1
+(batch 0 in step 0's), whatever L, so the reports and the recording are the same
+with and without lookahead.
 Realtime: every millisecond it delivers what is due, one message a batch.
 """
 
@@ -106,6 +111,10 @@ class NetworkSite(Participant):
         self._pending: dict[str, list[_Pending]] = {r: [] for r in RECIPIENTS}
         self._batch_seq = 0
         self.late_deliveries = 0
+        #: Per lockstep batch j, each link's (delivered, stale) counts once batch j was
+        #: built: the statistics of step k report them as of batch k + 1, as plain lockstep
+        #: does, however far ahead the batches are built.
+        self._accepted_by_batch: dict[int, dict[tuple[str, str], tuple[int, int]]] = {}
 
     # -- links ----------------------------------------------------------------------------------
 
@@ -129,8 +138,10 @@ class NetworkSite(Participant):
 
     def on_grant(self, step: int, t_ns: int, h_ns: int) -> None:
         if step == 0 and self.ctx.scenario.mode == "lockstep":
-            for recipient in RECIPIENTS:  # nothing can be due in the first step
-                self._publish_batch(recipient, 0, t_ns, [])
+            # Nothing can be due before d_min >= L·h: the first L batches are empty.
+            for j in range(self.ctx.scenario.lookahead_steps):
+                for recipient in RECIPIENTS:
+                    self._publish_batch(recipient, j, t_ns + j * h_ns, [])
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
         end_ns = t_ns + h_ns
@@ -161,9 +172,14 @@ class NetworkSite(Participant):
             self._publish_stats(end_ns)
 
     def _deliver_lockstep(self, end_ns: int, h_ns: int) -> None:
-        """Batches of the next step: everything due in [end, end + h) (late ones too, counted)."""
-        horizon = end_ns + h_ns
-        step_next = end_ns // h_ns
+        """The batches of step j = k + L (this is step k, ending at ``end``): everything due
+        in [t_j, t_j + h), and anything due earlier that missed its batch (late, counted)."""
+        lookahead = self.ctx.scenario.lookahead_steps
+        step_next = end_ns // h_ns + lookahead - 1
+        if step_next > self.ctx.scenario.n_steps:
+            return  # past the batch of the step after the last (plain lockstep's last one)
+        start_ns = step_next * h_ns
+        horizon = start_ns + h_ns
         for recipient in RECIPIENTS:
             due, later = [], []
             for p in self._pending[recipient]:
@@ -171,18 +187,22 @@ class NetworkSite(Participant):
             self._pending[recipient] = later
             items = []
             for p in sorted(due):
-                if p.due_ns < end_ns:
+                if p.due_ns < start_ns:
                     self.late_deliveries += 1
                     self.ctx.log.warning(
                         "%s seq %d due at %d ns delivered late (step starts %d ns)",
                         p.key,
                         p.seq,
                         p.due_ns,
-                        end_ns,
+                        start_ns,
                     )
                 if self.links[p.link].accept(p.tx):
                     items.append(Delivery(key=p.key, due_ns=p.due_ns, payload=p.payload))
-            self._publish_batch(recipient, step_next, end_ns, items)
+            self._publish_batch(recipient, step_next, start_ns, items)
+        self._accepted_by_batch[step_next] = {
+            link_id: (stats.delivered, stats.stale)
+            for link_id, stats in ((i, link.stats()) for i, link in self.links.items())
+        }
 
     def _deliver_now(self, end_ns: int) -> None:
         """Realtime: each message due by now goes out at once, one message a batch."""
@@ -197,12 +217,25 @@ class NetworkSite(Participant):
                     self._publish_batch(recipient, end_ns // NS_PER_MS, end_ns, [item])
 
     def _publish_batch(self, recipient: str, step: int, t_ns: int, items: list[Delivery]) -> None:
-        self.ctx.publish(keys.to_site(recipient), Batch, t_ns=t_ns, step=step, items=items)
+        # Lockstep: batch j is counted in step j - 1's report (batch 0 in step 0's), as plain
+        # lockstep publishes it then; realtime has no reports.
+        count_in = max(0, step - 1) if self.ctx.scenario.mode == "lockstep" else None
+        self.ctx.publish(
+            keys.to_site(recipient), Batch, count_in, t_ns=t_ns, step=step, items=items
+        )
 
     def _publish_stats(self, t_ns: int) -> None:
+        accepted: dict[tuple[str, str], tuple[int, int]] | None = None
+        if self.ctx.scenario.mode == "lockstep":
+            batch = t_ns // self.ctx.scenario.step_ns  # the batch plain lockstep built last
+            accepted = self._accepted_by_batch.get(batch, {})
+            for j in [j for j in self._accepted_by_batch if j < batch]:
+                del self._accepted_by_batch[j]
         entries = []
         for (direction, suffix), link in sorted(self.links.items()):
             fields = link.stats().to_dict()
+            if accepted is not None:
+                fields["delivered"], fields["stale"] = accepted.get((direction, suffix), (0, 0))
             hist = fields.pop("delay_histogram")
             entries.append(
                 LinkStatsEntry(
