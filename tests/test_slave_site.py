@@ -418,10 +418,10 @@ def test_four_control_periods_step_like_one_communication_step() -> None:
         for i in range(STEP_NS // period):
             parts.step(t_ns + i * period, period, inbox if k == 0 and i == 0 else [])
         sent_whole, sent_parts = whole.ctx.outbox.take(), parts.ctx.outbox.take()
-        assert [key for key, _, _ in sent_whole] == [key for key, _, _ in sent_parts]
-        assert sum("telemetry" in key for key, _, _ in sent_parts) == 1
-        for (_, a, _), (_, b, _) in zip(sent_whole, sent_parts, strict=True):
-            assert a == b
+        assert [sent[0] for sent in sent_whole] == [sent[0] for sent in sent_parts]
+        assert sum("telemetry" in sent[0] for sent in sent_parts) == 1
+        for a, b in zip(sent_whole, sent_parts, strict=True):
+            assert a[1] == b[1]
         assert whole.ctx.timing.keys() == parts.ctx.timing.keys()
         assert (
             {n: len(v) for n, v in whole.ctx.samples.items()}

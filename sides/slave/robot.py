@@ -52,7 +52,10 @@ __all__ = [
     "ImuIndices",
     "LimbIndices",
     "Side",
+    "Wrench",
+    "ankle_wrenches",
     "com",
+    "cross3",
     "foot_cop",
     "foot_ground_wrench",
     "foot_tilt_rad",
@@ -441,6 +444,19 @@ def foot_tilt_rad(model: HumanoidModel, data: mujoco.MjData, foot: Side) -> floa
 # ----------------------------------------------------------------------------- wrenches
 
 
+def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a × b of two 3-vectors: (a_y b_z − a_z b_y, a_z b_x − a_x b_z, a_x b_y − a_y b_x), the
+    same operations as ``np.cross`` (so the same bits) without its axis handling, which
+    costs ten times the product on 3-vectors."""
+    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
+    return np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])
+
+
+Wrench = tuple[FloatArray, FloatArray]
+"""(f [N], τ [N·m]), world frame; the point τ is taken about is stated where it is used."""
+
+
 def _tared_wrench(
     model: HumanoidModel,
     data: mujoco.MjData,
@@ -448,7 +464,7 @@ def _tared_wrench(
     site_id: int,
     force_adr: int,
     torque_adr: int,
-) -> tuple[FloatArray, FloatArray]:
+) -> Wrench:
     """Eq. (T) of the module docstring: (f_e, τ_e,o) about the sensor site o, world frame."""
     m = model.model
     rot = data.site_xmat[site_id].reshape(_SPATIAL_DIM, _SPATIAL_DIM)
@@ -457,13 +473,11 @@ def _tared_wrench(
     weight = m.body_subtreemass[body_id] * m.opt.gravity
     lever = data.subtree_com[body_id] - data.site_xpos[site_id]
     f_e = -rot @ f_s - weight
-    tau_o = -rot @ tau_s - np.cross(lever, weight)
+    tau_o = -rot @ tau_s - cross3(lever, weight)
     return f_e, tau_o
 
 
-def hand_wrench(
-    model: HumanoidModel, data: mujoco.MjData, hand: Side
-) -> tuple[FloatArray, FloatArray]:
+def hand_wrench(model: HumanoidModel, data: mujoco.MjData, hand: Side) -> Wrench:
     """The wrench the environment (a person, a held object) applies to the hand, world frame,
     about the grasp point h (site r/lhand): (f [N], τ [N·m]).
 
@@ -479,32 +493,39 @@ def hand_wrench(
         model, data, idx.body_id, idx.ft_site_id, idx.force_adr, idx.torque_adr
     )
     lever = data.site_xpos[idx.grasp_site_id] - data.site_xpos[idx.ft_site_id]
-    return f, tau_o - np.cross(lever, f)
+    return f, tau_o - cross3(lever, f)
 
 
-def foot_ground_wrench(
-    model: HumanoidModel, data: mujoco.MjData, foot: Side
-) -> tuple[FloatArray, FloatArray]:
+def foot_ground_wrench(model: HumanoidModel, data: mujoco.MjData, foot: Side) -> Wrench:
     """The ground's wrench on the foot from the ankle sensor, world frame, about the sensor
     site o (r/lankle_ft): (f [N], τ_o [N·m]) by (T), with the foot body's weight tared."""
     idx = model.feet[foot]
     return _tared_wrench(model, data, idx.body_id, idx.ft_site_id, idx.force_adr, idx.torque_adr)
 
 
-def foot_cop(model: HumanoidModel, data: mujoco.MjData, foot: Side) -> tuple[FloatArray, float]:
+def ankle_wrenches(model: HumanoidModel, data: mujoco.MjData) -> dict[Side, Wrench]:
+    """Both feet's :func:`foot_ground_wrench`: read once per control period and handed to
+    :func:`foot_cop`, :func:`zmp_from_ankle_sensors` and the loaded-foot test, which would
+    otherwise each tare the same sensors again."""
+    return {foot: foot_ground_wrench(model, data, foot) for foot in FEET}
+
+
+def foot_cop(
+    model: HumanoidModel, data: mujoco.MjData, foot: Side, wrench: Wrench | None = None
+) -> tuple[FloatArray, float]:
     """The centre of pressure of one foot on the horizontal plane through its sole site.
 
-    With the ground's wrench (f, τ about the sensor o) of :func:`foot_ground_wrench` and the
-    sensor height d = o_z − s_z above the sole site s, the point p on that plane about which
-    the ground's moment has no horizontal part is (Kajita et al., "Introduction to Humanoid
-    Robotics", eq. 3.26–3.27)
+    With the ground's wrench (f, τ about the sensor o) of :func:`foot_ground_wrench` (or
+    ``wrench``, that function's result read already) and the sensor height d = o_z − s_z
+    above the sole site s, the point p on that plane about which the ground's moment has no
+    horizontal part is (Kajita et al., "Introduction to Humanoid Robotics", eq. 3.26–3.27)
 
         p_x = o_x + (−τ_y − d f_x) / f_z,     p_y = o_y + (τ_x − d f_y) / f_z.
 
     Returns (p (x, y) in m, f_z in N); p is NaN when f_z < :data:`MIN_FOOT_LOAD_N`.
     """
     idx = model.feet[foot]
-    f, tau = foot_ground_wrench(model, data, foot)
+    f, tau = foot_ground_wrench(model, data, foot) if wrench is None else wrench
     o = data.site_xpos[idx.ft_site_id]
     d = float(o[_Z] - data.site_xpos[idx.sole_site_id][_Z])
     fz = float(f[_Z])
@@ -514,8 +535,11 @@ def foot_cop(model: HumanoidModel, data: mujoco.MjData, foot: Side) -> tuple[Flo
     return p, fz
 
 
-def zmp_from_ankle_sensors(model: HumanoidModel, data: mujoco.MjData) -> tuple[float, float]:
-    """The ZMP (world x, y in m) from both ankle F/T sensors (Kajita et al., eq. 3.28):
+def zmp_from_ankle_sensors(
+    model: HumanoidModel, data: mujoco.MjData, wrenches: dict[Side, Wrench] | None = None
+) -> tuple[float, float]:
+    """The ZMP (world x, y in m) from both ankle F/T sensors (Kajita et al., eq. 3.28;
+    ``wrenches``: :func:`ankle_wrenches`, if read already):
 
         p = (f_z,R p_R + f_z,L p_L) / (f_z,R + f_z,L),
 
@@ -526,7 +550,7 @@ def zmp_from_ankle_sensors(model: HumanoidModel, data: mujoco.MjData) -> tuple[f
     total = 0.0
     moment = np.zeros(_PLANE_DIM)
     for foot in FEET:
-        p, fz = foot_cop(model, data, foot)
+        p, fz = foot_cop(model, data, foot, None if wrenches is None else wrenches[foot])
         if fz >= MIN_FOOT_LOAD_N:
             moment += fz * p
             total += fz

@@ -68,6 +68,8 @@ from sides.slave.hand_reference import HandReference
 from sides.slave.robot import (
     FEET,
     HumanoidModel,
+    Wrench,
+    ankle_wrenches,
     foot_cop,
     hand_wrench,
     support_margin_m,
@@ -189,6 +191,7 @@ class SlaveHrp2(Participant):
         #: (sides.slave.walking.estimator.sensed_to_controller); the two agree at the start.
         self.sensed_to_controller = RigidPose.identity()
         self.stance_foot: Side = "right"  # the foot the ankle sensors find loaded, this period
+        self._ankles: dict[Side, Wrench] = {}  # the ankle sensors' wrenches, this period
         self.com_estimator = ComEstimator(self.robot, self.control_dt_s, config.com_estimator)
         # The upright tasks turn with the walk (otherwise a turn twists the legs into their
         # hip-yaw limits): their standing targets, turned by the feet's mean turn.
@@ -283,7 +286,7 @@ class SlaveHrp2(Participant):
         feet = {}
         for side in FEET:
             foot = self.robot.feet[side]
-            cop, fz = foot_cop(self.robot, self.sim, side)
+            cop, fz = foot_cop(self.robot, self.sim, side, self._ankles[side])
             feet[side] = (
                 self.sim.site_xpos[foot.sole_site_id],
                 self.sim.site_xmat[foot.sole_site_id].reshape(3, 3),
@@ -457,7 +460,8 @@ class SlaveHrp2(Participant):
 
     def _control(self) -> None:
         self.state.update()
-        self.stance_foot = loaded_foot(self.robot, self.sim)
+        self._ankles = ankle_wrenches(self.robot, self.sim)  # read once per period
+        self.stance_foot = loaded_foot(self.robot, self.sim, self._ankles)
         self.sensed_to_controller = sensed_to_controller(
             self.robot, self.sim, self.state.data, self.stance_foot
         )
@@ -715,7 +719,7 @@ class SlaveHrp2(Participant):
         on) plus the stabilizer's offset (x, y), with the offset's rate (and the generator's
         CoM velocity) as feed-forward (:mod:`sides.slave.walking.stabilizer`)."""
         base, velocity = (self.com_start, np.zeros(3)) if self.walker is None else self._walk()
-        zmp = np.asarray(zmp_from_ankle_sensors(self.robot, self.sim))
+        zmp = np.asarray(zmp_from_ankle_sensors(self.robot, self.sim, self._ankles))
         if np.all(np.isfinite(zmp)):  # in the controller's world, as the reference
             zmp = self.sensed_to_controller.transform_point([zmp[0], zmp[1], 0.0])[:2]
         offset, rate = self.stabilizer.update(self.zmp_ref, zmp, self.hand_wrenches)

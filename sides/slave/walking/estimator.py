@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.master.poses import Pose
-from sides.slave.robot import FEET, HumanoidModel, foot_ground_wrench
+from sides.slave.robot import FEET, HumanoidModel, Wrench, foot_ground_wrench
 from sides.slave.walking.footsteps import Side
 
 FREE_POSITION = slice(0, 3)
@@ -45,9 +45,14 @@ QUAT_DIM = 4
 Z = 2
 
 
-def loaded_foot(robot: HumanoidModel, sensed: mujoco.MjData) -> Side:
-    """The foot whose ankle sensor carries the larger vertical force."""
-    loads = {foot: float(foot_ground_wrench(robot, sensed, foot)[0][Z]) for foot in FEET}
+def loaded_foot(
+    robot: HumanoidModel, sensed: mujoco.MjData, wrenches: dict[Side, Wrench] | None = None
+) -> Side:
+    """The foot whose ankle sensor carries the larger vertical force (``wrenches``: the
+    ankles' :func:`~sides.slave.robot.ankle_wrenches`, if read already)."""
+    if wrenches is None:
+        wrenches = {foot: foot_ground_wrench(robot, sensed, foot) for foot in FEET}
+    loads = {foot: float(wrenches[foot][0][Z]) for foot in FEET}
     return max(loads, key=loads.__getitem__)  # type: ignore[return-value]
 
 
