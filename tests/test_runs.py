@@ -20,19 +20,32 @@ STEP_NS = 20_000_000
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """Three lockstep runs with jitter: seed 1 twice, seed 2 once."""
+    """Four lockstep runs with jitter and a link that changes mid-run: seed 1 twice, seed 2
+    once (all with lookahead, here 5 steps), and seed 1 in plain lockstep (``d``)."""
     folder = tmp_path_factory.mktemp("runs")
-    scenario = write_scenario(
-        folder,
-        duration_s=4,
-        network__master_to_slave__jitter_ms=5.0,
-        network__slave_to_master__jitter_ms=5.0,
-        events=[{"t": 2, "set": {"network.master_to_slave.loss": 0.1}}],
-    )
+    events = [
+        {"t": 2, "set": {"network.master_to_slave.loss": 0.1}},
+        # d_min = 120 - 3·5 = 105 ms: a lookahead of 5 steps (6 before this event)
+        {"t": 2.5, "set": {"network.slave_to_master.delay_ms": 120.0}},
+        {"t": 3, "set": {"network.master_to_slave.jitter_ms": 10.0}},
+    ]
+    common = {
+        "duration_s": 4,
+        "network__master_to_slave__jitter_ms": 5.0,
+        "network__slave_to_master__jitter_ms": 5.0,
+        "events": events,
+    }
+    scenario = write_scenario(folder, **common)
+    plain = write_scenario(folder, "plain.yaml", lookahead=False, **common)
     out = {}
-    for name, seed in (("a", "1"), ("b", "1"), ("c", "2")):
+    for name, seed, path in (
+        ("a", "1", scenario),
+        ("b", "1", scenario),
+        ("c", "2", scenario),
+        ("d", "1", plain),
+    ):
         result = telewalk(
-            "run", str(scenario), "--out", str(folder / name), "--seed", seed, "--no-progress"
+            "run", str(path), "--out", str(folder / name), "--seed", seed, "--no-progress"
         )
         assert result.returncode == 0, result.stderr[-3000:]
         out[name] = folder / name
@@ -54,6 +67,10 @@ def test_same_seed_same_recording(runs: dict[str, Path]) -> None:
             check=False,
         )
         assert check.returncode == 0, check.stdout
+
+
+def test_lookahead_gives_the_recording_of_plain_lockstep(runs: dict[str, Path]) -> None:
+    assert compare_recordings(runs["a"] / "run.mcap", runs["d"] / "run.mcap") == []
 
 
 def test_other_seed_other_delivery_pattern(runs: dict[str, Path]) -> None:
