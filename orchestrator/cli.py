@@ -282,7 +282,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from orchestrator.compare import compare_recordings
+    from orchestrator.compare import compare_recordings, version_differences
 
     for path in (args.a, args.b):
         if not path.is_file():
@@ -290,9 +290,14 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             return EXIT_BAD_INPUT
     try:
         differences = compare_recordings(args.a, args.b)
+        versions = version_differences(args.a, args.b)
     except Exception as exc:  # noqa: BLE001 - a broken file is bad input, not a crash
         print(f"cannot compare {args.a} and {args.b}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if versions:
+        # Said first, because it may explain the result: the exit code stays the content's.
+        changed = ", ".join(f"{name} {x} vs {y}" for name, (x, y) in versions.items())
+        print(f"warning: recorded with different package versions: {changed}", file=sys.stderr)
     for line in differences:
         print(line)
     print("same" if not differences else f"different: {len(differences)} channel(s)")

@@ -2,6 +2,10 @@
 
 Channels whose last key chunk is ``timing`` hold wall-clock measurements and
 are left out, as DESIGN.md §2 says; everything else must be identical.
+
+Two recordings made with different package versions need not match (the results moved with
+the MuJoCo release, docs/dependencies.md), so the ``versions`` metadata records of the two are
+compared too, to tell a version change from a lost determinism.
 """
 
 from __future__ import annotations
@@ -16,6 +20,12 @@ from mcap.reader import make_reader
 
 #: Channels that are not expected to repeat from run to run.
 NONDETERMINISTIC_TOPICS: tuple[str, ...] = ("*/timing", "timing")
+
+#: The metadata record holding the package versions of a run (orchestrator/run.py).
+VERSIONS_RECORD = "versions"
+
+#: What a package's version shows as when one recording does not record it.
+NOT_RECORDED = "not recorded"
 
 
 @dataclass(frozen=True)
@@ -56,4 +66,32 @@ def compare_recordings(a: Path, b: Path) -> list[str]:
             out.append(f"{topic}: only in {'B' if x is None else 'A'}")
         else:
             out.append(f"{topic}: {x.count} vs {y.count} messages, content differs")
+    return out
+
+
+def recording_versions(path: Path) -> dict[str, str] | None:
+    """The package versions a recording was made with (its ``versions`` metadata record), or
+    None when it has no such record (a recording not made by ``telewalk run``)."""
+    found: dict[str, str] | None = None
+    with path.open("rb") as fh:
+        for record in make_reader(fh).iter_metadata():
+            if record.name == VERSIONS_RECORD:
+                found = {**(found or {}), **record.metadata}
+    return found
+
+
+def version_differences(a: Path, b: Path) -> dict[str, tuple[str, str]]:
+    """The packages whose recorded versions differ between two recordings, by name:
+    (version in A, version in B). A package, or a whole record, that only one of them has
+    shows as ``NOT_RECORDED`` on the other side; when neither has a record nothing is known
+    to differ and the result is empty."""
+    va, vb = recording_versions(a), recording_versions(b)
+    if va is None and vb is None:
+        return {}
+    va, vb = va or {}, vb or {}
+    out = {}
+    for name in sorted(set(va) | set(vb)):
+        x, y = va.get(name, NOT_RECORDED), vb.get(name, NOT_RECORDED)
+        if x != y:
+            out[name] = (x, y)
     return out

@@ -43,6 +43,7 @@ VERSIONED_PACKAGES: tuple[str, ...] = (
     "mcap",
     "pydantic",
     "numpy",
+    "scipy",
     "mujoco",
     "casadi",
     "control",
