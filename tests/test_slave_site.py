@@ -433,3 +433,22 @@ def test_four_control_periods_step_like_one_communication_step() -> None:
     np.testing.assert_array_equal(whole.sim.qpos, parts.sim.qpos)
     np.testing.assert_array_equal(whole.sim.qvel, parts.sim.qvel)
     np.testing.assert_array_equal(whole.state.q, parts.state.q)
+
+
+def test_the_hand_inertia_by_the_factorization_is_the_dense_formula() -> None:
+    """Λ = (J A⁻¹ Jᵀ)⁻¹ of eq. (7) from ``mj_solveM`` on A's factorization equals the dense
+    formula with A⁻¹ = inv(A) (to round-off), at random configurations of the arms and legs."""
+    site = SlaveHrp2(site_context("slave", _scenario()))
+    rng = np.random.default_rng(3)
+    q0 = site.state.q.copy()
+    for _ in range(5):
+        q = q0.copy()
+        q[7:] += rng.uniform(-0.3, 0.3, size=q.size - 7)
+        site.state.update(q)
+        a = site._inertia().copy()
+        for hand in ("right", "left"):
+            lam = site._hand_inertia(hand)
+            j = site._hand_jacobian
+            dense = np.linalg.inv(j @ np.linalg.inv(a) @ j.T)
+            np.testing.assert_allclose(lam, (dense + dense.T) / 2.0, rtol=1e-9, atol=1e-12)
+            np.testing.assert_array_equal(lam, lam.T)

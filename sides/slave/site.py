@@ -47,6 +47,7 @@ import io
 import time
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import mujoco
@@ -122,9 +123,45 @@ JPEG_QUALITY = 80
 OUT_KEY = "slave/out"
 
 
-def _upper(m: np.ndarray) -> list[float]:
-    """The 21 upper-triangle entries of a symmetric 6×6, row-major (the FMU's Lambda_ij)."""
-    return [float(m[i, j]) for i in range(6) for j in range(i, 6)]
+_UPPER = np.triu_indices(6)
+"""The 21 upper-triangle entries of a symmetric 6×6, row-major (the FMU's Lambda_ij)."""
+
+
+@dataclass(frozen=True)
+class AdmittanceIO:
+    """Where the ``SlaveAdmittance`` FMU's vector inputs and outputs are (by name, once):
+    the measured force and torque, the master's reference wrench, Λ's upper triangle
+    (row-major, :data:`_UPPER`) in the inputs; the offset r and its rate ṙ in the outputs."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    reference: np.ndarray
+    inertia: np.ndarray
+    offset: np.ndarray
+    rate: np.ndarray
+
+    @classmethod
+    def of(cls, stepper: FmuStepper) -> AdmittanceIO:
+        """The indices in ``stepper``'s :attr:`~FmuStepper.inputs` and ``outputs``."""
+        inputs = {name: i for i, name in enumerate(stepper.inputs)}
+        outputs = {name: i for i, name in enumerate(stepper.outputs)}
+        lambdas = [v.name for v in lambda_inputs()]
+        if set(inputs) != {f"f_meas_{a}" for a in AXES} | {f"f_ref_{a}" for a in AXES} | set(
+            lambdas
+        ):
+            raise ValueError(f"{stepper.spec.identifier}: unexpected inputs {stepper.inputs}")
+
+        def at(table: dict[str, int], names: list[str]) -> np.ndarray:
+            return np.array([table[n] for n in names], dtype=np.intp)
+
+        return cls(
+            force=at(inputs, [f"f_meas_{a}" for a in AXES[:3]]),
+            torque=at(inputs, [f"f_meas_{a}" for a in AXES[3:]]),
+            reference=at(inputs, [f"f_ref_{a}" for a in AXES]),
+            inertia=at(inputs, lambdas),
+            offset=at(outputs, [f"r_{a}" for a in AXES]),
+            rate=at(outputs, [f"rdot_{a}" for a in AXES]),
+        )
 
 
 class SlaveHrp2(Participant):
@@ -164,7 +201,8 @@ class SlaveHrp2(Participant):
             )
             for hand in HANDS
         }
-        self._lambda_names = [v.name for v in lambda_inputs()]
+        self._admittance_io = AdmittanceIO.of(self.admittance[HANDS[0]])
+        self._admittance_inputs = {h: np.zeros(len(self.admittance[h].inputs)) for h in HANDS}
         self.hand_reference = {
             h: HandReference(
                 self._task_pose(h),
@@ -225,6 +263,8 @@ class SlaveHrp2(Participant):
         self.errors: dict[str, float] = {}
         self._renderer: Any = None
         self._hand_jacobian = np.zeros((6, self.nv))  # reused every control cycle
+        self._inv_inertia_jt = np.zeros((6, self.nv))  # (A⁻¹ Jᵀ)ᵀ of a hand, likewise
+        self._inertia_matrix = np.zeros((self.nv, self.nv))  # A, likewise
         self._ref_from: np.ndarray | None = None
         self._ref_to: np.ndarray | None = None
         self.ankle_compliance = AnkleCompliance(config.ankle_compliance, self.control_dt_s)
@@ -444,31 +484,35 @@ class SlaveHrp2(Participant):
     # -- control --------------------------------------------------------------------------------
 
     def _inertia(self) -> np.ndarray:
+        """A (nv, nv), the joint-space inertia of the controller's model (``mj_crb``), and its
+        sparse factorization A = Lᵀ D L (``mj_factorM``) for :meth:`_hand_inertia`."""
         data = self.state.data
         mujoco.mj_crb(self.model, data)
-        a = np.empty((self.nv, self.nv))
-        mujoco.mj_fullM(self.model, data, a)
-        return a
+        mujoco.mj_factorM(self.model, data)
+        mujoco.mj_fullM(self.model, data, self._inertia_matrix)
+        return self._inertia_matrix
 
-    def _hand_inertia(self, hand: str, a_inv: np.ndarray) -> np.ndarray:
-        """Λ = (J A⁻¹ Jᵀ)⁻¹ of eq. (7), the hand's apparent inertia (6×6, world axes)."""
+    def _hand_inertia(self, hand: str) -> np.ndarray:
+        """Λ = (J A⁻¹ Jᵀ)⁻¹ of eq. (7), the hand's apparent inertia (6×6, world axes).
+
+        A⁻¹ Jᵀ by back-substitution in the factorization of :meth:`_inertia`
+        (``mj_solveM``, on the 6 rows of J: O(6 nv) on the tree's sparsity) instead of the
+        dense inverse of A (O(nv³)); the 6×6 J A⁻¹ Jᵀ is then inverted and symmetrized."""
         j = self._hand_jacobian
         sid = self.robot.hands[hand].grasp_site_id  # type: ignore[index]
         mujoco.mj_jacSite(self.model, self.state.data, j[:3], j[3:], sid)
-        lam = np.linalg.inv(j @ a_inv @ j.T)
+        mujoco.mj_solveM(self.model, self.state.data, self._inv_inertia_jt, j)
+        lam = np.linalg.inv(j @ self._inv_inertia_jt.T)
         return (lam + lam.T) / 2.0
 
-    def _control(self) -> None:
-        self.state.update()
-        self._ankles = ankle_wrenches(self.robot, self.sim)  # read once per period
-        self.stance_foot = loaded_foot(self.robot, self.sim, self._ankles)
-        self.sensed_to_controller = sensed_to_controller(
-            self.robot, self.sim, self.state.data, self.stance_foot
-        )
-        a = self._inertia()
-        a_inv = np.linalg.inv(a)
+    def _admittances(self) -> None:
+        """Step 2 of the module docstring for both hands: the wrist wrench (and, for the
+        stabilizer, the same wrench in the controller's world), Λ, one step of the hand's
+        admittance FMU (its inputs and outputs as vectors, in the FMU's order), and the hand
+        task's target and feed-forward from its (r, ṙ)."""
         self.hand_wrenches = []
         turn = self.sensed_to_controller.rotation
+        io = self._admittance_io
         for hand in HANDS:
             f_meas, tau_meas = hand_wrench(self.robot, self.sim, hand)  # type: ignore[arg-type]
             grasp = self.sim.site_xpos[self.robot.hands[hand].grasp_site_id]  # type: ignore[index]
@@ -478,15 +522,13 @@ class SlaveHrp2(Participant):
                     self.sensed_to_controller.transform_point(grasp), turn @ f_meas, turn @ tau_meas
                 )
             )
-            lam = self._hand_inertia(hand, a_inv)
-            inputs = {f"f_meas_{ax}": v for ax, v in zip(AXES, [*f_meas, *tau_meas], strict=True)}
-            inputs |= {
-                f"f_ref_{ax}": float(v) for ax, v in zip(AXES, self.f_ref[hand], strict=True)
-            }
-            inputs |= dict(zip(self._lambda_names, _upper(lam), strict=True))
-            out = self.admittance[hand].step(inputs)
-            r = np.array([out[f"r_{ax}"] for ax in AXES])
-            rdot = np.array([out[f"rdot_{ax}"] for ax in AXES])
+            inputs = self._admittance_inputs[hand]
+            inputs[io.force] = f_meas
+            inputs[io.torque] = tau_meas
+            inputs[io.reference] = self.f_ref[hand]
+            inputs[io.inertia] = self._hand_inertia(hand)[_UPPER]
+            out = self.admittance[hand].step_vector(inputs)
+            r, rdot = out[io.offset], out[io.rate]
             self._hand_intent[hand] = rdot[:3]
             target, feedforward, _ = self.hand_reference[hand].target(
                 r, rdot, self._controller_hand_pose(hand)
@@ -494,6 +536,16 @@ class SlaveHrp2(Participant):
             self.hands[hand].set_target(target)
             assert self.hands_task.feedforward is not None
             self.hands_task.feedforward[self._hand_rows(hand)] = feedforward
+
+    def _control(self) -> None:
+        self.state.update()
+        self._ankles = ankle_wrenches(self.robot, self.sim)  # read once per period
+        self.stance_foot = loaded_foot(self.robot, self.sim, self._ankles)
+        self.sensed_to_controller = sensed_to_controller(
+            self.robot, self.sim, self.state.data, self.stance_foot
+        )
+        a = self._inertia()
+        self._admittances()
         self._stabilize()
         began = time.perf_counter()
         position = np.zeros(self.nv)
