@@ -31,6 +31,7 @@ from sides.slave.sot import (
     solve_hierarchy,
     solve_hierarchy_clamped,
 )
+from sides.slave.sot.limits import BOUND_TOLERANCE, first_too_fast
 
 N = 36  # a humanoid: 6 free-flyer + 30 joints
 OPTS = PinvOptions()
@@ -578,3 +579,35 @@ def test_a_concatenated_feature_needs_parts_of_one_width():
         ConcatenatedFeature([])
     with pytest.raises(DimensionError, match="different columns"):
         ConcatenatedFeature([LinearFeature(np.eye(2)), LinearFeature(np.eye(3))])
+
+
+def _first_too_fast_level_by_level(parts, qdot_max):
+    """first_too_fast as it was written first: the partial sums level by level."""
+    qdot = parts[:, 0].copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(parts.shape[1] - 1):
+            step = parts[:, i + 1]
+            after = qdot + step
+            if np.all(np.abs(after) <= qdot_max + BOUND_TOLERANCE):
+                qdot = after
+                continue
+            room = np.where(step > 0.0, qdot_max - qdot, -qdot_max - qdot)
+            ratio = np.where(step != 0.0, room / step, np.inf)
+            return i, float(np.clip(np.min(ratio), 0.0, 1.0))
+    return None
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_first_too_fast_vectorized_is_the_level_by_level_ratio_test(seed):
+    """The running-sum ratio test gives the level and factor (bit for bit) of the loop over
+    the levels, on random parts, speeds with infinite entries, and parts within the speeds."""
+    rng = np.random.default_rng(seed)
+    n, levels = 12, 6
+    parts = np.asfortranarray(rng.normal(scale=0.5, size=(n, levels + 1)))
+    parts[rng.random(size=parts.shape) < 0.2] = 0.0
+    qdot_max = rng.uniform(0.5, 3.0, size=n)
+    qdot_max[:2] = np.inf
+    for scale in (1.0, 0.05):
+        got = first_too_fast(parts * scale, qdot_max)
+        assert got == _first_too_fast_level_by_level(parts * scale, qdot_max)
+    assert first_too_fast(parts * 1e-3, qdot_max) is None

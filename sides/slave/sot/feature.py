@@ -56,6 +56,8 @@ class Feature(ABC):
 
     def check_error(self, e: ArrayLike) -> FloatArray:
         """``e`` as a float64 array of shape ``(m,)``; DimensionError otherwise."""
+        if type(e) is np.ndarray and e.dtype == np.float64 and e.shape == (self.dim,):
+            return e  # the features' own buffers: nothing to convert
         arr = np.asarray(e, dtype=np.float64).reshape(-1)
         if arr.shape != (self.dim,):
             raise DimensionError(
@@ -65,6 +67,12 @@ class Feature(ABC):
 
     def check_jacobian(self, jacobian: ArrayLike) -> FloatArray:
         """``jacobian`` as a float64 array of shape ``(m, n)``; DimensionError otherwise."""
+        if (
+            type(jacobian) is np.ndarray
+            and jacobian.dtype == np.float64
+            and jacobian.shape == (self.dim, self.n_dof)
+        ):
+            return jacobian
         arr = np.asarray(jacobian, dtype=np.float64)
         if arr.shape != (self.dim, self.n_dof):
             raise DimensionError(

@@ -152,19 +152,23 @@ class ClampResult:
 def first_too_fast(parts: FloatArray, qdot_max: FloatArray) -> tuple[int, float] | None:
     """(level i, factor r < 1) for the first level whose increment takes q̇ beyond the speeds,
     r the largest with q̇_{i−1} + r Δ_i within ±q̇_max (a ratio test); None if no level does.
-    ``parts`` = [q̇_0, Δ_1, …, Δ_L] (n, L + 1)."""
-    qdot = parts[:, 0].copy()
+    ``parts`` = [q̇_0, Δ_1, …, Δ_L] (n, L + 1).
+
+    The partial sums q̇_i = q̇_0 + Δ_1 + … + Δ_i are one running sum over the columns
+    (``np.cumsum`` adds them in that order: the same bits as the sum level by level), tested
+    against the speeds all at once."""
+    partial = np.cumsum(parts, axis=1)
+    within = np.abs(partial[:, 1:]) <= (qdot_max + BOUND_TOLERANCE)[:, None]
+    ok = within.all(axis=0)
+    if ok.all():
+        return None
+    i = int(np.argmin(ok))  # the first level that leaves the speeds
+    qdot = partial[:, i]
+    step = parts[:, i + 1]
     with np.errstate(divide="ignore", invalid="ignore"):
-        for i in range(parts.shape[1] - 1):
-            step = parts[:, i + 1]
-            after = qdot + step
-            if np.all(np.abs(after) <= qdot_max + BOUND_TOLERANCE):
-                qdot = after
-                continue
-            room = np.where(step > 0.0, qdot_max - qdot, -qdot_max - qdot)
-            ratio = np.where(step != 0.0, room / step, np.inf)
-            return i, float(np.clip(np.min(ratio), 0.0, 1.0))
-    return None
+        room = np.where(step > 0.0, qdot_max - qdot, -qdot_max - qdot)
+        ratio = np.where(step != 0.0, room / step, np.inf)
+    return i, float(np.clip(np.min(ratio), 0.0, 1.0))
 
 
 SolveClamped = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]

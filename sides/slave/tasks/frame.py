@@ -101,9 +101,16 @@ class FrameFeature(Feature):
         return self._error
 
     def compute_jacobian(self, state: RobotState) -> FloatArray:
-        """J = (J_p, J_l⁻¹(e_R) J_ω), 6 × nv."""
-        mujoco.mj_jacSite(state.model, state.data, self._jacobian[:3], None, self.site_id)
-        self._orientation.jacobian(state.model, state.data, self._jacobian[3:])
+        """J = (J_p, J_l⁻¹(e_R) J_ω), 6 × nv (J_p and J_ω from one ``mj_jacSite``)."""
+        orientation = self._orientation
+        mujoco.mj_jacSite(
+            state.model,
+            state.data,
+            self._jacobian[:ROT_DIM],
+            orientation.angular_jacobian,
+            self.site_id,
+        )
+        orientation.jacobian(state.model, state.data, self._jacobian[ROT_DIM:], angular_ready=True)
         return self._jacobian
 
 

@@ -57,25 +57,25 @@ def quat_log(quat: FloatArray, out: FloatArray) -> FloatArray:
 
 
 def left_jacobian_inverse(phi: FloatArray, out: FloatArray) -> FloatArray:
-    """``out`` (3, 3) ← J_l⁻¹(φ) of the module."""
-    theta = float(np.linalg.norm(phi))
+    """``out`` (3, 3) ← J_l⁻¹(φ) of the module, with [φ]×² = φ φᵀ − θ² I:
+
+        J_l⁻¹ = c φ φᵀ + (1 − c θ²) I − ½ [φ]×,   c = 1/θ² − (1 + cos θ) / (2 θ sin θ).
+
+    Computed on Python floats and written in one assignment (nine numpy element updates
+    cost more than the arithmetic)."""
+    theta = math.sqrt(float(phi.dot(phi)))  # = np.linalg.norm(phi), the same bits
     if theta < SMALL_ANGLE_RAD:
         c = _SERIES_0 + _SERIES_2 * theta * theta
     else:
         c = 1.0 / theta**2 - (1.0 + math.cos(theta)) / (2.0 * theta * math.sin(theta))
     x, y, z = float(phi[0]), float(phi[1]), float(phi[2])
-    # [φ]×² = φ φᵀ − θ² I
-    out[:] = c * np.outer(phi, phi)
     diag = 1.0 - c * theta * theta
-    out[0, 0] += diag
-    out[1, 1] += diag
-    out[2, 2] += diag
-    out[0, 1] += 0.5 * z
-    out[1, 0] -= 0.5 * z
-    out[0, 2] -= 0.5 * y
-    out[2, 0] += 0.5 * y
-    out[1, 2] += 0.5 * x
-    out[2, 1] -= 0.5 * x
+    hx, hy, hz = 0.5 * x, 0.5 * y, 0.5 * z
+    out[:] = (
+        (c * (x * x) + diag, c * (x * y) + hz, c * (x * z) - hy),
+        (c * (y * x) - hz, c * (y * y) + diag, c * (y * z) + hx),
+        (c * (z * x) + hy, c * (z * y) - hx, c * (z * z) + diag),
+    )
     return out
 
 
@@ -114,9 +114,24 @@ class SiteOrientation:
         mujoco.mju_mulQuat(self._err_quat, self.site_quat(data), self._target_inv)
         return quat_log(self._err_quat, out)
 
-    def jacobian(self, model: mujoco.MjModel, data: mujoco.MjData, out: FloatArray) -> FloatArray:
-        """``out`` (3, nv) ← J_R = J_l⁻¹(e_R) J_ω, J_ω the site's world angular Jacobian."""
-        mujoco.mj_jacSite(model, data, None, self._jacr, self.site_id)
+    @property
+    def angular_jacobian(self) -> FloatArray:
+        """The buffer (3, nv) of J_ω, for a caller that fills it with its own ``mj_jacSite``
+        (with the position rows) before :meth:`jacobian` with ``angular_ready``."""
+        return self._jacr
+
+    def jacobian(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        out: FloatArray,
+        *,
+        angular_ready: bool = False,
+    ) -> FloatArray:
+        """``out`` (3, nv) ← J_R = J_l⁻¹(e_R) J_ω, J_ω the site's world angular Jacobian
+        (``mj_jacSite``, unless ``angular_ready``: :attr:`angular_jacobian` holds it)."""
+        if not angular_ready:
+            mujoco.mj_jacSite(model, data, None, self._jacr, self.site_id)
         left_jacobian_inverse(self.error(data, self._phi), self._jl_inv)
         np.matmul(self._jl_inv, self._jacr, out=out)
         return out
