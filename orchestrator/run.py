@@ -492,11 +492,12 @@ class Orchestrator:
     def _lockstep(self) -> None:
         """The master algorithm of DESIGN.md §2, with its lookahead.
 
-        Step j is granted once every site reported *done* for step j − L, L the scenario's
-        lookahead (``Scenario.lookahead_steps``; L = 1 is plain lockstep: step k + 1 is
-        granted when every site reported step k). A grant is only a permission: what
-        paces the sites is their delivery batches, which the network publishes L steps
-        ahead, so a site runs up to L steps ahead of the others and seldom waits.
+        With lookahead L (``Scenario.lookahead_steps``; L = 1 is plain lockstep: step k + 1
+        is granted when every site reported step k) the grants run 3L steps ahead of the
+        last step every site reported: a grant is then only a permission, and what paces
+        the sites is their delivery batches, which the network publishes L steps ahead. A
+        process that waited resumes when L steps can run (``Runtime._window_missing``), so
+        the sites and the network meet once every L steps, and so does the orchestrator.
         Recording lags behind: a step is written, in order, once every message its done
         reports count has arrived, while the sites work on the next steps; at most
         ``RECORD_LAG_STEPS`` steps may wait, and at the end every step is written.
@@ -504,31 +505,46 @@ class Orchestrator:
         sc = self.scenario
         h = sc.step_ns
         lookahead = sc.lookahead_steps
+        # With lookahead, grants run three windows ahead of the last step every site
+        # reported (the sites may be one window ahead of it, and the next window's grants
+        # must be there before they finish it); plain lockstep grants step k + 1 when step
+        # k is done.
+        window = 1 if lookahead == 1 else 3 * lookahead
         granted = 0
         done_at = time.perf_counter()
         with RunProgress(sc.duration_s, enabled=self.opts.progress) as progress:
-            for k in range(sc.n_steps):
-                while granted < sc.n_steps and granted <= k - 1 + lookahead:
+            k = 0
+            while k < sc.n_steps:
+                last = min(sc.n_steps, k + lookahead) - 1  # the steps the sites run in one go
+                while granted < sc.n_steps and granted <= k - 1 + window:
                     self._own[granted] = self._grant(granted, granted * h, h)
                     granted += 1
                 # Record while only the network works (its step follows the sites'): on a
                 # small machine the recorder then takes no core from a site.
-                self._wait(lambda k=k: self.collector.sites_done(k, SITES_BEFORE_NETWORK), k)
+                self._wait(
+                    lambda last=last: self.collector.sites_done(last, SITES_BEFORE_NETWORK), k
+                )
                 self._record_complete_steps(upto=k - 1)
                 while k - self._recorded > RECORD_LAG_STEPS:
                     self._wait(self._oldest_step_complete, self._recorded, DRAIN_POLL_S)
                     self._record_complete_steps(upto=k - 1)
-                self._wait(lambda k=k: self.collector.all_done(k), k)
+                self._wait(lambda k=k, last=last: self._all_done_through(k, last), k)
                 now = time.perf_counter()
-                self._step_wall_s[k] = now - done_at  # from step k - 1 complete to step k
+                for j in range(k, last + 1):  # from the window before complete to this one
+                    self._step_wall_s[j] = (now - done_at) / (last + 1 - k)
                 done_at = now
-                self._sim_ns = (k + 1) * h
+                self._sim_ns = (last + 1) * h
                 set_sim_time(self._sim_ns)
                 progress.update(self._sim_ns / NS_PER_S)
+                k = last + 1
             last = sc.n_steps - 1
             while self._recorded <= last:
                 self._wait(self._oldest_step_complete, self._recorded, DRAIN_POLL_S)
                 self._record_complete_steps(upto=last)
+
+    def _all_done_through(self, first: int, last: int) -> bool:
+        """Whether every site reported every step from ``first`` to ``last``."""
+        return all(self.collector.all_done(j) for j in range(first, last + 1))
 
     def _oldest_step_complete(self) -> bool:
         self._ingest()

@@ -284,6 +284,11 @@ class BlockingWaits:
         self._ready_at = time.perf_counter()
         self._kind = None
 
+    @property
+    def waiting(self) -> bool:
+        """Whether the process has waited since its last step."""
+        return self._kind is not None
+
     def blocked(self, kind: str) -> None:
         """The next step cannot run yet for want of ``kind`` (the first reason counts)."""
         if self._kind is None:
@@ -613,6 +618,11 @@ class Runtime:
                     self._set_sim_time(grant.t_ns)
                     p.on_grant(k, grant.t_ns, grant.h_ns)
                     self._flush(p.ctx.outbox, k)
+                if waits.waiting:  # resume only when a whole window of steps can run
+                    missing = self._window_missing(p, k, grants, batches, dones)
+                    if missing is not None:
+                        waits.blocked(missing)
+                        break
                 inbox = self._inputs(p, k, batches, dones, gathered, consumed)
                 if inbox is None:
                     waits.blocked("batch" if p.receives_batches and k not in batches else "done")
@@ -632,6 +642,36 @@ class Runtime:
                 grants.pop(k, None)
                 batches.pop(k, None)
                 k += 1
+
+    def _window_missing(
+        self,
+        p: Participant,
+        k: int,
+        grants: dict[int, Grant],
+        batches: dict[int, Batch],
+        dones: dict[tuple[str, int], Done],
+    ) -> str | None:
+        """What a process that waited lacks for running steps k … k + L − 1 in one go: the
+        first missing ``grant``, ``batch`` or ``done``, or None.
+
+        With lookahead L, a process that had to wait resumes only when L steps can run
+        (fewer at the end of the run): every process then waits once per L steps instead
+        of once per step, which is what matters when the sites are a continent apart.
+        It cannot deadlock: the network publishes the batches of steps j + L once the
+        sites have reported step j, so when every site has run its window and waits,
+        the network's window is complete, and its batches complete the sites' next ones.
+        The steps themselves, and so the recording, are the same whatever the windows.
+        """
+        scenario = p.ctx.scenario
+        last = min(k + scenario.lookahead_steps, scenario.n_steps)
+        for j in range(k, last):
+            if j not in grants:
+                return "grant"
+            if p.receives_batches and j not in batches:
+                return "batch"
+            if any((role, j) not in dones for role in p.waits_for):
+                return "done"
+        return None
 
     def _inputs(
         self,
