@@ -207,7 +207,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             print(f"{path}: invalid\n{exc}", file=sys.stderr)
             code = EXIT_BAD_INPUT
             continue
-        print(f"{path}: ok ({sc.name}, {sc.duration_s:g} s, {sc.mode}, {sc.n_steps} steps)")
+        line = f"{path}: ok ({sc.name}, {sc.duration_s:g} s, {sc.mode}, {sc.n_steps} steps"
+        if sc.mode == "lockstep":
+            line += (
+                f" of {sc.step_ms} ms; smallest one-way delay {sc.smallest_delay_ms:g} ms, "
+                f"lookahead {sc.lookahead_steps} step(s)"
+            )
+        print(line + ")")
     return code
 
 
@@ -252,6 +258,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_site(args: argparse.Namespace) -> int:
     import faulthandler
+
+    from sides.runtime import limit_native_threads
+
+    limit_native_threads()  # before the site's modules import numpy
 
     from sides.logs import setup_logging
     from sides.runtime import Runtime
@@ -305,9 +315,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
-    from orchestrator.scenario import scenario_json_schema
+    from orchestrator.scenario import scenario_json_schema_text
 
-    text = json.dumps(scenario_json_schema(), indent=2) + "\n"
+    text = scenario_json_schema_text()  # the same text as scenarios/schema/'s
     if args.write:
         args.write.write_text(text)
     else:
