@@ -92,6 +92,13 @@ class Stack:
         self.compile_on_demand: bool = compile_on_demand
         self._tasks: list[Task] = []
         self._solvers: dict[SolverStructure, Solver] = {}
+        #: The generated solver of the last :meth:`solve`, with the tasks' (identity, m,
+        #: σ_min, λ) it was found for and each task's rows: :meth:`generated_solver` builds
+        #: a :class:`SolverStructure` only when one of them changed.
+        self._current: (
+            tuple[tuple[tuple[int, int, float | None, float | None], ...], Solver] | None
+        ) = None
+        self._rows: list[slice] = []
         #: What the joint limits did in the last :meth:`solve` (the most clamped of its
         #: blended solves), or None without limits.
         self.last_clamp: ClampResult | None = None
@@ -193,6 +200,10 @@ class Stack:
 
     def generated_solver(self) -> Solver:
         """The generated solver of the current structure (see ``compile_on_demand``)."""
+        key = tuple((id(t), t.dim, t.rank_threshold, t.damping) for t in self._tasks)
+        current = self._current
+        if current is not None and current[0] == key:
+            return current[1]
         structure = self.structure()
         solver = self._solvers.get(structure)
         if solver is None:
@@ -203,7 +214,29 @@ class Stack:
                 )
             LOG.warning("Stack of Tasks: compiling a solver for %s mid-run", structure.key())
             solver = self.prepare([structure])[0]
+        bounds = np.cumsum([0, *structure.level_dims])
+        self._rows = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+        self._current = (key, solver)
         return solver
+
+    def _fill_rows(self, state: Any, jacobian: FloatArray, edot: FloatArray) -> None:
+        """J (M, n) and ė* (M,) of every level at ``state`` into the solver's buffers, each
+        task's rows in place: ė*_i = ė_ff − λ e_i (:meth:`Task.reference_velocity`, the same
+        operations without its temporaries), row weights through :meth:`Task.weighted_rows`."""
+        for task, rows in zip(self._tasks, self._rows, strict=True):
+            feature = task.feature
+            if task.weights is not None:
+                jac, task_edot = task.weighted_rows(state)
+                jacobian[rows] = jac
+                edot[rows] = task_edot
+                continue
+            jacobian[rows] = feature.check_jacobian(feature.compute_jacobian(state))
+            out = edot[rows]
+            np.multiply(
+                feature.check_error(feature.compute_error(state)), -task.gain_per_s, out=out
+            )
+            if task.feedforward is not None:
+                out += task.feedforward
 
     def task_rows(self, state: Any) -> tuple[list[FloatArray], list[FloatArray], FloatArray]:
         """(J_i, ė*_i, a_i) of every level at ``state`` (row weights applied)."""
@@ -231,10 +264,10 @@ class Stack:
             raise DimensionError("Stack.solve: a weighted stack needs the weight W")
         if self.limits is not None and position is None:
             raise DimensionError("Stack.solve: a stack with limits needs the position")
-        jacobians, edots, acts = self.task_rows(state)
         w = weight if self.weighted else None
         self.last_clamp = None
         if self.solver == "numpy":
+            jacobians, edots, acts = self.task_rows(state)
 
             def run(binary: FloatArray) -> FloatArray:
                 result = solve_hierarchy_limited(
@@ -246,11 +279,8 @@ class Stack:
             return blend_activations(run, acts)
         solver = self.generated_solver()
         buf = solver.inputs
-        row = 0
-        for jac, edot in zip(jacobians, edots, strict=True):
-            buf["jacobian"][row : row + jac.shape[0], :] = jac
-            buf["edot"][row : row + jac.shape[0], 0] = edot
-            row += jac.shape[0]
+        self._fill_rows(state, buf["jacobian"], buf["edot"][:, 0])
+        acts = np.array([t.activation for t in self._tasks])
         if self.weighted:
             buf["weight"][:] = weight
         limits = self.limits
