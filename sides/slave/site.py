@@ -71,6 +71,7 @@ from sides.slave.robot import (
     HumanoidModel,
     Wrench,
     ankle_wrenches,
+    cross3,
     foot_cop,
     hand_wrench,
     support_margin_m,
@@ -827,7 +828,7 @@ class SlaveHrp2(Participant):
             w = out.wrenches[hand]
             lever = self.sim.site_xpos[idx.grasp_site_id] - self.sim.xipos[idx.body_id]
             self.sim.xfrc_applied[idx.body_id, :3] = w[:3]
-            self.sim.xfrc_applied[idx.body_id, 3:] = w[3:] + np.cross(lever, w[:3])
+            self.sim.xfrc_applied[idx.body_id, 3:] = w[3:] + cross3(lever, w[:3])
             self.person_wrench[hand] = np.asarray(w)
 
     def _check_fall(self) -> None:

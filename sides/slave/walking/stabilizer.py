@@ -131,6 +131,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from sides.slave.robot import cross3
+
 FloatArray = NDArray[np.float64]
 """A float64 numpy array."""
 
@@ -265,7 +267,7 @@ def wrench_com_offset(
     weight = check_positive(mass_kg, "mass_kg") * check_positive(gravity_m_s2, "gravity_m_s2")
     moment = np.zeros(SPACE_DIM)
     for wrench in _checked_wrenches(wrenches):
-        moment += np.cross(wrench.point_m - p_ref, wrench.force_N) + wrench.torque_Nm
+        moment += cross3(wrench.point_m - p_ref, wrench.force_N) + wrench.torque_Nm
     return np.array([-moment[Y], moment[X]]) / weight
 
 
