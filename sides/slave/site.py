@@ -266,6 +266,14 @@ class SlaveHrp2(Participant):
         self._hand_jacobian = np.zeros((6, self.nv))  # reused every control cycle
         self._inv_inertia_jt = np.zeros((6, self.nv))  # (A⁻¹ Jᵀ)ᵀ of a hand, likewise
         self._inertia_matrix = np.zeros((self.nv, self.nv))  # A, likewise
+        self._position = np.zeros(self.nv)  # the dofs' positions for the limits, likewise
+        # The servo references' entries and the joints' qpos they take, limb by limb.
+        order = [
+            np.arange(self.robot.actuator_ids.size)[self.robot.reference_slices[name]]
+            for name in self.robot.limbs
+        ]
+        self._reference_order = np.concatenate(order)
+        self._reference_qpos = np.concatenate([limb.qpos_adr for limb in self.robot.limbs.values()])
         self._ref_from: np.ndarray | None = None
         self._ref_to: np.ndarray | None = None
         self.ankle_compliance = AnkleCompliance(config.ankle_compliance, self.control_dt_s)
@@ -539,17 +547,32 @@ class SlaveHrp2(Participant):
             self.hands_task.feedforward[self._hand_rows(hand)] = feedforward
 
     def _control(self) -> None:
+        """One 5 ms control period (the module docstring's steps 1–4): :meth:`_sense`,
+        :meth:`_admittances`, :meth:`_stabilize` (with the pattern generator's period when
+        walking), :meth:`_solve` and :meth:`_servo_references`."""
+        a = self._sense()
+        self._admittances()
+        self._stabilize()
+        self._solve(a)
+        self._servo_references()
+
+    def _sense(self) -> np.ndarray:
+        """The period's measurements and model: the controller's kinematics (once), the
+        ankle sensors (tared once), the loaded foot, the sensed → controller map, and A;
+        returns A."""
         self.state.update()
-        self._ankles = ankle_wrenches(self.robot, self.sim)  # read once per period
+        self._ankles = ankle_wrenches(self.robot, self.sim)
         self.stance_foot = loaded_foot(self.robot, self.sim, self._ankles)
         self.sensed_to_controller = sensed_to_controller(
             self.robot, self.sim, self.state.data, self.stance_foot
         )
-        a = self._inertia()
-        self._admittances()
-        self._stabilize()
+        return self._inertia()
+
+    def _solve(self, a: np.ndarray) -> None:
+        """Step 4: q̇ of the stack weighted by A, with the joint limits, integrated into the
+        controller's model."""
         began = time.perf_counter()
-        position = np.zeros(self.nv)
+        position = self._position
         position[FREE_DOFS:] = self.state.q[FREE_DOFS + 1 :]
         qdot = self.stack.solve(self.state, weight=a, position=position)
         self.solve_ms.append((time.perf_counter() - began) * 1e3)
@@ -561,13 +584,15 @@ class SlaveHrp2(Participant):
                 self.limit_loop_unconverged += 1
         self._last_qdot = qdot
         self.state.integrate(qdot, self.control_dt_s)
-        # The servos get the new references as a ramp over the control period (as a
-        # robot's servo layer interpolates): a 200 Hz staircase would shake the stiff
-        # servos, and the wrist sensors would measure the shaking.
+
+    def _servo_references(self) -> None:
+        """The servos get the new references as a ramp over the control period (as a
+        robot's servo layer interpolates): a 200 Hz staircase would shake the stiff servos,
+        and the wrist sensors would measure the shaking. Walking, the ankles' compliance
+        offsets and the swing leg's feed-forward are added."""
         self._ref_from = self.sim.ctrl[self.robot.actuator_ids].copy()
         target = np.empty_like(self._ref_from)
-        for name, limb in self.robot.limbs.items():
-            target[self.robot.reference_slices[name]] = self.state.q[limb.qpos_adr]
+        target[self._reference_order] = self.state.q[self._reference_qpos]
         self._ankle_offsets(target)
         self._swing_feedforward(target)
         self._ref_to = target

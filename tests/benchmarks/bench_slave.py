@@ -1,22 +1,35 @@
-"""Cost of the robot site's 5 ms control cycle and of its Stack-of-Tasks solve; prints a table.
+"""Cost of the robot site's 5 ms control cycle and of its parts; prints a table.
 
-    .venv/bin/python tests/benchmarks/bench_slave.py [--cycles 10000]
+    .venv/bin/python tests/benchmarks/bench_slave.py [--cycles 4000] [--walking]
 
-The robot site runs alone, in-process, standing and holding hands with the
-collaborator. A "control cycle" is one call of the site's control step (the
-hand admittances with Λ from MuJoCo, the stack's features and its solve, the
-integration into the servo references, the collaborator); the solve alone is the
-generated solver's evaluation. Target for the solver: p99 ≤ 0.2 ms.
+The robot site runs alone, in-process, standing and holding hands with the collaborator
+(``--walking``: walking forward, the step decision replaced by a 0.1 m forward wish), stepped
+one control period (5 ms) at a time through :meth:`SlaveHrp2.step`, as realtime mode does. The
+rows are the site's own per-tick samples (``control_ms``: the controller, :meth:`_control`,
+without the physics; ``cycle_ms``: the whole period with the collaborator and the five 1 ms
+physics steps; ``mj_step_ms``: one physics step) and the controller's parts, timed by wrapping
+the site's methods: the measurements (kinematics once, the ankle sensors, the loaded foot,
+A and its factorization), the hand admittances (wrist wrenches, Λ, the FMUs, the hands'
+targets), the stabilizer with the walking pattern generator's period, the stack (features, the
+generated solver and its joint-limits loop, the integration) and the servo references.
+Targets for the controller cycle: p50 ≤ 0.5 ms, p99 ≤ 1 ms (inside a full run on 2 cores,
+which costs more than alone).
+
+Run it with ``OPENBLAS_NUM_THREADS=1`` (as the launcher sets for every site) to measure what a
+run sees.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
+from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-import mujoco
 import numpy as np
 from rich.console import Console
 from rich.table import Table
@@ -24,47 +37,112 @@ from rich.table import Table
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+import sides.slave.site as site_module  # noqa: E402
+from orchestrator.scenario import Scenario  # noqa: E402
 from sides.slave.site import SlaveHrp2  # noqa: E402
 from tests.conftest import site_context  # noqa: E402
 from tests.test_slave_site import _scenario  # noqa: E402
 
+TARGET_P50_MS = 0.5
+TARGET_P99_MS = 1.0
+WARMUP_CYCLES = 200
+WALK_WISH = (0.1, 0.0, 0.0)  # forward (m), left (m), turn (rad) per step
+#: (row label, method of the site) of the controller's parts, in the cycle's order.
+PARTS: tuple[tuple[str, str], ...] = (
+    ("  measurements (kinematics, sensors, A)", "_sense"),
+    ("  hand admittances (wrenches, Λ, FMUs)", "_admittances"),
+    ("  stabilizer + pattern generator", "_stabilize"),
+    ("    of which the pattern generator", "_walk"),
+    ("  stack: features, solve, limits loop", "_solve"),
+    ("    of which the solver's evaluations", "evaluate"),
+    ("  servo references", "_servo_references"),
+    ("collaborator (not the controller)", "_person"),
+)
+
+
+def _timed(fn: Callable[..., Any], into: list[float]) -> Callable[..., Any]:
+    """``fn``, appending each call's wall time (ms) to ``into``."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        began = time.perf_counter()
+        out = fn(*args, **kwargs)
+        into.append((time.perf_counter() - began) * 1e3)
+        return out
+
+    return wrapper
+
+
+def _site(walking: bool) -> SlaveHrp2:
+    """The robot site standing, or walking forward on a scripted wish."""
+    doc = _scenario().to_data()
+    if walking:
+        doc["slave"]["walking"] = True
+        site_module.decide_step = lambda *_args: WALK_WISH  # type: ignore[assignment]
+    return SlaveHrp2(site_context("slave", Scenario.model_validate(doc)))
+
+
+def _per_cycle(calls: list[float], counts: list[int]) -> np.ndarray:
+    """The calls' times (ms) summed per control cycle (``counts``: calls per cycle)."""
+    out, i = [], 0
+    for n in counts:
+        out.append(sum(calls[i : i + n]))
+        i += n
+    return np.asarray(out)
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cycles", type=int, default=10_000, help="control cycles timed")
+    parser.add_argument("--cycles", type=int, default=4000, help="control cycles timed")
+    parser.add_argument("--walking", action="store_true", help="walk instead of standing")
     args = parser.parse_args()
-    site = SlaveHrp2(site_context("slave", _scenario()))
-    cycle_ms, physics_ms = [], []
-    for _ in range(args.cycles):
-        began = time.perf_counter()
-        site._control()
-        cycle_ms.append((time.perf_counter() - began) * 1e3)
-        began = time.perf_counter()
-        for _ in range(site.control_every):
-            mujoco.mj_step(site.model, site.sim)
-            site._ticks += 1
-        physics_ms.append((time.perf_counter() - began) * 1e3)
-    solve = np.asarray(site.solve_ms)
-    cycles = np.asarray(cycle_ms)
-    table = Table(title=f"robot site, {args.cycles} control cycles of 5 ms (times in ms)")
-    for col in ("measure", "p50", "p99"):
+    site = _site(args.walking)
+    period_ns = SlaveHrp2.realtime_step_ns
+    assert period_ns is not None
+    for k in range(WARMUP_CYCLES):
+        site.step(k * period_ns, period_ns, [])
+        site.ctx.outbox.take()
+    calls: dict[str, list[float]] = defaultdict(list)
+    counts: dict[str, list[int]] = defaultdict(list)
+    targets = {name: site for _, name in PARTS if hasattr(site, name)}
+    targets["evaluate"] = site.stack.generated_solver()  # type: ignore[assignment]
+    for name, owner in targets.items():
+        setattr(owner, name, _timed(getattr(owner, name), calls[name]))
+    site.ctx.samples.clear()
+    for k in range(WARMUP_CYCLES, WARMUP_CYCLES + args.cycles):
+        before = {name: len(calls[name]) for name in targets}
+        site.step(k * period_ns, period_ns, [])
+        site.ctx.outbox.take()
+        for name in targets:
+            counts[name].append(len(calls[name]) - before[name])
+    samples = {name: np.asarray(v) for name, v in site.ctx.samples.items()}
+    mode = "walking" if args.walking else "standing"
+    table = Table(title=f"robot site {mode}, {args.cycles} control cycles of 5 ms (ms, wall)")
+    for col in ("measure", "p50", "p99", "mean", "target p50 / p99"):
         table.add_column(col, justify="left" if col == "measure" else "right")
-    table.add_row(
-        "Stack-of-Tasks solve", f"{np.median(solve):.3f}", f"{np.percentile(solve, 99):.3f}"
-    )
-    table.add_row(
-        "whole control cycle", f"{np.median(cycles):.3f}", f"{np.percentile(cycles, 99):.3f}"
-    )
-    table.add_row(
-        "physics (5 × 1 ms steps)",
-        f"{np.median(physics_ms):.3f}",
-        f"{np.percentile(physics_ms, 99):.3f}",
-    )
-    rtf = 5.0 / (np.median(cycles) + np.median(physics_ms))
-    table.add_row("realtime factor (site alone, median)", f"{rtf:.2f}", "")
-    Console().print(table)
+
+    def row(label: str, values: np.ndarray, target: str = "") -> None:
+        p50, p99 = np.percentile(values, 50), np.percentile(values, 99)
+        table.add_row(label, f"{p50:.3f}", f"{p99:.3f}", f"{values.mean():.3f}", target)
+
+    control = samples["control_ms"]
+    row("controller cycle (control_ms)", control, f"{TARGET_P50_MS} / {TARGET_P99_MS}")
+    for label, name in PARTS:
+        if name in targets:
+            row(label, _per_cycle(calls[name], counts[name]))
+    row("physics step (mj_step_ms, 1 ms)", samples["mj_step_ms"])
+    row("whole period (cycle_ms: + collaborator, 5 physics)", samples["cycle_ms"])
+    solves = np.asarray(counts["evaluate"])
+    table.add_row("solver evaluations per cycle", "", f"{solves.max()}", f"{solves.mean():.2f}", "")
+    rtf = 5.0 / float(np.median(samples["cycle_ms"]))
+    table.add_row("realtime factor (site alone, median)", f"{rtf:.2f}", "", "", "")
+    console = Console()
+    console.print(table)
+    p50, p99 = np.percentile(control, 50), np.percentile(control, 99)
+    verdict = "meets" if p50 <= TARGET_P50_MS and p99 <= TARGET_P99_MS else "misses"
+    console.print(f"controller cycle alone {verdict} the targets (a full run costs more)")
     if site.fell:
-        Console().print("[red]the robot fell during the benchmark[/red]")
+        console.print("[red]the robot fell during the benchmark[/red]")
 
 
 if __name__ == "__main__":
