@@ -42,7 +42,17 @@ METRIC_KEYS: tuple[str, ...] = (
     "pg_solve_ms_p99",
     "waist_travel_out_m",
     "waist_travel_back_m",
+    "deadlines_missed",
+    "deadlines_missed_master",
+    "deadlines_missed_slave",
+    "deadlines_missed_network",
+    "late_ms_max",
+    "late_ms_p999",
+    "delivery_late_ms_max",
 )
+#: The sites whose realtime deadlines the metrics count (``deadlines_missed_<site>``).
+REALTIME_SITES = ("master", "slave", "network")
+P999 = 99.9
 #: Telemetry signal names the report reads (each site publishes them in its world frame).
 HAND_RIGHT = "hand_right_position"
 BODY = "body_position"
@@ -83,6 +93,10 @@ class RunData:
     timing: dict[str, dict[str, list[float]]] = field(
         default_factory=lambda: defaultdict(lambda: defaultdict(list))
     )
+    #: site -> per-tick timing series (``Timing.samples``) -> values, in order
+    samples: dict[str, dict[str, list[float]]] = field(
+        default_factory=lambda: defaultdict(lambda: defaultdict(list))
+    )
     link_stats: LinkStats | None = None
     #: round trips seen by the master: arrival of slave/out minus the master sample it answers
     round_trips_ns: list[int] = field(default_factory=list)
@@ -110,6 +124,8 @@ def read_run(mcap_path: Path) -> RunData:
                 if isinstance(msg, Timing):
                     for name, value in msg.values.items():
                         data.timing[msg.site][name].append(float(value))
+                    for name, series in msg.samples.items():
+                        data.samples[msg.site][name].extend(series)
             elif topic == keys.NETWORK_STATS:
                 msg = decoder.decode(topic, message.data)
                 if isinstance(msg, LinkStats):
@@ -176,6 +192,26 @@ def _float(meta: dict[str, str], key: str) -> float | None:
         return None
 
 
+def realtime_metrics(data: RunData) -> dict[str, Any]:
+    """The deadlines of a realtime run (``null`` in lockstep): the ticks that started more
+    than one tick period late, per site and in all; the ticks' lateness (largest, and
+    p99.9 over every tick of every site); the largest delay from a message's due time to
+    the tick that applied it."""
+    out: dict[str, Any] = {}
+    for site in REALTIME_SITES:
+        missed = data.timing.get(site, {}).get("deadlines_missed")
+        out[f"deadlines_missed_{site}"] = int(sum(missed)) if missed is not None else None
+    counted = [v for k, v in out.items() if v is not None]
+    out["deadlines_missed"] = sum(counted) if counted else None
+    late = [v for site in data.timing.values() for v in site.get("late_ms_max", [])]
+    out["late_ms_max"] = max(late) if late else None
+    ticks = [v for site in data.samples.values() for v in site.get("late_ms", [])]
+    out["late_ms_p999"] = float(np.percentile(ticks, P999)) if ticks else None
+    delivery = [v for site in data.timing.values() for v in site.get("delivery_late_ms_max", [])]
+    out["delivery_late_ms_max"] = max(delivery) if delivery else None
+    return out
+
+
 def compute_metrics(data: RunData) -> dict[str, Any]:
     """The metrics of DESIGN.md §4 from what the recording holds."""
     outcome = data.metadata.get("outcome", {})
@@ -218,6 +254,8 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
         metrics["loss_measured"] = sum(e.lost for e in control) / sent if sent else None
     if data.round_trips_ns:
         metrics["rtt_measured_ms"] = float(np.median(data.round_trips_ns)) / NS_PER_MS
+    if data.metadata.get("run", {}).get("mode") == "realtime":
+        metrics |= realtime_metrics(data)
     metrics["outcome"] = outcome.get("outcome")
     if outcome.get("failure"):
         metrics["failure"] = outcome["failure"]

@@ -35,7 +35,7 @@ from orchestrator.recorder import Recorder, package_versions
 from orchestrator.report import write_outputs
 from orchestrator.scenario import Scenario
 from sides.bus import keys
-from sides.bus.messages import Decoder, Event, EventBody, Grant, Message, Timing
+from sides.bus.messages import Decoder, Done, Event, EventBody, Grant, Message, Timing
 from sides.bus.session import BusConfig, BusError, free_tcp_port, open_session
 from sides.logs import set_sim_time
 from sides.registry import ROLES
@@ -130,6 +130,8 @@ class Orchestrator:
         self._waits = 0  # blocking waits since the last timing record
         self._wait_s = 0.0
         self.rejected_by_sites: Counter[str] = Counter()
+        #: Realtime: the simulated time each site reported reaching (its done reports).
+        self._site_sim_ns: dict[str, int] = {}
 
     # -- bus --------------------------------------------------------------------------------------
 
@@ -454,10 +456,27 @@ class Orchestrator:
             self.collector.add(suffix, msg, payload)
         elif self.recorder is not None:
             self.recorder.write(suffix, msg, payload)
+            if isinstance(msg, Done) and suffix == keys.done(msg.site):
+                self._site_sim_ns[msg.site] = max(self._site_sim_ns.get(msg.site, 0), msg.t_ns)
+            elif isinstance(msg, Timing):
+                self._check_lateness(msg)
         if isinstance(msg, Timing):
             for k, v in msg.rejected.items():
                 self.rejected_by_sites[f"{suffix.split('/')[0]}:{k}"] = v
         return msg
+
+    def _check_lateness(self, timing: Timing) -> None:
+        """Realtime with ``realtime.hard``: a site further behind the wall clock than
+        ``realtime.max_late_ms`` fails the run, named."""
+        bound = self.scenario.realtime
+        late = timing.values.get("late_ms_max", 0.0)
+        if bound.hard and late > bound.max_late_ms:
+            raise RunFailedError(
+                f"the {timing.site} site fell {late:.1f} ms behind the wall clock at "
+                f"t = {timing.t_ns / NS_PER_S:.3f} s (hard real time: realtime.max_late_ms = "
+                f"{bound.max_late_ms:g}); {timing.values.get('deadlines_missed', 0):.0f} "
+                "deadlines missed in that step"
+            )
 
     def _ingest(self) -> None:
         """Decode and hold (lockstep) or record (realtime) what arrived since the last call.
@@ -682,14 +701,44 @@ class Orchestrator:
                     self.recorder.write(*self._record_own(keys.EVENTS, ev))
                     self.scenario = self.scenario.apply_set(body.set)
                 if sim >= sc.duration_ns:
-                    self._sim_ns = sc.duration_ns
                     break
-                self._sim_ns = sim
                 set_sim_time(sim)
+                self._sim_ns = min(self._site_sim_ns.get(r, 0) for r in ROLES)
                 self._poll(timeout_s=REALTIME_POLL_S)
                 self._ingest()
                 progress.update(sim / NS_PER_S)
+            self._wait_for_realtime_sites()
         self._ingest()  # what arrived up to the end
+
+    def _wait_for_realtime_sites(self) -> None:
+        """After the wall clock reached the end: wait until every site simulated the whole
+        scenario (a site that fell behind is still running its ticks), or fail the run
+        when one makes no progress for ``step_timeout_s``. The run's simulated time is
+        the least any site reached."""
+        sc = self.scenario
+        roles = ROLES
+        last_progress = time.monotonic()
+        reached = dict(self._site_sim_ns)
+        while True:
+            self._ingest()
+            self._sim_ns = min(self._site_sim_ns.get(r, 0) for r in roles)
+            if self._sim_ns >= sc.duration_ns:
+                return
+            if self._site_sim_ns != reached:
+                reached = dict(self._site_sim_ns)
+                last_progress = time.monotonic()
+            elif time.monotonic() - last_progress > self.opts.step_timeout_s:
+                behind = {
+                    r: self._site_sim_ns.get(r, 0) / NS_PER_S
+                    for r in roles
+                    if self._site_sim_ns.get(r, 0) < sc.duration_ns
+                }
+                raise RunFailedError(
+                    "realtime run incomplete: "
+                    + ", ".join(f"the {r} site reached {t:.3f} s" for r, t in behind.items())
+                    + f" of {sc.duration_s:g} s"
+                )
+            self._poll(timeout_s=REALTIME_POLL_S)
 
 
 def _summary(metrics: dict[str, Any]) -> str:

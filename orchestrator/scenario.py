@@ -109,6 +109,7 @@ FIXED_PATHS: tuple[str, ...] = (
     "mode",
     "step_ms",
     "lookahead",
+    "realtime",
     "duration_s",
     "coupling",
     "launch",
@@ -184,6 +185,22 @@ class Launch(_Model):
     slave: Literal["local", "attach"] = Field("local", description="How the slave site is started.")
     network: Literal["local", "attach"] = Field(
         "local", description="How the network site is started."
+    )
+
+
+class Realtime(_Model):
+    """What realtime mode asks of the sites' clocks (DESIGN.md §2)."""
+
+    max_late_ms: float = Field(
+        20.0,
+        gt=0,
+        description="A site whose control tick starts later than this behind the wall clock "
+        "logs a warning (and fails the run when hard is true), ms.",
+    )
+    hard: bool = Field(
+        False,
+        description="Hard real time: a site more than max_late_ms behind the wall clock fails "
+        "the run (exit 1), naming the site.",
     )
 
 
@@ -572,6 +589,9 @@ class Scenario(_Model):
         "message can be due for it yet, floor(d_min / step_ms) with d_min the smallest "
         "one-way delay of the run (delay_ms - 3*jitter_ms, events included); the recording "
         "is the same as without it. false: the sites meet every step.",
+    )
+    realtime: Realtime = Field(
+        default_factory=Realtime, description="Realtime mode's deadlines (ignored in lockstep)."
     )
     coupling: Literal["end_effector", "posture_reflecting"] = Field(
         "end_effector",

@@ -65,6 +65,7 @@ POLL_S = 0.05
 #: Phase-event reason that starts a realtime run; ``set.wall_epoch_ns`` carries the epoch.
 START_PHASE = "start"
 NS_PER_S = 1_000_000_000
+NS_PER_MS = 1_000_000
 #: Exit code of a site whose command line or bus configuration is wrong (DESIGN.md §4).
 EXIT_BAD_INPUT = 2
 #: The GIL switch interval of site processes: a Zenoh callback that arrives while the
@@ -753,29 +754,43 @@ class Runtime:
     # -- realtime -------------------------------------------------------------------------------
 
     def _realtime(self, p: Participant) -> int:
-        """Pace the participant's steps to the wall clock from the announced start epoch."""
+        """Pace every tick of the participant to the wall clock from the announced epoch.
+
+        Tick k (of ``realtime_step_ns``: the site's control tick) is due at
+        epoch + k·h_tick. It runs at once if it is due (never skipped, merged or stretched
+        to catch up: a site that fell behind runs its ticks back to back until it is on
+        time again), else the site waits for it, taking messages from the bus meanwhile. A
+        message takes effect at the first tick at or after its due time; one that arrived
+        too late for that tick takes effect at the next one (its delivery lateness). A tick
+        that starts more than one tick period late is a missed deadline. Every
+        communication step the site reports its lateness on its timing channel and its
+        progress as a *done* report (the orchestrator's realtime factor comes from them).
+        """
         scenario = p.ctx.scenario
         h_ns = p.realtime_step_ns or scenario.step_ns
+        if scenario.step_ns % h_ns:
+            raise SiteError(
+                f"the {self.role} site's tick of {h_ns} ns does not divide the "
+                f"communication step of {scenario.step_ns} ns"
+            )
         epoch_ns: int | None = None
         pending: list[Inbound] = []
+        clock = RealtimeClock(h_ns, scenario.realtime.max_late_ms, self.role)
         k = 0
         while True:
-            timeout = POLL_S  # before the start, and after the last step until the end event
+            timeout = POLL_S  # before the start, and after the last tick until the end event
             if epoch_ns is not None and k * h_ns < scenario.duration_ns:
                 timeout = max(0.0, (epoch_ns + k * h_ns - time.time_ns()) / NS_PER_S)
-            try:
-                tag, key, payload = self._queue.get(timeout=timeout)
-            except queue.Empty:
-                tag, key, payload = "tick", "", b""
-            if tag == "stop":
-                return self._abort(p, key)
-            if tag in ("up", "down"):
-                over = epoch_ns is not None and k * h_ns >= scenario.duration_ns
-                code = self._presence(p, tag, key, run_over=over)
-                if code is not None:
-                    return code
-                tag = "tick"
-            if tag != "tick":
+            items = self._drain(timeout)
+            for tag, key, payload in items:
+                if tag == "stop":
+                    return self._abort(p, key)
+                if tag in ("up", "down"):
+                    over = epoch_ns is not None and k * h_ns >= scenario.duration_ns
+                    code = self._presence(p, tag, key, run_over=over)
+                    if code is not None:
+                        return code
+                    continue
                 suffix = self.space.suffix(key) or key
                 msg = self.decoder.decode(suffix, payload)
                 if msg is None:
@@ -802,21 +817,104 @@ class Runtime:
                     pending.append(Inbound(suffix, msg.t_ns, msg, payload))
             if epoch_ns is None or not self._peers_ready(p):
                 continue
-            late_ns = time.time_ns() - (epoch_ns + k * h_ns)
-            if late_ns < 0:
-                continue
             t_ns = k * h_ns
             if t_ns >= scenario.duration_ns:
                 continue  # wait for the orchestrator's end event
+            late_ns = time.time_ns() - (epoch_ns + t_ns)
+            if late_ns < 0:
+                continue
             self._set_sim_time(t_ns)
-            inbox = sorted(pending, key=lambda m: m.due_ns)
-            pending = []
+            pending.sort(key=lambda m: m.due_ns)
+            split = next((i for i, m in enumerate(pending) if m.due_ns >= t_ns + h_ns), None)
+            inbox, pending = (pending, []) if split is None else (pending[:split], pending[split:])
+            if p.receives_batches:
+                for m in inbox:
+                    clock.delivered(t_ns - m.due_ns)
+            clock.tick(late_ns)
             began = time.perf_counter()
             p.step(t_ns, h_ns, inbox)
             stepped = time.perf_counter() - began
-            p.ctx.timing["late_ms"] = max(p.ctx.timing.get("late_ms", 0.0), late_ns * 1e-6)
-            if (t_ns + h_ns) % scenario.step_ns == 0:  # one timing record per communication step
-                self._queue_timing(p, t_ns + h_ns, stepped)
-            self._flush(p.ctx.outbox, k)
-            self._counts.clear()  # no done reports in realtime mode
+            end_ns = t_ns + h_ns
+            if end_ns % scenario.step_ns == 0:  # one timing record per communication step
+                p.ctx.timing.update(clock.take(p.ctx.samples))
+                self._queue_timing(p, end_ns, stepped)
+                step = end_ns // scenario.step_ns - 1
+                self._flush(p.ctx.outbox, k)
+                self._publisher(keys.done(self.role)).put(
+                    Done(t_ns=end_ns, seq=step, site=self.role, step=step, counts={}).encode()
+                )
+            else:
+                self._flush(p.ctx.outbox, k)
+            self._counts.clear()  # a realtime done counts nothing: messages come as they come
             k += 1
+
+    def _drain(self, timeout_s: float) -> list[tuple[str, str, bytes]]:
+        """Everything queued now, or the first item within ``timeout_s`` (none: empty)."""
+        try:
+            items = [
+                self._queue.get(timeout=timeout_s) if timeout_s > 0 else self._queue.get_nowait()
+            ]
+        except queue.Empty:
+            return []
+        while True:
+            try:
+                items.append(self._queue.get_nowait())
+            except queue.Empty:
+                return items
+
+
+class RealtimeClock:
+    """A realtime site's lateness: each tick's start against the wall clock, each message's
+    application against its due time; reported once per communication step.
+
+    A tick that starts more than one tick period late misses its deadline. A site more
+    than ``max_late_ms`` behind the wall clock logs a warning (once, and again when it
+    falls further behind by as much again).
+    """
+
+    def __init__(self, tick_ns: int, max_late_ms: float, role: str) -> None:
+        self.tick_ns = tick_ns
+        self.max_late_ms = max_late_ms
+        self.role = role
+        self.missed_total = 0
+        self._warned_ms = 0.0
+        self._reset()
+
+    def _reset(self) -> None:
+        self._late_ms: list[float] = []
+        self._missed = 0
+        self._delivery_late_ms = 0.0
+
+    def tick(self, late_ns: int) -> None:
+        """A tick starts ``late_ns`` after its wall-clock time."""
+        late_ms = late_ns / NS_PER_MS
+        self._late_ms.append(late_ms)
+        if late_ns > self.tick_ns:
+            self._missed += 1
+            self.missed_total += 1
+        if late_ms > self.max_late_ms and late_ms > 2 * self._warned_ms:
+            self._warned_ms = late_ms
+            log.warning(
+                "the %s site is %.1f ms behind the wall clock (max_late_ms %g; %d ticks "
+                "missed so far)",
+                self.role,
+                late_ms,
+                self.max_late_ms,
+                self.missed_total,
+            )
+
+    def delivered(self, late_ns: int) -> None:
+        """A message took effect ``late_ns`` after its due time (<= 0: on time)."""
+        self._delivery_late_ms = max(self._delivery_late_ms, late_ns / NS_PER_MS)
+
+    def take(self, samples: dict[str, list[float]]) -> dict[str, float]:
+        """The step's lateness as timing values; each tick's lateness goes into
+        ``samples["late_ms"]``."""
+        samples.setdefault("late_ms", []).extend(self._late_ms)
+        out = {
+            "late_ms_max": max(self._late_ms, default=0.0),
+            "deadlines_missed": float(self._missed),
+            "delivery_late_ms_max": self._delivery_late_ms,
+        }
+        self._reset()
+        return out
