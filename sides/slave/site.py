@@ -798,7 +798,7 @@ class SlaveHrp2(Participant):
         CoM velocity) as feed-forward (:mod:`sides.slave.walking.stabilizer`)."""
         base, velocity = (self.com_start, np.zeros(3)) if self.walker is None else self._walk()
         zmp = np.asarray(zmp_from_ankle_sensors(self.robot, self.sim, self._ankles))
-        if np.all(np.isfinite(zmp)):  # in the controller's world, as the reference
+        if np.isfinite(zmp).all():  # in the controller's world, as the reference
             zmp = self.sensed_to_controller.transform_point([zmp[0], zmp[1], 0.0])[:2]
         offset, rate = self.stabilizer.update(self.zmp_ref, zmp, self.hand_wrenches)
         target = np.array(base, dtype=float)
@@ -990,7 +990,7 @@ class SlaveHrp2(Participant):
         values["body_position"] = [float(waist[0]), float(waist[1]), 0.0]
         values["com"] = self.sim.subtree_com[self.robot.waist_body_id].tolist()
         zmp = np.asarray(zmp_from_ankle_sensors(self.robot, self.sim))
-        if np.all(np.isfinite(zmp)):
+        if np.isfinite(zmp).all():
             values["zmp"] = zmp.tolist()
             polygon = support_polygon(self.robot, self.sim)
             margin = support_margin_m(polygon, zmp) if len(polygon) >= 3 else float("nan")

@@ -85,7 +85,7 @@ class Task:
         self.weights: FloatArray | None = None
         if weights is not None:
             w = feature.check_error(np.array(weights, dtype=np.float64))
-            if np.any(w <= 0.0) or not np.all(np.isfinite(w)):
+            if np.any(w <= 0.0) or not np.isfinite(w).all():
                 raise ValueError(f"Task {self.name!r}: weights must be finite and > 0")
             self.weights = w
         self.feedforward: FloatArray | None = (

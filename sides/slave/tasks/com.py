@@ -63,7 +63,7 @@ class ComFeature(Feature):
     def set_target(self, target: ArrayLike) -> None:
         """c* ← ``target`` (3 finite numbers, m, world)."""
         c = np.asarray(target, dtype=np.float64).reshape(-1)
-        if c.shape != (COM_DIM,) or not np.all(np.isfinite(c)):
+        if c.shape != (COM_DIM,) or not np.isfinite(c).all():
             raise ValueError(f"ComFeature: the target must be 3 finite numbers, got {target!r}")
         self.target[:] = c
 

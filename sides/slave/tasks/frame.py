@@ -89,7 +89,7 @@ class FrameFeature(Feature):
         """(p*, q*) ← ``target`` (position in m, world; quaternion w, x, y, z, normalized)."""
         position, quat = target
         p = np.asarray(position, dtype=np.float64).reshape(-1)
-        if p.shape != (ROT_DIM,) or not np.all(np.isfinite(p)):
+        if p.shape != (ROT_DIM,) or not np.isfinite(p).all():
             raise ValueError(f"{self.site}: target position must be 3 finite numbers")
         self._position_target[:] = p
         self._orientation.set_target(normalized_quat(quat))

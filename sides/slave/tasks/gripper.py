@@ -69,7 +69,7 @@ class GripperFeature(Feature):
         """a ← ``aperture`` (scalar or one per gripper), clipped to [0, 1]; q* ← q*(a).
         ValueError if not finite."""
         a = np.broadcast_to(np.asarray(aperture, dtype=np.float64), (self.dim,))
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"GripperFeature: aperture must be finite, got {aperture!r}")
         np.clip(a, APERTURE_CLOSED, APERTURE_OPEN, out=self.aperture)
         self.target[:] = self.q_closed + self.aperture * (self.q_open - self.q_closed)

@@ -64,7 +64,7 @@ class PostureFeature(Feature):
         q = np.asarray(q_ref, dtype=np.float64).reshape(-1)
         if q.shape == (self._nq,):
             q = q[self.qpos_adr]
-        if q.shape != (self.dim,) or not np.all(np.isfinite(q)):
+        if q.shape != (self.dim,) or not np.isfinite(q).all():
             raise ValueError(f"PostureFeature: q_ref must be {self._nq} or {self.dim} numbers")
         self.target[:] = q
 

@@ -224,7 +224,7 @@ class AnkleCompliance:
         zmp = np.asarray(zmp_ref_m, dtype=float)
         for side, (sole, rot, half, cop, fz) in feet.items():
             error: FloatArray | None = None
-            if fz >= cfg.min_load_N and np.all(np.isfinite(cop)):
+            if fz >= cfg.min_load_N and np.isfinite(cop).all():
                 to_foot = rot[:2, :2].T  # a flat foot: its horizontal axes
                 wanted = desired_cop_m(to_foot @ (zmp[:2] - sole[:2]), half, cfg.cop_margin_m)
                 measured = to_foot @ (np.asarray(cop, dtype=float)[:2] - sole[:2])

@@ -318,7 +318,7 @@ class SupportRectangle(NamedTuple):
     def to_polygon(self) -> SupportPolygon:
         """The same area as a :class:`SupportPolygon` (4 axis-aligned half-planes)."""
         values = np.array(self[2:], dtype=np.float64)
-        if not (np.all(np.isfinite(values)) and np.all(values[2:] >= 0.0)):
+        if not (np.isfinite(values).all() and np.all(values[2:] >= 0.0)):
             raise ValueError(
                 f"schedule rectangles must have finite centres and extents >= 0, got {self}"
             )
@@ -407,7 +407,7 @@ def convex_hull(points_m: ArrayLike) -> FloatArray:
     """The vertices (h, 2) of the convex hull of ``points_m`` (n, 2), counter-clockwise,
     collinear and repeated points dropped (Andrew's monotone chain)."""
     points = np.asarray(points_m, dtype=np.float64)
-    if points.ndim != XY_DIM or points.shape[1] != XY_DIM or not np.all(np.isfinite(points)):
+    if points.ndim != XY_DIM or points.shape[1] != XY_DIM or not np.isfinite(points).all():
         raise ValueError(f"points_m must be finite, of shape (n, 2), got {points_m!r}")
     ordered = points[np.lexsort((points[:, 1], points[:, 0]))]
     chains: list[list[FloatArray]] = []
@@ -506,7 +506,7 @@ def support_schedule(
         raise ValueError(f"footprints must be at least 2 Footprint, got {footprints!r}")
     times = np.array([f.t_s for f in prints], dtype=np.float64)
     coords = np.array([(f.x_m, f.y_m, f.yaw_rad) for f in prints], dtype=np.float64)
-    if not (np.all(np.isfinite(times)) and np.all(np.isfinite(coords))):
+    if not (np.isfinite(times).all() and np.isfinite(coords).all()):
         raise ValueError("footprints must be finite")
     if not np.isfinite(t_s):
         raise ValueError(f"t_s must be finite, got {t_s!r}")
@@ -772,12 +772,12 @@ class MpcWalkingGenerator:
             normals[j, :edges] = polygon.normals
             offsets[j, :edges] = polygon.offsets_m
             real[j, :edges] = True
-        finite = np.all(np.isfinite(centres)) and np.all(np.isfinite(normals))
-        if not (finite and np.all(np.isfinite(offsets[real]))):
+        finite = np.isfinite(centres).all() and np.isfinite(normals).all()
+        if not (finite and np.isfinite(offsets[real]).all()):
             raise ValueError("schedule polygons must have finite centres, normals and offsets")
         if not np.allclose(np.linalg.norm(normals[real], axis=1), 1.0, atol=UNIT_NORMAL_TOL):
             raise ValueError("schedule polygons' normals must be unit vectors")
-        if not np.all(np.isfinite(times)):
+        if not np.isfinite(times).all():
             raise ValueError("schedule polygons must have finite times")
         if np.any(times[:, 1] <= times[:, 0]) or np.any(np.diff(times[:, 0]) < 0.0):
             raise ValueError("schedule areas must have t_end_s > t_start_s, ordered by start")
@@ -955,7 +955,7 @@ class MpcWalkingGenerator:
             return None
         zmps = self._qp_out["x"].reshape(XY_DIM, self.n_jerks).T
         jerks = (sampling.pzu_inv @ (zmps - free)).T.ravel()  # U = Q (Z − f), x then y
-        return jerks if np.all(np.isfinite(jerks)) else None
+        return jerks if np.isfinite(jerks).all() else None
 
     def predicted_com(self, t_s: float, times_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """The CoM (n, 2) [m] and its acceleration (n, 2) [m/s²] at ``times_s`` (increasing,
@@ -1034,7 +1034,7 @@ class MpcWalkingGenerator:
             times = t + sampling.constraint_offsets_s
             com, acc = self.predicted_com(t, times)
             delta = np.asarray(zmp_offsets(times, com, acc), dtype=np.float64)
-            if delta.shape != self._row_offsets.shape or not np.all(np.isfinite(delta)):
+            if delta.shape != self._row_offsets.shape or not np.isfinite(delta).all():
                 raise ValueError(f"zmp_offsets must give finite {self._row_offsets.shape} offsets")
             self._row_offsets = delta
         self.last_zmp_offsets_m = self._row_offsets.copy()

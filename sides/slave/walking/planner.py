@@ -656,7 +656,7 @@ class PlannerPatternGenerator:
         keeps p + (−Δc) in the soles (its known offsets). The returned ``zmp_m`` stays the
         footprints' (where the feet are to feel the ZMP)."""
         lean = np.zeros(2) if lean_xy_m is None else np.asarray(lean_xy_m, dtype=np.float64)
-        if lean.shape != (2,) or not np.all(np.isfinite(lean)):
+        if lean.shape != (2,) or not np.isfinite(lean).all():
             raise ValueError(f"lean_xy_m must be 2 finite numbers, got {lean_xy_m!r}")
         if self.mpc is not None:
             return self._step_mpc(measured_com_xy, measured_com_vel_xy, lean)

@@ -107,7 +107,7 @@ def _finite_array(value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatA
         raise ValueError(f"{name} must be an array of shape {shape}, got {value!r}") from error
     if array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"{name} must be finite, got {array}")
     return array
 
@@ -371,7 +371,7 @@ def zmp_reference(
     prints = np.asarray(footprints, dtype=np.float64)
     if prints.ndim != 2 or prints.shape[1] != FOOTPRINT_FIELDS or prints.shape[0] < 1:
         raise ValueError(f"footprints must be rows (time_s, x_m, y_m), got shape {prints.shape}")
-    if not np.all(np.isfinite(prints)):
+    if not np.isfinite(prints).all():
         raise ValueError("footprints must be finite")
     times = prints[:, 0]
     if np.any(np.diff(times) <= 0.0):

@@ -186,7 +186,7 @@ def _vector(value: ArrayLike, size: int, name: str) -> FloatArray:
         raise ValueError(f"{name} must be {size} finite numbers, got {value!r}") from error
     if array.shape != (size,):
         raise ValueError(f"{name} must have shape ({size},), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"{name} must be finite, got {array}")
     return array
 
@@ -412,7 +412,7 @@ class BalanceStabilizer:
         cfg = self.config
         previous_offset = self._offset.copy()
 
-        if np.all(np.isfinite(p_measured)):
+        if np.isfinite(p_measured).all():
             # ZMP the model predicts from the wrenches now and the CoM commanded last call.
             predicted = (
                 self._stage2 - target - self._feedforward_accel_m_s2() / self.omega_squared_per_s2
