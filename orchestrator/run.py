@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import queue
 import signal
 import sys
@@ -114,6 +115,7 @@ class Orchestrator:
         self.sites: dict[str, SiteProcess] = {}
         self.alive: set[str] = set()
         self.building: set[str] = set()  # sites whose ``building`` token is up
+        self.built: set[str] = set()  # sites whose ``building`` token came and went
         self.recorder: Recorder | None = None
         self.collector = StepCollector(ROLES)
         self.session: zenoh.Session | None = None
@@ -395,8 +397,12 @@ class Orchestrator:
         for role, site in self.sites.items():
             code = site.exit_code()
             if code is not None:
+                how = f"was killed by signal {-code}" if code < 0 else f"exited with code {code}"
+                # (A killed site's building token may vanish before its exit is seen.)
+                building = role in self.building or (role in self.built and role not in self.alive)
+                when = " while building its generated code" if building else ""
                 raise RunFailedError(
-                    f"the {role} site exited with code {code}"
+                    f"the {role} site {how}{when}"
                     + (f"; its log ends with:\n{site.log_tail()}" if site.log_tail() else "")
                 )
 
@@ -432,6 +438,7 @@ class Orchestrator:
                 log.info("the %s site is building its generated code", role)
             else:
                 self.building.discard(role)
+                self.built.add(role)
             return None
         if tag in ("up", "down"):
             role = key.rsplit("/", 1)[-1]
@@ -534,20 +541,23 @@ class Orchestrator:
         with RunProgress(sc.duration_s, enabled=self.opts.progress) as progress:
             k = 0
             while k < sc.n_steps:
-                last = min(sc.n_steps, k + lookahead) - 1  # the steps the sites run in one go
+                # The window the sites run in one go (Runtime._window_missing); k is its start.
+                last = min(sc.n_steps, k + lookahead) - 1
                 while granted < sc.n_steps and granted <= k - 1 + window:
                     self._own[granted] = self._grant(granted, granted * h, h)
                     granted += 1
                 # Record while only the network works (its step follows the sites'): on a
                 # small machine the recorder then takes no core from a site.
                 self._wait(
-                    lambda last=last: self.collector.sites_done(last, SITES_BEFORE_NETWORK), k
+                    lambda last=last: self.collector.sites_done(last, SITES_BEFORE_NETWORK),
+                    k,
+                    last=last,
                 )
                 self._record_complete_steps(upto=k - 1)
                 while k - self._recorded > RECORD_LAG_STEPS:
                     self._wait(self._oldest_step_complete, self._recorded, DRAIN_POLL_S)
                     self._record_complete_steps(upto=k - 1)
-                self._wait(lambda k=k, last=last: self._all_done_through(k, last), k)
+                self._wait(lambda k=k, last=last: self._all_done_through(k, last), k, last=last)
                 now = time.perf_counter()
                 for j in range(k, last + 1):  # from the window before complete to this one
                     self._step_wall_s[j] = (now - done_at) / (last + 1 - k)
@@ -569,8 +579,11 @@ class Orchestrator:
         self._ingest()
         return self.collector.complete(self._recorded)
 
-    def _wait(self, condition: Callable[[], bool], k: int, poll_s: float = POLL_S) -> None:
-        """Handle bus traffic until ``condition`` holds; fail the run after the step timeout."""
+    def _wait(
+        self, condition: Callable[[], bool], k: int, poll_s: float = POLL_S, last: int | None = None
+    ) -> None:
+        """Handle bus traffic until ``condition`` holds; fail the run after the step timeout,
+        naming what the first incomplete step of k … ``last`` (default k) waits for."""
         deadline = time.monotonic() + self.opts.step_timeout_s
         if condition():
             return
@@ -578,10 +591,13 @@ class Orchestrator:
         self._waits += 1
         while not condition():
             if time.monotonic() > deadline:
+                stuck = next(
+                    (j for j in range(k, (last or k) + 1) if not self.collector.all_done(j)), k
+                )
                 raise RunFailedError(
-                    f"step {k} (t = {k * self.scenario.step_ns / NS_PER_S:.3f} s) did not "
-                    f"complete within {self.opts.step_timeout_s:.0f} s; waiting for "
-                    + "; ".join(self.collector.missing(k))
+                    f"step {stuck} (t = {stuck * self.scenario.step_ns / NS_PER_S:.3f} s) did "
+                    f"not complete within {self.opts.step_timeout_s:.0f} s; waiting for "
+                    + "; ".join(self.collector.missing(stuck))
                 )
             self._poll(timeout_s=poll_s)
         self._wait_s += time.perf_counter() - began
@@ -665,7 +681,8 @@ class Orchestrator:
             seq=k,
             site="orchestrator",
             values={
-                "step_wall_ms": step_wall_s * 1e3,
+                # (none for a step completed only while a failed run is salvaged)
+                **({} if math.isnan(step_wall_s) else {"step_wall_ms": step_wall_s * 1e3}),
                 "record_ms": (time.perf_counter() - began) * 1e3,
                 "cpu_ms": (cpu_now - self._cpu_mark) * 1e3,  # main thread since the last record
                 # Blocking waits (for done reports or messages) since the last record.

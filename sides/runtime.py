@@ -652,19 +652,23 @@ class Runtime:
         batches: dict[int, Batch],
         dones: dict[tuple[str, int], Done],
     ) -> str | None:
-        """What a process that waited lacks for running steps k … k + L − 1 in one go: the
-        first missing ``grant``, ``batch`` or ``done``, or None.
+        """What a process that waited lacks for running the rest of step k's window in one
+        go: the first missing ``grant``, ``batch`` or ``done``, or None.
 
-        With lookahead L, a process that had to wait resumes only when L steps can run
-        (fewer at the end of the run): every process then waits once per L steps instead
-        of once per step, which is what matters when the sites are a continent apart.
-        It cannot deadlock: the network publishes the batches of steps j + L once the
-        sites have reported step j, so when every site has run its window and waits,
-        the network's window is complete, and its batches complete the sites' next ones.
+        With lookahead L the steps fall into windows [cL, (c+1)L). A process that had to
+        wait resumes only when it can run to the end of its window: every process then
+        waits about once per L steps instead of once per step, which is what matters when
+        the sites are a continent apart. The windows are the same for every process, which
+        is what makes this deadlock-free: a site in window c needs the network to have
+        processed window c − 1 (its batches are those of window c), and the network in
+        window c needs the sites to have finished window c; so the process furthest
+        behind can always run. (Windows that start where each process happened to wait
+        can deadlock: the network waiting for steps the sites wait to be allowed to run.)
         The steps themselves, and so the recording, are the same whatever the windows.
         """
         scenario = p.ctx.scenario
-        last = min(k + scenario.lookahead_steps, scenario.n_steps)
+        window = scenario.lookahead_steps
+        last = min((k // window + 1) * window, scenario.n_steps)
         for j in range(k, last):
             if j not in grants:
                 return "grant"
