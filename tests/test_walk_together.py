@@ -28,12 +28,20 @@ RUN_TIMEOUT_S = 900.0
 COMPARE_TIMEOUT_S = 300.0
 
 
-def _run(out: Path) -> dict:
+def _run(out: Path, *extra: str, scenario: Path = WALK_TOGETHER) -> dict:
     done = telewalk(
-        "run", str(WALK_TOGETHER), "--out", str(out), "--no-progress", timeout=RUN_TIMEOUT_S
+        "run", str(scenario), "--out", str(out), "--no-progress", *extra, timeout=RUN_TIMEOUT_S
     )
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads((out / "metrics.json").read_text())
+
+
+def _check_bounds(metrics: dict) -> None:
+    assert metrics["fell"] is False
+    assert metrics["steps_taken"] >= MIN_STEPS
+    assert metrics["waist_travel_out_m"] >= MIN_TRAVEL_EACH_WAY_M
+    assert metrics["waist_travel_back_m"] >= MIN_TRAVEL_EACH_WAY_M
+    assert metrics["ee_tracking_rms_m"] <= MAX_EE_TRACKING_RMS_M
 
 
 @pytest.fixture(scope="module")
@@ -47,11 +55,7 @@ def test_the_operator_leads_the_robot_2_m_forward_and_back(
     first_run: tuple[Path, dict],
 ) -> None:
     out, metrics = first_run
-    assert metrics["fell"] is False
-    assert metrics["steps_taken"] >= MIN_STEPS
-    assert metrics["waist_travel_out_m"] >= MIN_TRAVEL_EACH_WAY_M
-    assert metrics["waist_travel_back_m"] >= MIN_TRAVEL_EACH_WAY_M
-    assert metrics["ee_tracking_rms_m"] <= MAX_EE_TRACKING_RMS_M
+    _check_bounds(metrics)
     assert metrics["pg_solve_ms_p99"] > 0.0
     if (SHARED_CHECKS / "check_run.py").is_file():
         check = subprocess.run(
@@ -71,3 +75,25 @@ def test_the_walk_together_repeats_exactly_for_one_seed(
     out, _ = first_run
     _run(tmp_path / "b")
     assert compare_recordings(out / "run.mcap", tmp_path / "b" / "run.mcap") == []
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(RUN_TIMEOUT_S + COMPARE_TIMEOUT_S)
+def test_lookahead_gives_the_recording_of_plain_lockstep(
+    first_run: tuple[Path, dict], tmp_path: Path
+) -> None:
+    out, _ = first_run
+    text = WALK_TOGETHER.read_text().replace("step_ms: 20\n", "step_ms: 20\nlookahead: false\n")
+    assert "lookahead: false" in text
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(text)
+    _run(tmp_path / "plain", scenario=plain)
+    assert compare_recordings(out / "run.mcap", tmp_path / "plain" / "run.mcap") == []
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(RUN_TIMEOUT_S)
+@pytest.mark.parametrize("seed", [2, 3, 4, 5])
+def test_the_bounds_hold_for_other_seeds(seed: int, tmp_path: Path) -> None:
+    """Seed 1 is the fast test's; a result that holds for one seed only is tuned to it."""
+    _check_bounds(_run(tmp_path / f"seed{seed}", "--seed", str(seed)))
