@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import fnmatch
 import functools
+import gc
 import json
 import logging
 import os
@@ -502,6 +503,11 @@ class Runtime:
             finally:
                 building.undeclare()
             log.info("%s site built in %.1f s", self.role, time.perf_counter() - began)
+            # Everything made so far (models, solvers, the scenario) lives for the whole run:
+            # moved out of the collector's generations, a collection no longer walks it, and
+            # the pauses it makes inside a control tick stay short.
+            gc.collect()
+            gc.freeze()
             log.info("%s site %s ready for run %s", self.role, cls.__name__, self.space.run_id)
             subscriptions = [
                 session.declare_subscriber(self.space.key(keys.GRANT), self._enqueue("grant")),
