@@ -10,7 +10,12 @@ A site never sees FMI: :class:`FmuStepper` builds the FMU on first use
 initialization, and turns every refused call into an :class:`FmuError`
 carrying the message the FMU logged (which names the parameter). The
 vector methods (:meth:`FmuStepper.step_vector`) skip the dictionaries for
-loops that care about microseconds.
+loops that care about microseconds: they call the FMU's C functions
+(``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal``, or the FMI 3.0 ones) directly
+through ctypes, with the value references and the value buffers allocated once
+(the buffers are shared with numpy, so no value is converted one by one), and
+check the returned status themselves; fmpy's per-call wrappers (their logging
+hook and argument handling) are only used off the hot path.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from fmpy.fmi2 import (
     fmi2Real,
     fmi2ValueReference,
 )
-from fmpy.fmi3 import FMU3Slave, fmi3Float64, fmi3ValueReference
+from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64, fmi3ValueReference
 from fmpy.logging import addLoggerProxy
 
 from fmus.build import FmiVersion, ensure_fmu
@@ -46,6 +51,8 @@ from fmus.exceptions import FmuError
 
 #: Status codes the FMUs return (the same numbers in FMI 2.0 and 3.0).
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal"}
+#: The worst status that is not a failure (``fmi2Warning``, ``fmi3Warning``).
+_WARNING = 1
 
 _extracted: dict[Path, Path] = {}
 
@@ -136,6 +143,9 @@ class FmuStepper:
         self._out_vr = (vr_type * len(self.outputs))(*(spec.vr(n) for n in self.outputs))
         self._in_values = (real_type * len(self.inputs))()
         self._out_values = (real_type * len(self.outputs))()
+        # numpy views of the ctypes buffers (shared memory, no copy)
+        self._in_array = np.frombuffer(self._in_values, dtype=np.float64)
+        self._out_array = np.frombuffer(self._out_values, dtype=np.float64)
         self._input_index = {n: i for i, n in enumerate(self.inputs)}
         self._output_index = {n: i for i, n in enumerate(self.outputs)}
         self.start_time_s = float(start_time_s)
@@ -150,6 +160,7 @@ class FmuStepper:
             self._set_named(parameters or {})
             self._fmu.exitInitializationMode()
             self._initialized = True
+            self._bind_direct_calls()
             self._pull(self._in_vr, self._in_values)  # inputs start at their start values
             self._pull(self._out_vr, self._out_values)
         except FMICallException as exc:
@@ -217,39 +228,91 @@ class FmuStepper:
         """The current time: the start time plus the steps taken (no accumulated rounding)."""
         return self.start_time_s + self.steps * self.step_s
 
+    def _bind_direct_calls(self) -> None:
+        """The C functions of the stepping loop, as ctypes pointers with fixed argument types.
+
+        ``dll[name]`` makes a new function pointer, so the argument types set here do not
+        touch fmpy's own pointers to the same functions. Pointers are declared ``void *`` and
+        passed as the buffers' addresses: ctypes then converts a Python int instead of checking
+        an array's type on every call (which costs more than the call).
+        """
+        dll = self._fmu.dll
+        ptr, size, real = ctypes.c_void_p, ctypes.c_size_t, self._real_type
+        if self.fmi == 2:
+            self._c_set = dll["fmi2SetReal"]
+            self._c_set.argtypes = [ptr, ptr, size, ptr]
+            self._c_get = dll["fmi2GetReal"]
+            self._c_get.argtypes = [ptr, ptr, size, ptr]
+            self._c_do_step = dll["fmi2DoStep"]
+            self._c_do_step.argtypes = [ptr, real, real, fmi2Boolean]
+        else:
+            self._c_set = dll["fmi3SetFloat64"]
+            self._c_set.argtypes = [ptr, ptr, size, ptr, size]
+            self._c_get = dll["fmi3GetFloat64"]
+            self._c_get.argtypes = [ptr, ptr, size, ptr, size]
+            self._c_do_step = dll["fmi3DoStep"]
+            self._c_do_step.argtypes = [ptr, real, real, fmi3Boolean, ptr, ptr, ptr, ptr]
+            # fmi3DoStep's out-arguments (event, terminate, early return, last time)
+            flags = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
+            self._step_flags = flags  # kept alive: the addresses below point into them
+            self._step_flag_adr = tuple(ctypes.addressof(f) for f in flags)
+        for fn in (self._c_set, self._c_get, self._c_do_step):
+            fn.restype = ctypes.c_int
+        self._component = self._fmu.component
+        self._n_in = len(self.inputs)
+        self._n_out = len(self.outputs)
+        self._in_vr_adr = ctypes.addressof(self._in_vr)
+        self._out_vr_adr = ctypes.addressof(self._out_vr)
+        self._in_adr = ctypes.addressof(self._in_values)
+        self._out_adr = ctypes.addressof(self._out_values)
+
     def _pull(self, vrs: ctypes.Array[Any], values: ctypes.Array[Any]) -> None:
         """Read the Float64 variables ``vrs`` into ``values``."""
         n = len(vrs)
+        vr_adr, adr = ctypes.addressof(vrs), ctypes.addressof(values)
         if self.fmi == 2:
-            self._fmu.fmi2GetReal(self._fmu.component, vrs, n, values)
+            status = self._c_get(self._component, vr_adr, n, adr)
         else:
-            self._fmu.fmi3GetFloat64(self._fmu.component, vrs, n, values, n)
+            status = self._c_get(self._component, vr_adr, n, adr, n)
+        self._check(status)
+
+    def _check(self, status: int) -> None:
+        """Raise the :class:`FmuError` of a status worse than a warning (the FMU's message)."""
+        if status > _WARNING:
+            said = self.messages[-1] if self.messages else STATUS_NAMES.get(status, "error")
+            raise FmuError(f"{self.spec.identifier}: {said}")
 
     # -- stepping ---------------------------------------------------------------------------------
 
     def step_vector(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
         """Advance one step with ``inputs`` in the order of :attr:`inputs`; the outputs in the
-        order of :attr:`outputs`."""
-        if len(inputs) != len(self.inputs):
+        order of :attr:`outputs` (a new array).
+
+        Three C calls (set the inputs, do the step from :attr:`time_s` over the step, get the
+        outputs) on the buffers allocated at construction.
+
+        Raises:
+            FmuError: the wrong number of inputs, or a call the FMU refused.
+        """
+        if len(inputs) != self._n_in:
             raise FmuError(
-                f"{self.spec.identifier}: {len(self.inputs)} inputs expected, got {len(inputs)}"
+                f"{self.spec.identifier}: {self._n_in} inputs expected, got {len(inputs)}"
             )
-        for i, value in enumerate(inputs):
-            self._in_values[i] = value
-        c = self._fmu.component
-        try:
-            if self.fmi == 2:
-                self._fmu.fmi2SetReal(c, self._in_vr, len(self.inputs), self._in_values)
-                self._fmu.fmi2DoStep(c, self.time_s, self.step_s, fmi2Boolean(True))
-            else:
-                n = len(self.inputs)
-                self._fmu.fmi3SetFloat64(c, self._in_vr, n, self._in_values, n)
-                self._fmu.doStep(self.time_s, self.step_s)
-            self._pull(self._out_vr, self._out_values)
-        except FMICallException as exc:
-            raise self._error(exc) from None
+        self._in_array[:] = inputs
+        c, n_in, n_out = self._component, self._n_in, self._n_out
+        if self.fmi == 2:
+            self._check(self._c_set(c, self._in_vr_adr, n_in, self._in_adr))
+            self._check(self._c_do_step(c, self.time_s, self.step_s, True))
+            self._check(self._c_get(c, self._out_vr_adr, n_out, self._out_adr))
+        else:
+            event, terminate, early, last = self._step_flag_adr
+            self._check(self._c_set(c, self._in_vr_adr, n_in, self._in_adr, n_in))
+            self._check(
+                self._c_do_step(c, self.time_s, self.step_s, True, event, terminate, early, last)
+            )
+            self._check(self._c_get(c, self._out_vr_adr, n_out, self._out_adr, n_out))
         self.steps += 1
-        return np.frombuffer(self._out_values, dtype=np.float64).copy()
+        return self._out_array.copy()
 
     def step(self, inputs: Mapping[str, float] | None = None) -> dict[str, float]:
         """Advance one step; inputs not given keep their last value. Returns every output.

@@ -19,9 +19,8 @@ import math
 import subprocess
 import sys
 from collections import deque
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -68,29 +67,14 @@ def _scenario(admittance: dict[str, float], path: list[dict[str, float]] | None 
     )
 
 
-@dataclass
-class _Push:
-    """A prescribed operator: a constant wrench on the right handle, nothing on the left."""
-
-    wrenches: dict[str, np.ndarray]
-    gripper: dict[str, float]
-    head_quat: np.ndarray
-    body: Any
-
-
 class PushedMaster(MasterMhi):
     """The site with its operator replaced by a constant wrench (world axes) at the right handle."""
 
     push = np.zeros(6)
 
-    def _operator_step(self, t_s: float, handles: dict) -> Any:
-        real = self.operator.step(t_s, self.dt_s, handles)
-        return _Push(
-            wrenches={"right": self.push, "left": np.zeros(6)},
-            gripper=real.gripper,
-            head_quat=real.head_quat,
-            body=real.body,
-        )
+    def _grip_wrenches(self, t_s: float) -> Sequence[Sequence[float]]:
+        super()._grip_wrenches(t_s)  # the operator still walks (body, head, grippers)
+        return [self.push.tolist() if arm == "right" else [0.0] * 6 for arm in ARMS]
 
 
 def _run(site: MasterMhi, seconds: float, inbox: list[Inbound] | None = None) -> None:

@@ -42,6 +42,7 @@ lateral axis when the handles coincide.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -86,9 +87,15 @@ class BasePlacement:
 
 
 def optimal_base_pose(
-    x_left: np.ndarray, x_right: np.ndarray, geometry: PlacementGeometry, current_yaw_rad: float
+    x_left: Sequence[float] | np.ndarray,
+    x_right: Sequence[float] | np.ndarray,
+    geometry: PlacementGeometry,
+    current_yaw_rad: float,
 ) -> BasePlacement:
     """The geometric solution of Fig. 4 for handles at ``x_left`` and ``x_right`` (world).
+
+    Closed form (module docstring), on plain floats: it is cheap enough to be evaluated
+    every 1 ms tick for the handles' current targets.
 
     Args:
         x_left: left handle position (x, y[, z]); only x and y are used.
@@ -97,32 +104,31 @@ def optimal_base_pose(
         current_yaw_rad: the base's heading now (chooses the normal, and the lateral axis
             when the handles coincide).
     """
-    xl = np.asarray(x_left, dtype=float)[:2]
-    xr = np.asarray(x_right, dtype=float)[:2]
-    d = xr - xl
-    dist = float(np.hypot(*d))
+    xl_x, xl_y = float(x_left[0]), float(x_left[1])
+    xr_x, xr_y = float(x_right[0]), float(x_right[1])
+    d_x, d_y = xr_x - xl_x, xr_y - xl_y
+    dist = math.hypot(d_x, d_y)
     case: PlacementCase
     if dist < geometry.min_separation_m:
         case = "coincident"
-        e = np.array([math.sin(current_yaw_rad), -math.cos(current_yaw_rad)])  # base's right
+        e_x, e_y = math.sin(current_yaw_rad), -math.cos(current_yaw_rad)  # base's right
     else:
-        e = d / dist
+        e_x, e_y = d_x / dist, d_y / dist
         case = "nominal"
     # ê points from the left handle to the right one, i.e. to the base's right; the
     # forward axis is ê turned by +90° about z.
-    n = np.array([-e[1], e[0]])
+    n_x, n_y = -e_y, e_x
     half_gap = (dist - geometry.d_p_m) / 2.0
     if case == "nominal" and abs(half_gap) > geometry.r_opt_m:
         case = "too_far" if half_gap > 0 else "too_close"
     # h = 0 in the too_far / too_close cases (the radicand is negative there); a coincident
     # pair keeps the nominal h, so the target does not jump as |d| crosses min_separation.
     h = math.sqrt(max(geometry.r_opt_m**2 - half_gap**2, 0.0))
-    midpoint = (xl + xr) / 2.0
-    centre = midpoint - (geometry.n_p_m + h) * n
+    behind = geometry.n_p_m + h
     return BasePlacement(
-        x_m=float(centre[0]),
-        y_m=float(centre[1]),
-        yaw_rad=math.atan2(n[1], n[0]),
+        x_m=(xl_x + xr_x) / 2.0 - behind * n_x,
+        y_m=(xl_y + xr_y) / 2.0 - behind * n_y,
+        yaw_rad=math.atan2(n_y, n_x),
         case=case,
     )
 
@@ -175,43 +181,62 @@ class BaseController:
     def __init__(self, gains: BaseGains, limits: BaseLimits) -> None:
         self.gains = gains
         self.limits = limits
-        self._v = np.zeros(3)  # the last command (x, y, yaw rates)
+        self._v: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the last command (x, y, yaw)
 
     def reset(self) -> None:
         """Forget the last command (standing still)."""
-        self._v = np.zeros(3)
+        self._v = (0.0, 0.0, 0.0)
 
     def command(
         self,
-        pose: np.ndarray,
-        velocity: np.ndarray,
-        target: np.ndarray,
+        pose: Sequence[float] | np.ndarray,
+        velocity: Sequence[float] | np.ndarray,
+        target: Sequence[float] | np.ndarray,
         h_s: float,
-        target_velocity: np.ndarray | None = None,
+        target_velocity: Sequence[float] | np.ndarray | None = None,
     ) -> np.ndarray:
         """Velocity command (vx, vy, yaw rate) for the next step of length ``h_s``."""
+
+        def floats(v: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
+            x, y, z = np.asarray(v, dtype=float).tolist()
+            return x, y, z
+
+        ff = None if target_velocity is None else floats(target_velocity)
+        return np.array(self.command_tuple(floats(pose), floats(velocity), floats(target), h_s, ff))
+
+    def command_tuple(
+        self,
+        pose: Sequence[float],
+        velocity: Sequence[float],
+        target: Sequence[float],
+        h_s: float,
+        target_velocity: Sequence[float] | None = None,
+    ) -> tuple[float, float, float]:
+        """:meth:`command` on floats (the 1 kHz loop: no arrays in or out)."""
         g, lim = self.gains, self.limits
-        err = np.asarray(target, dtype=float) - np.asarray(pose, dtype=float)
-        err[2] = wrap_angle(float(err[2]))
-        vel = np.asarray(velocity, dtype=float)
-        ff = np.zeros(3) if target_velocity is None else np.asarray(target_velocity, dtype=float)
-        want = np.empty(3)
-        want[:2] = ff[:2] + g.kp_per_s * err[:2] - g.kd * vel[:2]
-        want[2] = ff[2] + g.kp_yaw_per_s * err[2] - g.kd_yaw * vel[2]
-        speed = float(np.hypot(*want[:2]))
+        x, y, yaw = pose
+        vx, vy, vyaw = velocity
+        tx, ty, tyaw = target
+        fx, fy, fyaw = (0.0, 0.0, 0.0) if target_velocity is None else target_velocity
+        want_x = fx + g.kp_per_s * (tx - x) - g.kd * vx
+        want_y = fy + g.kp_per_s * (ty - y) - g.kd * vy
+        want_yaw = fyaw + g.kp_yaw_per_s * wrap_angle(tyaw - yaw) - g.kd_yaw * vyaw
+        speed = math.hypot(want_x, want_y)
         if speed > lim.max_speed_m_s:
-            want[:2] *= lim.max_speed_m_s / speed
-        want[2] = float(np.clip(want[2], -lim.max_yaw_rate_rad_s, lim.max_yaw_rate_rad_s))
-        dv = want - self._v
-        step = float(np.hypot(*dv[:2]))
+            want_x *= lim.max_speed_m_s / speed
+            want_y *= lim.max_speed_m_s / speed
+        want_yaw = min(max(want_yaw, -lim.max_yaw_rate_rad_s), lim.max_yaw_rate_rad_s)
+        last_x, last_y, last_yaw = self._v
+        dv_x, dv_y, dv_yaw = want_x - last_x, want_y - last_y, want_yaw - last_yaw
+        step = math.hypot(dv_x, dv_y)
         max_dv = lim.max_accel_m_s2 * h_s
         if step > max_dv:
-            dv[:2] *= max_dv / step
-        dv[2] = float(
-            np.clip(dv[2], -lim.max_yaw_accel_rad_s2 * h_s, lim.max_yaw_accel_rad_s2 * h_s)
-        )
-        self._v = self._v + dv
-        return self._v.copy()
+            dv_x *= max_dv / step
+            dv_y *= max_dv / step
+        max_dyaw = lim.max_yaw_accel_rad_s2 * h_s
+        dv_yaw = min(max(dv_yaw, -max_dyaw), max_dyaw)
+        self._v = (last_x + dv_x, last_y + dv_y, last_yaw + dv_yaw)
+        return self._v
 
 
 def geometry_of(model: MhiModel) -> PlacementGeometry:

@@ -3,7 +3,7 @@
 The device's physics (masses, limits, the arms' kinematics) is in the MJCF model
 (``sides/master/model/mhi.xml``); the operator's grip and walk, the admittance of
 eq. (8) and the link are in the scenario. What remains — servo gains, the IK's
-budget per control step, the base controller, the guard on received poses,
+step, the base controller, the guard on received poses,
 telemetry — is here, with documented defaults.
 """
 
@@ -35,12 +35,27 @@ class JointServoConfig(BaseModel):
 
 
 class IkLoopConfig(BaseModel):
-    """The inverse kinematics run every control step, warm-started from the current posture."""
+    """The inverse kinematics of the 1 kHz loop: one damped least-squares step per tick.
+
+    Warm-started from the last tick's desired posture and linearised at the simulated one
+    (:class:`sides.master.inner_loop.TrackingIk`): Δq = Jᵀ(J Jᵀ + λ²I)⁻¹ e plus the pull
+    k (q_home − q_d) projected on the task's null space, the joints at a limit frozen.
+    """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    iterations_per_step: int = Field(
-        4, ge=1, description="Damped least-squares iterations per 1 ms step (warm start)."
+    damping: float = Field(
+        1e-2, gt=0, description="λ of the damped least squares (m and rad mixed, as J's rows)."
+    )
+    null_gain: float = Field(
+        0.1,
+        gt=0,
+        le=1,
+        description="Share k of the distance to the posture home closed per tick in the null "
+        "space of the task (0.1 per 1 ms: a 10 ms time constant).",
+    )
+    max_step_rad: float = Field(
+        0.3, gt=0, description="Largest change of one joint per tick, rad (m for the slide j3)."
     )
     track_orientation: bool = Field(
         True, description="Track the handle orientation of eq. (9) too (else position only)."

@@ -52,6 +52,7 @@ __all__ = [
     "ArmGeometry",
     "ArmIndices",
     "BaseIndices",
+    "DlsStep",
     "IkResult",
     "IkSettings",
     "MhiModel",
@@ -101,7 +102,7 @@ _R_OPT_TOLERANCE_M: Final[float] = 1e-6
 
 @dataclass(frozen=True)
 class IkSettings:
-    """Settings of :func:`solve_ik`.
+    """Settings of :func:`solve_ik` and of its step, :class:`DlsStep`.
 
     Attributes:
         max_iterations: iteration cap.
@@ -504,6 +505,128 @@ def full_manipulability(jacobian: npt.ArrayLike) -> float:
 # Inverse kinematics
 
 
+class DlsStep:
+    """One damped least-squares step within the joint limits, on arrays allocated once.
+
+    For a task Jacobian J (m×n), a task error e (m), joint values q within [q_lower,
+    q_upper] and the comfortable posture q_rest, with λ the damping and k the null-space
+    gain of :class:`IkSettings`:
+
+        Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e  +  (I − J⁺ J) · k (q_rest − q),     J⁺ = Jᵀ (J Jᵀ)⁻¹
+
+    The first term is the damped least-squares solution (the same as the SVD form
+    V diag(σ/(σ² + λ²)) Uᵀ e); the second pulls toward q_rest in the null space of the
+    task, so it does not disturb the task to first order (an exact projection: a damped
+    one would leave a task error λ² (J Jᵀ)⁻¹ J k (q_rest − q) at the fixed point). Both
+    inverses are Cholesky factorizations of the m×m matrices; in the projection, pivots
+    below (:data:`_RANK_TOL`)² are clamped there, so directions with a singular value
+    below :data:`_RANK_TOL` count as null space (as a rank cut-off of the SVD would).
+
+    Joints at a limit (within ``stall_step``) that Δq pushes beyond it are blocked: their
+    columns of J and their pull are zeroed and the step is solved again, until no free
+    joint pushes outward. Then each block of ``n / blocks`` columns (one arm) is scaled
+    down so that none of its joints moves more than ``max_step``. :meth:`advance` adds Δq
+    to q and clamps to the limits.
+
+    Args:
+        rows: m, the task dimension (3 position, 6 pose; 12 for two arms at once).
+        lower, upper: the joint limits (n).
+        rest: q_rest (n).
+        settings: λ, k, ``max_step``, ``stall_step``.
+        blocks: independent groups of columns, each scaled on its own (two arms whose
+            tasks do not couple: a block-diagonal J).
+    """
+
+    def __init__(
+        self,
+        rows: int,
+        lower: npt.ArrayLike,
+        upper: npt.ArrayLike,
+        rest: npt.ArrayLike,
+        settings: IkSettings,
+        blocks: int = 1,
+    ) -> None:
+        self.lower = np.array(lower, dtype=float)
+        self.upper = np.array(upper, dtype=float)
+        self.rest = np.array(rest, dtype=float)
+        cols = self.lower.size
+        if cols % blocks:
+            raise ValueError(f"{cols} joints do not split into {blocks} equal blocks")
+        self.settings = settings
+        self.rows, self.cols = rows, cols
+        # A step that ends within stall_step of a limit is the only kind that can push a
+        # joint at it outward: |q + Δq − mid| / half_room > 1 finds it in four calls.
+        self._mid = (self.lower + self.upper) / 2.0
+        self._inv_half_room = 1.0 / ((self.upper - self.lower) / 2.0 - settings.stall_step)
+        self._damping_eye = settings.damping**2 * np.eye(rows)
+        self._jjt = np.zeros((rows, rows))  # J Jᵀ, then its Cholesky factor
+        self._damped = np.zeros((rows, rows))  # J Jᵀ + λ² I, then its Cholesky factor
+        self._y = np.zeros(rows)
+        self._z = np.zeros(rows)
+        self._j_pull = np.zeros(rows)
+        self._pull = np.zeros(cols)
+        self._dq = np.zeros(cols)
+        self._probe = np.zeros(cols)
+        self._dq_blocks = self._dq.reshape(blocks, cols // blocks)
+        #: Whether the last step came near a limit (then :meth:`advance` clamps).
+        self.near_limit = False
+
+    def __call__(self, jac: FloatArray, e: FloatArray, q: FloatArray) -> FloatArray:
+        """Δq for the task (J, e) at q (the array is reused by the next call)."""
+        s = self.settings
+        np.subtract(self.rest, q, out=self._pull)
+        self._pull *= s.null_gain
+        dq = self._solve(jac, e, self._pull)
+        probe = np.add(q, dq, out=self._probe)
+        probe -= self._mid
+        np.abs(probe, out=probe)
+        probe *= self._inv_half_room
+        self.near_limit = bool(probe.max() > 1.0)
+        if self.near_limit:
+            dq = self._solve_blocked(jac, e, q)
+        if np.abs(dq, out=self._probe).max() > s.max_step:
+            largest = np.abs(self._dq_blocks).max(axis=1)
+            self._dq_blocks *= np.minimum(s.max_step / largest, 1.0)[:, None]
+        return dq
+
+    def advance(self, jac: FloatArray, e: FloatArray, q: FloatArray) -> None:
+        """``q ← clamp(q + Δq, q_lower, q_upper)`` in place."""
+        q += self(jac, e, q)
+        if self.near_limit:
+            np.clip(q, self.lower, self.upper, out=q)
+
+    def _solve(self, jac: FloatArray, e: FloatArray, pull: FloatArray) -> FloatArray:
+        """Δq = Jᵀ ((J Jᵀ + λ² I)⁻¹ e − (J Jᵀ)⁻¹ J pull) + pull, into the step buffer."""
+        np.dot(jac, jac.T, out=self._jjt)
+        np.add(self._jjt, self._damping_eye, out=self._damped)
+        mujoco.mju_cholFactor(self._damped, 0.0)
+        mujoco.mju_cholFactor(self._jjt, _RANK_TOL**2)
+        np.dot(jac, pull, out=self._j_pull)
+        mujoco.mju_cholSolve(self._y, self._damped, e)
+        mujoco.mju_cholSolve(self._z, self._jjt, self._j_pull)
+        np.subtract(self._y, self._z, out=self._y)
+        np.dot(jac.T, self._y, out=self._dq)
+        self._dq += pull
+        return self._dq
+
+    def _solve_blocked(self, jac: FloatArray, e: FloatArray, q: FloatArray) -> FloatArray:
+        """The step with the joints at a limit that it pushes outward frozen (see the class)."""
+        stall = self.settings.stall_step
+        at_lower = q <= self.lower + stall
+        at_upper = q >= self.upper - stall
+        free = np.ones(self.cols, dtype=bool)
+        pull = self._pull.copy()
+        dq = self._dq
+        for _ in range(self.cols + 1):
+            blocked = free & ((at_lower & (dq < 0.0)) | (at_upper & (dq > 0.0)))
+            if not blocked.any():
+                break
+            free &= ~blocked
+            dq = self._solve(jac * free, e, pull * free)
+            dq *= free
+        return dq
+
+
 def solve_ik(
     model: MhiModel,
     data: mujoco.MjData,
@@ -515,23 +638,20 @@ def solve_ik(
     q_rest: npt.ArrayLike | None = None,
     settings: IkSettings = DEFAULT_IK_SETTINGS,
 ) -> IkResult:
-    """Damped least-squares differential IK of one arm, within its joint limits.
+    """Damped least-squares IK of one arm iterated to convergence, within its joint limits.
 
     Task error e (world frame): e_p = p_target − p(q), and, if ``quat_target`` is given,
     e_r = log(q_target ⊗ q(q)⁻¹) (:func:`orientation_error_rad`); J is the matching
-    3×7 or 6×7 block of :func:`handle_jacobian`. Each iteration, with J_f the Jacobian
-    whose columns of the *blocked* joints (at a limit and pushed beyond it) are zero:
+    3×7 or 6×7 block of :func:`handle_jacobian`, both evaluated at q by forward
+    kinematics on a scratch ``MjData``. Each iteration is one :class:`DlsStep`
+    (damped least squares, the null-space pull toward the comfortable posture q_rest —
+    default: keyframe ``home`` — and the joints at a limit that it pushes outward
+    frozen), then ``q ← clamp(q + Δq, q_lower, q_upper)``. The pull goes toward ``home``
+    and not toward mid-range: the mid-range of j2 is 0, the stretched singular arm.
 
-        J_f = U Σ Vᵀ,   Δq_task = V diag(σ_i / (σ_i² + λ²)) Uᵀ e       (damped LS)
-        Δq_null = (I − V_r V_rᵀ) · k (q_rest − q)                          (null space)
-        q ← clamp(q + s (Δq_task + Δq_null), q_lower, q_upper)
-
-    V_r are the right singular vectors of the non-zero σ_i, so the pull toward the
-    comfortable posture q_rest (default: keyframe ``home``) does not disturb the task
-    to first order; s ≤ 1 scales the step so no joint moves more than ``max_step``.
-    The blocked set is rebuilt until no free joint pushes into a limit. The pull goes
-    toward ``home`` and not toward mid-range: the mid-range of j2 is 0, the stretched
-    singular arm.
+    Used where a posture must be found from scratch: the device's start-up placement
+    and the r_opt search. The 1 kHz loop does one step per tick instead
+    (:class:`sides.master.inner_loop.TrackingIk`).
 
     The returned joint values never leave the limits (also ``q0`` is clamped first).
     The best iterate is returned; ``converged`` tells whether the tolerances were met.
@@ -557,7 +677,7 @@ def solve_ik(
     p_target = np.asarray(p_target_m, dtype=float)
     quat_t = None if quat_target is None else np.asarray(quat_target, dtype=float)
     rows = _SPATIAL_DIM if quat_t is None else _TWIST_DIM
-    lam2 = settings.damping**2
+    step = DlsStep(rows, lower, upper, rest, settings)
 
     best_q, best_ep, best_er = q.copy(), math.inf, math.inf
     stalled = 0
@@ -578,7 +698,7 @@ def solve_ik(
             break
         jac = handle_jacobian(model, scratch, arm)[:rows]
         e = e_p if quat_t is None else np.concatenate([e_p, e_r])
-        dq = _limited_dls_step(jac, e, q, rest, lower, upper, lam2, settings)
+        dq = step(jac, e, q)
         q_new = np.clip(q + dq, lower, upper)
         moved = float(np.max(np.abs(q_new - q)))
         q = q_new
@@ -592,45 +712,6 @@ def solve_ik(
         orientation_error_rad=best_er if quat_t is not None else 0.0,
         iterations=iterations,
     )
-
-
-def _limited_dls_step(
-    jac: FloatArray,
-    e: FloatArray,
-    q: FloatArray,
-    rest: FloatArray,
-    lower: FloatArray,
-    upper: FloatArray,
-    lam2: float,
-    settings: IkSettings,
-) -> FloatArray:
-    """One damped least-squares step with the joints at a limit, pushed outward, frozen.
-
-    See :func:`solve_ik` for the formulas. A joint counts as at its limit when it is
-    within ``stall_step`` of it.
-    """
-    n = q.size
-    free = np.ones(n, dtype=bool)
-    at_lower = q <= lower + settings.stall_step
-    at_upper = q >= upper - settings.stall_step
-    dq = np.zeros(n)
-    for _ in range(n + 1):
-        jf = jac * free
-        u, s, vt = np.linalg.svd(jf, full_matrices=True)
-        gains = s / (s**2 + lam2)
-        dq = vt[: s.size].T @ (gains * (u.T @ e)[: s.size])
-        rank = int(np.sum(s > _RANK_TOL))
-        v_r = vt[:rank].T
-        pull = settings.null_gain * (rest - q) * free
-        dq = (dq + pull - v_r @ (v_r.T @ pull)) * free
-        blocked = free & ((at_lower & (dq < 0.0)) | (at_upper & (dq > 0.0)))
-        if not blocked.any():
-            break
-        free &= ~blocked
-    largest = float(np.max(np.abs(dq))) if dq.size else 0.0
-    if largest > settings.max_step:
-        dq *= settings.max_step / largest
-    return dq
 
 
 # ---------------------------------------------------------------------------------------

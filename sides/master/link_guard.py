@@ -48,16 +48,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from sides.bus.messages import QUATERNION_NORM_TOLERANCE
 from sides.master.operator import ARMS, Arm
-from sides.master.poses import (
-    FloatArray,
-    Pose,
-    quat_angle_between,
-    quat_conjugate,
-    quat_multiply,
-    so3_exp,
-    so3_log,
-    vector_norm,
-)
+from sides.master.poses import FloatArray, Pose, quat_angle_between, vector_norm
+from sides.master.scalar import quat_conj, quat_exp, quat_log, quat_mul
 
 __all__ = [
     "COUNTER_NAMES",
@@ -255,25 +247,33 @@ class HandPoseGuard:
             return None
         dt = 0.0 if self._output_t_s is None else max(t_s - self._output_t_s, 0.0)
         self._output_t_s = t_s if self._output_t_s is None else max(t_s, self._output_t_s)
-        if dt > 0.0:
+        if dt > 0.0 and self._output is not self._target:  # (once there, it stays the target)
             self._output = self._limited_step(self._output, self._target, dt)
         return self._output
 
     def _limited_step(self, current: Pose, target: Pose, dt_s: float) -> Pose:
+        """``current`` moved toward ``target`` within the rate limits (``target`` itself when
+        both are within them), on plain floats."""
         c = self.config
-        dp = target.position - current.position
-        dist = vector_norm(dp)
+        tx, ty, tz = target.position.tolist()
+        cx, cy, cz = current.position.tolist()
+        dx, dy, dz = tx - cx, ty - cy, tz - cz
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         max_dist = c.max_speed_m_per_s * dt_s
-        position = (
-            target.position if dist <= max_dist else current.position + dp * (max_dist / dist)
-        )
-        rotvec = so3_log(quat_multiply(target.quat, quat_conjugate(current.quat)))
-        angle = vector_norm(rotvec)
+        q_current = current.quat.tolist()
+        rx, ry, rz = quat_log(quat_mul(target.quat.tolist(), quat_conj(q_current)))
+        angle = math.sqrt(rx * rx + ry * ry + rz * rz)
         max_angle = c.max_angular_speed_rad_per_s * dt_s
-        if angle <= max_angle:
-            quat = target.quat
-        else:
-            quat = quat_multiply(so3_exp(rotvec * (max_angle / angle)), current.quat)
+        if dist <= max_dist and angle <= max_angle:
+            return target
+        position = target.position
+        if dist > max_dist:
+            k = max_dist / dist
+            position = np.array([cx + dx * k, cy + dy * k, cz + dz * k])
+        quat = target.quat
+        if angle > max_angle:
+            k = max_angle / angle
+            quat = np.array(quat_mul(quat_exp((rx * k, ry * k, rz * k)), q_current))
         return Pose(position, quat)
 
 

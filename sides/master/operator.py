@@ -45,6 +45,7 @@ current poses and twists and advances the body state to ``t_s + h_s``.
 
 from __future__ import annotations
 
+import math
 from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -59,13 +60,11 @@ from sides.master.poses import (
     FloatArray,
     Pose,
     quat_canonical,
-    quat_conjugate,
     quat_from_yaw_pitch,
-    quat_multiply,
-    so3_log,
     vector_norm,
     wrap_angle,
 )
+from sides.master.scalar import Quat, Vec3, quat_conj, quat_log, quat_mul
 
 if TYPE_CHECKING:
     from orchestrator.scenario import Operator as ScenarioOperator
@@ -74,6 +73,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ARMS",
     "Arm",
+    "Grip",
     "Operator",
     "OperatorConfig",
     "OperatorOutput",
@@ -87,9 +87,6 @@ Arm = Literal["right", "left"]
 ARMS: tuple[Arm, ...] = ("right", "left")
 """The arms, in the order ``master/out`` lists them."""
 
-Vec3 = tuple[float, float, float]
-
-_Z_AXIS: FloatArray = np.array([0.0, 0.0, 1.0])
 _TWIST_SIZE = 6
 #: Spectral radius of the explicit body–grip iteration at or above which it diverges.
 _STABILITY_LIMIT = 1.0
@@ -269,6 +266,42 @@ class OperatorOutput:
         )
 
 
+@dataclass(eq=False, slots=True)
+class Grip:
+    """What :meth:`Operator.grip` computes in one step, in plain floats (per arm in
+    :data:`ARMS` order); :meth:`Operator.step` wraps it into an :class:`OperatorOutput`.
+
+    Attributes:
+        wrenches: per arm, force (N) and torque (N·m) at the handle, world axes (6).
+        saturated: per arm, whether the force or torque cap was hit.
+        body: the body ``(x m, y m, yaw rad)`` on the floor at ``t_s``.
+        hand_positions: per arm, where the hand wants to be (world frame, m).
+        hand_quats: per arm, the orientation it wants (w, x, y, z; unit up to rounding).
+        felt_force_N: ``−Σ f`` (3), world axes.
+        felt_yaw_torque_Nm: its moment about the body's vertical axis.
+        compliance_velocity: the follower's yield ``(ẋ, ẏ, ψ̇)``, m/s and rad/s.
+    """
+
+    wrenches: tuple[tuple[float, ...], ...]
+    saturated: tuple[bool, ...]
+    body: Vec3
+    hand_positions: tuple[Vec3, ...]
+    hand_quats: tuple[Quat, ...]
+    felt_force_N: Vec3
+    felt_yaw_torque_Nm: float
+    compliance_velocity: Vec3
+
+
+def _capped(v: Vec3, limit: float) -> tuple[Vec3, bool]:
+    """``v`` scaled to norm ``limit`` if longer (:func:`cap_norm` on floats), and whether."""
+    x, y, z = v
+    n = math.sqrt(x * x + y * y + z * z)
+    if n > limit:
+        k = limit / n
+        return (x * k, y * k, z * k), True
+    return v, False
+
+
 class Operator:
     """The simulated operator (module docstring for the model).
 
@@ -283,8 +316,16 @@ class Operator:
 
     def __init__(self, config: OperatorConfig, scenario_operator: ScenarioOperator) -> None:
         self.config = config
-        self._drift = np.zeros(3)  # (x m, y m, yaw rad) on top of the path, world frame
-        self._compliance = np.zeros(3)  # last compliance velocity (ẋ, ẏ, ψ̇)
+        self._drift: Vec3 = (0.0, 0.0, 0.0)  # (x m, y m, yaw rad) on top of the path, world
+        self._compliance: Vec3 = (0.0, 0.0, 0.0)  # last compliance velocity (ẋ, ẏ, ψ̇)
+        self._offsets: tuple[Vec3, ...] = tuple(
+            tuple(float(v) for v in config.hand_offset_m(arm))  # type: ignore[misc]
+            for arm in ARMS
+        )
+        self._hand_quats: tuple[Quat, ...] = tuple(
+            tuple(float(v) for v in config.hand_quat_in_body(arm))  # type: ignore[misc]
+            for arm in ARMS
+        )
         self.gripper: dict[Arm, float] = {"right": 1.0, "left": 1.0}
         self.head_yaw_rad = 0.0
         self.head_pitch_rad = 0.0
@@ -383,7 +424,7 @@ class Operator:
     @property
     def drift(self) -> FloatArray:
         """The follower's accumulated drift from the path ``(x m, y m, yaw rad)``."""
-        return self._drift.copy()
+        return np.array(self._drift)
 
     def head_quat(self, body_yaw_rad: float) -> FloatArray:
         """``q_z(ψ_body + head yaw) ⊗ q_y(head pitch)``, world frame."""
@@ -412,24 +453,7 @@ class Operator:
             ValueError: a negative step or a twist of the wrong length.
             KeyError: an arm missing from ``handles``.
         """
-        if h_s < 0.0:
-            raise ValueError(f"h_s must be >= 0, got {h_s!r}")
-        c = self.config
-        k, d = self.stiffness_N_per_m, self.damping_Ns_per_m
-        k_rot, d_rot = c.rotational_stiffness_Nm_per_rad, c.rotational_damping_Nms_per_rad
-
-        body = self.body_pose(t_s)
-        v_path = self.path_velocity(t_s)
-        v_body = np.array([v_path[0] + self._compliance[0], v_path[1] + self._compliance[1], 0.0])
-        yaw_rate = float(v_path[2] + self._compliance[2])
-        omega_body = yaw_rate * _Z_AXIS
-        rot = body.rotation
-
-        wrenches: dict[Arm, FloatArray] = {}
-        targets: dict[Arm, Pose] = {}
-        saturated: dict[Arm, bool] = {}
-        felt_force = np.zeros(3)
-        felt_yaw_torque = 0.0
+        hands = []
         for arm in ARMS:
             if arm not in handles:
                 raise KeyError(f"no handle state for the {arm} arm")
@@ -437,38 +461,19 @@ class Operator:
             twist = np.asarray(twist_raw, dtype=np.float64)
             if twist.shape != (_TWIST_SIZE,):
                 raise ValueError(f"{arm} handle twist must have shape (6,), got {twist.shape}")
-            lever = rot @ c.hand_offset_m(arm)
-            p_want = body.position + lever
-            # ω×r with ω = ψ̇ ẑ: (−ψ̇ r_y, ψ̇ r_x, 0)
-            v_want = v_body + np.array([-yaw_rate * lever[1], yaw_rate * lever[0], 0.0])
-            q_want = quat_multiply(body.quat, c.hand_quat_in_body(arm))
-            targets[arm] = Pose(p_want, q_want)
-
-            force = k * (p_want - handle.position) + d * (v_want - twist[:3])
-            rot_err = so3_log(quat_multiply(q_want, quat_conjugate(handle.quat)))
-            torque = k_rot * rot_err + d_rot * (omega_body - twist[3:])
-            force_capped = cap_norm(force, c.max_force_N)
-            torque_capped = cap_norm(torque, c.max_torque_Nm)
-            saturated[arm] = force_capped is not force or torque_capped is not torque
-            wrenches[arm] = np.concatenate([force_capped, torque_capped])
-
-            felt_force -= force_capped
-            # (r × f)_z = r_x f_y − r_y f_x
-            moment_z = lever[0] * force_capped[1] - lever[1] * force_capped[0]
-            felt_yaw_torque -= float(moment_z + torque_capped[2])
-
-        compliance = np.zeros(3)
-        if self.role == "follower":
-            compliance[:2] = cap_norm(
-                felt_force[:2] / c.body_damping_Ns_per_m, c.max_body_speed_m_per_s
-            )
-            limit = c.max_body_yaw_rate_rad_per_s
-            compliance[2] = min(
-                max(felt_yaw_torque / c.body_yaw_damping_Nms_per_rad, -limit), limit
-            )
-        self._compliance = compliance
-        self._drift = self._drift + compliance * h_s
-
+            hands.append((handle.position.tolist(), handle.quat.tolist(), twist.tolist()))
+        positions, quats, twists = zip(*hands, strict=True)
+        grip = self.grip(t_s, h_s, positions, quats, twists)
+        body = Pose.from_planar(*grip.body)
+        wrenches = {arm: np.array(grip.wrenches[i]) for i, arm in enumerate(ARMS)}
+        targets = {
+            arm: Pose(np.array(grip.hand_positions[i]), np.array(grip.hand_quats[i]))
+            for i, arm in enumerate(ARMS)
+        }
+        saturated = dict(zip(ARMS, grip.saturated, strict=True))
+        felt_force = np.array(grip.felt_force_N)
+        felt_yaw_torque = grip.felt_yaw_torque_Nm
+        compliance = np.array(grip.compliance_velocity)
         return OperatorOutput(
             t_s=t_s,
             wrenches=wrenches,
@@ -480,4 +485,107 @@ class Operator:
             felt_yaw_torque_Nm=felt_yaw_torque,
             compliance_velocity=compliance,
             saturated=saturated,
+        )
+
+    def grip(
+        self,
+        t_s: float,
+        h_s: float,
+        positions: Sequence[Sequence[float]],
+        quats: Sequence[Sequence[float]],
+        twists: Sequence[Sequence[float]],
+    ) -> Grip:
+        """:meth:`step` on plain floats (the site's 1 kHz loop; the module docstring's model).
+
+        Evaluates the grips at ``t_s`` for the handles' positions (m), orientations
+        (unit quaternions w, x, y, z) and twists (6: m/s, rad/s; world axes), per arm in
+        :data:`ARMS` order, and advances the body's drift to ``t_s + h_s``. Inputs are
+        trusted (:meth:`step` checks them). With the body at ``(x, y, ψ)``, ``R = R_z(ψ)``
+        and per hand the offset o, ``r = R o``:
+
+            p_want = (x, y, 0) + r,     v_want = v_body + ψ̇ ẑ × r,    q_want = q_z(ψ) ⊗ q_o,
+            f = K (p_want − p) + D (v_want − v),
+            τ = K_rot log(q_want ⊗ q*) + D_rot (ψ̇ ẑ − ω),
+
+        each capped in norm, and for a follower the compliance of the felt wrench.
+
+        Raises:
+            ValueError: a negative step.
+        """
+        if h_s < 0.0:
+            raise ValueError(f"h_s must be >= 0, got {h_s!r}")
+        c = self.config
+        k, d = self.stiffness_N_per_m, self.damping_Ns_per_m
+        k_rot, d_rot = c.rotational_stiffness_Nm_per_rad, c.rotational_damping_Nms_per_rad
+        max_force, max_torque = c.max_force_N, c.max_torque_Nm
+
+        x_path, y_path, yaw_path = self.path.planar(t_s)
+        drift_x, drift_y, drift_yaw = self._drift
+        x, y, yaw = x_path + drift_x, y_path + drift_y, wrap_angle(yaw_path + drift_yaw)
+        vx_path, vy_path, yaw_rate_path = self.path.velocity(t_s)
+        comp_x, comp_y, comp_yaw = self._compliance
+        vx, vy, yaw_rate = vx_path + comp_x, vy_path + comp_y, yaw_rate_path + comp_yaw
+        cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+        q_body = (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+
+        wrenches: list[tuple[float, ...]] = []
+        saturated: list[bool] = []
+        hand_positions: list[Vec3] = []
+        hand_quats: list[Quat] = []
+        felt_x = felt_y = felt_z = felt_yaw_torque = 0.0
+        for i in range(len(ARMS)):
+            ox, oy, oz = self._offsets[i]
+            lx, ly, lz = cos_yaw * ox - sin_yaw * oy, sin_yaw * ox + cos_yaw * oy, oz
+            p_want = (x + lx, y + ly, lz)
+            q_want = quat_mul(q_body, self._hand_quats[i])
+            px, py, pz = positions[i]
+            hvx, hvy, hvz, wx, wy, wz = twists[i]
+            # v_want = v_body + ω×r with ω = ψ̇ ẑ: (−ψ̇ r_y, ψ̇ r_x, 0)
+            force = (
+                k * (p_want[0] - px) + d * (vx - yaw_rate * ly - hvx),
+                k * (p_want[1] - py) + d * (vy + yaw_rate * lx - hvy),
+                k * (p_want[2] - pz) + d * (0.0 - hvz),
+            )
+            rx, ry, rz = quat_log(quat_mul(q_want, quat_conj(quats[i])))
+            torque = (
+                k_rot * rx + d_rot * (0.0 - wx),
+                k_rot * ry + d_rot * (0.0 - wy),
+                k_rot * rz + d_rot * (yaw_rate - wz),
+            )
+            force, force_capped = _capped(force, max_force)
+            torque, torque_capped = _capped(torque, max_torque)
+            wrenches.append(force + torque)
+            saturated.append(force_capped or torque_capped)
+            hand_positions.append(p_want)
+            hand_quats.append(q_want)
+            felt_x -= force[0]
+            felt_y -= force[1]
+            felt_z -= force[2]
+            # (r × f)_z = r_x f_y − r_y f_x
+            felt_yaw_torque -= lx * force[1] - ly * force[0] + torque[2]
+
+        compliance: Vec3 = (0.0, 0.0, 0.0)
+        if self.role == "follower":
+            (cx, cy, _), _ = _capped(
+                (felt_x / c.body_damping_Ns_per_m, felt_y / c.body_damping_Ns_per_m, 0.0),
+                c.max_body_speed_m_per_s,
+            )
+            limit = c.max_body_yaw_rate_rad_per_s
+            c_yaw = min(max(felt_yaw_torque / c.body_yaw_damping_Nms_per_rad, -limit), limit)
+            compliance = (cx, cy, c_yaw)
+        self._compliance = compliance
+        self._drift = (
+            drift_x + compliance[0] * h_s,
+            drift_y + compliance[1] * h_s,
+            drift_yaw + compliance[2] * h_s,
+        )
+        return Grip(
+            wrenches=tuple(wrenches),
+            saturated=tuple(saturated),
+            body=(x, y, yaw),
+            hand_positions=tuple(hand_positions),
+            hand_quats=tuple(hand_quats),
+            felt_force_N=(felt_x, felt_y, felt_z),
+            felt_yaw_torque_Nm=felt_yaw_torque,
+            compliance_velocity=compliance,
         )

@@ -1,34 +1,46 @@
 """``telewalk site master`` with ``master.device: mhi``: the mobile haptic interface (Sec. IV).
 
-Every 1 ms physics step (the device model's time step; DESIGN.md §2):
+Every 1 ms physics step (the device model's time step; DESIGN.md §2), split around
+MuJoCo's ``mj_step1``/``mj_step2`` so that the simulation computes the kinematics once
+and the controller reads them (:mod:`sides.master.inner_loop` has the numerics):
 
 1. received hand poses (``net/to_master``: ``slave/out``) pass the guard
    (:mod:`sides.master.link_guard`) and become T_S, the robot hand in the world
    (the two worlds are aligned once, at the first pose received: DESIGN.md §2);
    camera frames are decoded and kept as the head-mounted display's view;
-2. the simulated operator (:mod:`sides.master.operator`) applies its grip wrench
+2. each handle's force/torque sensor, as the last physics step left it, measures the
+   operator's wrench: f_M of eq. (8) (:class:`~sides.master.inner_loop.HandleWrenches`);
+3. ``mj_step1``: the kinematics, velocities and bias forces of the state now; the
+   handles' poses, twists and Jacobians are read from them
+   (:class:`~sides.master.inner_loop.HandleFrames`);
+4. the simulated operator (:mod:`sides.master.operator`) applies its grip wrench
    at each handle, in the physics;
-3. each handle's force/torque sensor measures it: f_M of eq. (8), stepped by the
-   ``MasterAdmittance`` FMU (:mod:`fmus`) to the offset xΔ;
-4. eq. (9) as pose arithmetic (:func:`sides.master.poses.desired_handle_pose`):
-   x_d = xΔ ⊕ (T_B⁻¹ · T_S), in the base frame, then in the world by T_B.
+5. the ``MasterAdmittance`` FMU (:mod:`fmus`) steps eq. (8) from f_M to the offset xΔ;
+6. eq. (9) as pose arithmetic: x_d = xΔ ⊕ (T_B⁻¹ · T_S), in the base frame, then in the
+   world by T_B (:func:`sides.master.scalar.desired_handle_world`).
 
    The admittance integrates on *world* axes, and xΔ is rotated into the base frame
    only for this composition. The result is DESIGN.md §2's formula (T_B ∘ (R_B⁻¹xΔ ⊕
-   T_B⁻¹T_S) = T_S ⊕ xΔ), but an offset integrated on base axes would swing with the
-   base whenever it turns (T_S + R_B xΔ with R_B changing and no force acting), which the
-   operator would feel as a push from nowhere; the paper's eq. (9) has a base that only
-   translates, where the two coincide. (M, B, K are the same on x, y, z in the scenario,
-   so the axes of integration change nothing else.)
-5. the inner loop: IK toward x_d within the joint limits, and a computed-gravity
-   joint PD within the motors' limits;
-6. the base goes toward the placement of Fig. 4 (:mod:`sides.master.base_placement`)
+   T_B⁻¹T_S) = T_S ⊕ xΔ), which is how it is computed: the base pose cancels. An offset
+   integrated on base axes would swing with the base whenever it turns (T_S + R_B xΔ
+   with R_B changing and no force acting), which the operator would feel as a push from
+   nowhere; the paper's eq. (9) has a base that only translates, where the two
+   coincide. (M, B, K are the same on x, y, z in the scenario, so the axes of
+   integration change nothing else.)
+7. the inner loop: one warm-started IK step toward x_d within the joint limits
+   (:class:`~sides.master.inner_loop.TrackingIk`), and a computed-gravity joint PD
+   within the motors' limits (:class:`~sides.master.inner_loop.JointServo`);
+8. the base goes toward the placement of Fig. 4 (:mod:`sides.master.base_placement`)
    under a PD within its speed and acceleration limits; its pose enters eq. (9), so
-   what the robot's hands do is shown in world coordinates.
+   what the robot's hands do is shown in world coordinates;
+9. ``mj_step2``: the forces, the sensors and the integration to the next tick.
 
 At the link rate it publishes ``master/out`` (the measured wrenches, the
-grippers and the head reference); every communication step, telemetry (handle
-poses, base pose, xΔ, manipulabilities, joint states) and timing.
+grippers and the head reference); at the end of every communication step,
+telemetry (handle poses, base pose, xΔ, manipulabilities, joint states) and timing
+(with each tick's wall cost ``tick_ms`` and its physics part ``mj_step_ms``).
+:meth:`MasterMhi.step` takes any whole number of ticks: the communication step in
+lockstep mode, one tick (:attr:`MasterMhi.realtime_step_ns`) in realtime mode.
 """
 
 from __future__ import annotations
@@ -56,6 +68,14 @@ from sides.master.base_placement import (
     wrap_angle,
 )
 from sides.master.config import CONFIG, MasterSiteConfig
+from sides.master.inner_loop import (
+    ArmJoints,
+    HandleFrames,
+    HandleWrenches,
+    JointServo,
+    TrackingIk,
+    consecutive_slice,
+)
 from sides.master.kinematics import (
     ARMS,
     Arm,
@@ -63,30 +83,34 @@ from sides.master.kinematics import (
     MhiModel,
     handle_jacobian,
     handle_pose,
-    handle_wrench,
     solve_ik,
     translational_manipulability,
 )
 from sides.master.link_guard import make_guards, rejected_counts
-from sides.master.operator import Operator
-from sides.master.poses import (
-    Pose,
-    compose,
-    desired_handle_pose,
-    quat_canonical,
-    wrench_in_frame,
-)
+from sides.master.operator import Grip, Operator
+from sides.master.poses import Pose, quat_canonical
+from sides.master.scalar import Quat, Vec3, desired_handle_world
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 
 NS_PER_S = 1_000_000_000
 #: The link key of what the master sends (its rate: network.rates_hz or network.rate_hz).
 OUT_KEY = "master/out"
+MS_PER_S = 1e3
+#: The admittance FMU's inputs x_s (the received position, for its x_d output): unused here,
+#: eq. (9) is composed with poses in the site.
+_NO_X_S = (0.0, 0.0, 0.0)
+#: The rotational half of xΔ (the FMU's outputs 3..5) after the translational one.
+_X_DELTA_SIZE = 6
 
 
 class MasterMhi(Participant):
     """The master site: operator, two haptic arms on a mobile base, eq. (8) and (9)."""
 
     role: ClassVar[str] = "master"
+    #: The physics and haptic tick: the time step of ``mhi.xml`` (checked at construction).
+    TICK_NS: ClassVar[int] = 1_000_000
+    #: Realtime mode steps the site one tick at a time.
+    realtime_step_ns: ClassVar[int | None] = TICK_NS
 
     def __init__(self, ctx: SiteContext, config: MasterSiteConfig = CONFIG) -> None:
         super().__init__(ctx)
@@ -96,6 +120,11 @@ class MasterMhi(Participant):
         self.data = self.mhi.make_data()
         self.dt_s = float(self.model.opt.timestep)
         self.dt_ns = round(self.dt_s * NS_PER_S)
+        if self.dt_ns != self.TICK_NS:
+            raise ValueError(
+                f"{self.mhi.xml_path.name}: time step {self.dt_ns} ns, the site ticks "
+                f"every {self.TICK_NS} ns"
+            )
         self.ticker = Ticker(self.dt_ns)
         self.geometry = geometry_of(self.mhi)
         b = config.base
@@ -105,9 +134,24 @@ class MasterMhi(Participant):
                 b.max_speed_m_s, b.max_accel_m_s2, b.max_yaw_rate_rad_s, b.max_yaw_accel_rad_s2
             ),
         )
-        self.ik_settings = IkSettings(max_iterations=config.ik.iterations_per_step)
-        self.kp = np.asarray(config.servo.kp)
-        self.kd = np.asarray(config.servo.kd)
+        base = self.mhi.base
+        self._base_qpos = consecutive_slice(base.qpos_adr, "base qpos addresses")
+        self._base_dof = consecutive_slice(base.dof_adr, "base dof addresses")
+        self._base_ctrl = consecutive_slice(base.actuator_ids, "base actuators")
+        ik = config.ik
+        self.ik_settings = IkSettings(
+            damping=ik.damping, null_gain=ik.null_gain, max_step=ik.max_step_rad
+        )
+        self.joints = ArmJoints.of(self.mhi)
+        self.sensors = HandleWrenches(self.mhi, self.data)
+        self.frames = HandleFrames(self.mhi, self.joints, self.data)
+        self.servo = JointServo(self.joints, config.servo.kp, config.servo.kd, self.data)
+        self._arm_q = self.data.qpos[self.joints.qpos]
+        self._com = self.data.xipos
+        self._base_q = self.data.qpos[self._base_qpos]
+        self._base_qd = self.data.qvel[self._base_dof]
+        self._base_u = self.data.ctrl[self._base_ctrl]
+        self._handle_bodies = [self.mhi.arms[arm].handle_body_id for arm in ARMS]
         self.operator = Operator(config.operator, ctx.scenario.master.operator)
         self.admittance = {
             arm: FmuStepper(
@@ -121,11 +165,14 @@ class MasterMhi(Participant):
         self._place_device_at_start()
         self.guards = make_guards(config.guard, initial=None)
         self.t_s_world: dict[Arm, Pose] = dict(self._start_handles)  # T_S before any arrival
+        self._t_s_floats = [self._floats(self.t_s_world[arm]) for arm in ARMS]
         self._world_offset: np.ndarray | None = None  # robot world → master world, m
-        self.x_delta: dict[Arm, np.ndarray] = {arm: np.zeros(6) for arm in ARMS}
-        self.x_d_world: dict[Arm, Pose] = dict(self._start_handles)
-        self._last_place: np.ndarray | None = None
-        self.q_desired = {arm: self.data.qpos[self.mhi.arms[arm].qpos_adr].copy() for arm in ARMS}
+        self.x_delta: dict[Arm, np.ndarray] = {arm: np.zeros(_X_DELTA_SIZE) for arm in ARMS}
+        #: x_d of eq. (9) per arm, world frame: (position m, quaternion).
+        self.x_d_world: dict[Arm, tuple[Vec3, Quat]] = {
+            arm: self._floats(self._start_handles[arm]) for arm in ARMS
+        }
+        self._last_place: tuple[float, float, float] | None = None
         self.frames_received = 0
         self.frames_rejected = 0  # not decodable, or not the size they say
         self.hmd_view: dict[str, np.ndarray] = {}
@@ -140,24 +187,37 @@ class MasterMhi(Participant):
         self.out_period_ns = round(NS_PER_S / net.rates_hz.get(OUT_KEY, net.rate_hz))
 
     def _place_device_at_start(self) -> None:
-        """Put the base at the placement for the operator's hands, the handles in them."""
-        out = self.operator.step(0.0, 0.0, self._handles())  # where the hands want to be
-        targets = out.hand_targets
-        place = optimal_base_pose(
-            targets["left"].position, targets["right"].position, self.geometry, 0.0
+        """Put the base at the placement for the operator's hands, the handles in them.
+
+        The arms' postures are solved to convergence (:func:`solve_ik`), then the device
+        settles under the servo for ``settle_s`` with the base standing.
+        """
+        self.frames.update()
+        self._last_grip = self.operator.grip(
+            0.0, 0.0, self.frames.position, self.frames.quat, self.frames.twist
         )
-        base = self.mhi.base
-        self.data.qpos[base.qpos_adr] = place.as_array()
+        left, right = ARMS.index("left"), ARMS.index("right")
+        grip = self._last_grip
+        place = optimal_base_pose(
+            grip.hand_positions[left], grip.hand_positions[right], self.geometry, 0.0
+        )
+        self.data.qpos[self._base_qpos] = (place.x_m, place.y_m, place.yaw_rad)
         mujoco.mj_forward(self.model, self.data)
-        for arm in ARMS:
-            ik = solve_ik(self.mhi, self.data, arm, targets[arm].position, targets[arm].quat)
+        for i, arm in enumerate(ARMS):
+            ik = solve_ik(self.mhi, self.data, arm, grip.hand_positions[i], grip.hand_quats[i])
             self.data.qpos[self.mhi.arms[arm].qpos_adr] = ik.q
         mujoco.mj_forward(self.model, self.data)
-        self.q_desired = {arm: self.data.qpos[self.mhi.arms[arm].qpos_adr].copy() for arm in ARMS}
+        self.ik = TrackingIk(
+            self.joints,
+            self.ik_settings,
+            self.config.ik.track_orientation,
+            self.data.qpos[self.joints.qpos],
+        )
         for _ in range(round(self.config.settle_s / self.dt_s)):
-            self._servo()
-            self.data.ctrl[base.actuator_ids] = 0.0
-            mujoco.mj_step(self.model, self.data)
+            mujoco.mj_step1(self.model, self.data)
+            self.servo.apply(self.ik.q_desired)
+            self.data.ctrl[self._base_ctrl] = 0.0
+            mujoco.mj_step2(self.model, self.data)
         self._start_handles = {arm: self._handle_pose(arm) for arm in ARMS}
 
     # -- state ----------------------------------------------------------------------------------
@@ -166,20 +226,9 @@ class MasterMhi(Participant):
         p, q = handle_pose(self.mhi, self.data, arm)
         return Pose(p, q)
 
-    def _handles(self) -> dict[Arm, tuple[Pose, np.ndarray]]:
-        out: dict[Arm, tuple[Pose, np.ndarray]] = {}
-        vel = np.zeros(6)
-        for arm in ARMS:
-            site = self.mhi.arms[arm].handle_site_id
-            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, site, vel, 0)
-            out[arm] = (self._handle_pose(arm), np.concatenate([vel[3:], vel[:3]]))
-        return out
-
-    def _base_pose(self) -> Pose:
-        site = self.mhi.base.center_site_id
-        q = np.empty(4)
-        mujoco.mju_mat2Quat(q, self.data.site_xmat[site])
-        return Pose(self.data.site_xpos[site].copy(), q)
+    @staticmethod
+    def _floats(pose: Pose) -> tuple[Vec3, Quat]:
+        return tuple(pose.position.tolist()), tuple(pose.quat.tolist())  # type: ignore[return-value]
 
     # -- inputs from the link -------------------------------------------------------------------
 
@@ -218,85 +267,85 @@ class MasterMhi(Participant):
 
     # -- control --------------------------------------------------------------------------------
 
-    def _servo(self) -> None:
-        """Computed-gravity joint PD toward ``q_desired``, within the motors' limits."""
-        for arm in ARMS:
-            idx = self.mhi.arms[arm]
-            q = self.data.qpos[idx.qpos_adr]
-            qd = self.data.qvel[idx.dof_adr]
-            tau = (
-                self.kp * (self.q_desired[arm] - q)
-                - self.kd * qd
-                + self.data.qfrc_bias[idx.dof_adr]
+    def _grip_wrenches(self, t_s: float) -> Sequence[Sequence[float]]:
+        """What the operator applies at the handles this tick, per arm in :data:`ARMS` order
+        (6: force N, torque N·m, world axes; tests replace it by a prescribed wrench)."""
+        f = self.frames
+        self._last_grip: Grip = self.operator.grip(t_s, self.dt_s, f.position, f.quat, f.twist)
+        return self._last_grip.wrenches
+
+    def _control_tick(self, t_s: float) -> float:
+        """One 1 ms tick at ``t_s`` (the module docstring's steps 2–9); returns the wall time
+        spent in MuJoCo's step, s."""
+        m, d, frames = self.model, self.data, self.frames
+        measured = self.sensors.measure()  # f_M: sensors and frames of the last step
+        began = time.perf_counter()
+        mujoco.mj_step1(m, d)
+        physics_s = time.perf_counter() - began
+        frames.update()
+        # The operator's grip acts at the grip centre, in the physics. xfrc_applied acts at
+        # the body's centre of mass (the sensors see it, unlike a joint-space force): the
+        # torque gains the lever's moment, (h − c) × f.
+        for i, wrench in enumerate(self._grip_wrenches(t_s)):
+            body = self._handle_bodies[i]
+            fx, fy, fz, tx, ty, tz = wrench
+            hx, hy, hz = frames.position[i]
+            cx, cy, cz = self._com[body].tolist()
+            lx, ly, lz = hx - cx, hy - cy, hz - cz
+            d.xfrc_applied[body] = (
+                fx,
+                fy,
+                fz,
+                tx + ly * fz - lz * fy,
+                ty + lz * fx - lx * fz,
+                tz + lx * fy - ly * fx,
             )
-            self.data.ctrl[idx.actuator_ids] = np.clip(tau, -idx.effort_limit, idx.effort_limit)
-
-    def _operator_step(self, t_s: float, handles: dict[Arm, tuple[Pose, np.ndarray]]) -> Any:
-        """What the operator does this tick (tests replace it by a prescribed wrench)."""
-        return self.operator.step(t_s, self.dt_s, handles)
-
-    def _control_tick(self, t_s: float) -> None:
-        handles = self._handles()
-        op = self._operator_step(t_s, handles)
-        for arm in ARMS:  # the operator's grip acts at the grip centre, in the physics
-            # xfrc_applied acts at the body's centre of mass (the sensors see it, unlike a
-            # joint-space force): move the grip wrench there.
-            body = self.mhi.arms[arm].handle_body_id
-            w = op.wrenches[arm]
-            lever = handles[arm][0].position - self.data.xipos[body]
-            self.data.xfrc_applied[body, :3] = w[:3]
-            self.data.xfrc_applied[body, 3:] = w[3:] + np.cross(lever, w[:3])
-        base = self._base_pose()
-        for arm in ARMS:
-            # Eq. (8) is integrated on world axes, and its offset expressed in the base frame
-            # only where eq. (9) composes it (see the module docstring).
-            f, tau = handle_wrench(self.mhi, self.data, arm)
-            self.x_delta[arm] = self.admittance[arm].step_vector(
-                np.concatenate([f, tau, np.zeros(3)])
-            )[:6]
+        positions: list[Vec3] = []
+        quats: list[Quat] = []
+        for i, arm in enumerate(ARMS):
+            # Eq. (8) on world axes (see the module docstring), then eq. (9).
+            x_delta = self.admittance[arm].step_vector((*measured[i], *_NO_X_S))[:_X_DELTA_SIZE]
+            self.x_delta[arm] = x_delta
             reference = self.guards[arm].reference(t_s)
-            if reference is not None:
+            if reference is not None and reference is not self.t_s_world[arm]:
                 self.t_s_world[arm] = reference
-            x_delta_base = wrench_in_frame(self.x_delta[arm], base)  # rotates both halves
-            x_d = compose(base, desired_handle_pose(x_delta_base, base, self.t_s_world[arm]))
+                self._t_s_floats[i] = self._floats(reference)
+            p_s, q_s = self._t_s_floats[i]
+            x_d = desired_handle_world(x_delta.tolist(), p_s, q_s)
             self.x_d_world[arm] = x_d
-            ik = solve_ik(
-                self.mhi,
-                self.data,
-                arm,
-                x_d.position,
-                x_d.quat if self.config.ik.track_orientation else None,
-                q0=self.q_desired[arm],
-                settings=self.ik_settings,
-            )
-            self.q_desired[arm] = ik.q
-        self._servo()
-        b = self.mhi.base
-        # Placed for where the handles are going (x_d), not where they lag behind: the base
-        # is the slow part of the device and must not keep the arms at their reach.
+            positions.append(x_d[0])
+            quats.append(x_d[1])
+        self.servo.apply(self.ik.step(frames, self._arm_q, positions, quats))
+        self._drive_base()
+        began = time.perf_counter()
+        mujoco.mj_step2(m, d)
+        return physics_s + time.perf_counter() - began
+
+    def _drive_base(self) -> None:
+        """The base's velocity command toward the placement of Fig. 4 for the targets x_d.
+
+        Placed for where the handles are going (x_d), not where they lag behind: the base is
+        the slow part of the device and must not keep the arms at their reach. The
+        placement's own velocity (its change over the tick) is the PD's feed-forward.
+        """
+        pose = self._base_q.tolist()
         place = optimal_base_pose(
-            self.x_d_world["left"].position,
-            self.x_d_world["right"].position,
-            self.geometry,
-            float(self.data.qpos[b.qpos_adr[2]]),
+            self.x_d_world["left"][0], self.x_d_world["right"][0], self.geometry, pose[2]
         )
-        target = place.as_array()
-        if self._last_place is None:
-            target_velocity = np.zeros(3)
+        target = (place.x_m, place.y_m, place.yaw_rad)
+        last = self._last_place
+        if last is None:
+            target_velocity = (0.0, 0.0, 0.0)
         else:
-            step = target - self._last_place
-            step[2] = wrap_angle(float(step[2]))
-            target_velocity = step / self.dt_s
+            target_velocity = (
+                (target[0] - last[0]) / self.dt_s,
+                (target[1] - last[1]) / self.dt_s,
+                wrap_angle(target[2] - last[2]) / self.dt_s,
+            )
         self._last_place = target
-        self.data.ctrl[b.actuator_ids] = self.base_ctl.command(
-            self.data.qpos[b.qpos_adr],
-            self.data.qvel[b.dof_adr],
-            target,
-            self.dt_s,
-            target_velocity,
+        self._base_u[:] = self.base_ctl.command_tuple(
+            pose, self._base_qd.tolist(), target, self.dt_s, target_velocity
         )
-        self._last_operator = op
-        mujoco.mj_step(self.model, self.data)
 
     # -- the participant ------------------------------------------------------------------------
 
@@ -309,28 +358,43 @@ class MasterMhi(Participant):
         self._configure_rates()
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:
+        """Advance by ``h_ns``, a whole number of ticks (a communication step, or one tick).
+
+        Each tick's wall cost (receiving, control, physics, ``master/out`` when due) is
+        sampled as ``tick_ms`` and its physics part as ``mj_step_ms``; telemetry is
+        published when a communication step ends.
+
+        Raises:
+            ValueError: ``h_ns`` is not a positive multiple of the tick.
+        """
+        if h_ns <= 0 or h_ns % self.dt_ns:
+            raise ValueError(f"step of {h_ns} ns is not a whole number of {self.dt_ns} ns ticks")
         began = time.perf_counter()
+        sample = self.ctx.sample
         for tick, arrived in self.ticker(t_ns, h_ns, inbox):
-            self._receive(tick / NS_PER_S, arrived)
-            self._control_tick(tick / NS_PER_S)
+            tick_began = time.perf_counter()
+            t_s = tick / NS_PER_S
+            self._receive(t_s, arrived)
+            physics_s = self._control_tick(t_s)
             t_end = tick + self.dt_ns
             if t_end // self.out_period_ns > tick // self.out_period_ns:
                 self._publish_out(t_end)
-        self._telemetry(t_ns + h_ns)
+            sample("tick_ms", (time.perf_counter() - tick_began) * MS_PER_S)
+            sample("mj_step_ms", physics_s * MS_PER_S)
+        if (t_ns + h_ns) % self.ctx.scenario.step_ns == 0:
+            self._telemetry(t_ns + h_ns)
         self.ctx.timing["control_ms_per_tick"] = (
-            (time.perf_counter() - began) * 1e3 / (h_ns / self.dt_ns)
+            (time.perf_counter() - began) * MS_PER_S / (h_ns / self.dt_ns)
         )
         self.ctx.timing["frames_received"] = float(self.frames_received)
         self.ctx.timing["frames_rejected"] = float(self.frames_rejected)
 
     def _publish_out(self, t_ns: int) -> None:
-        op = self._last_operator
         arms = {}
-        for arm in ARMS:
-            f, tau = handle_wrench(self.mhi, self.data, arm)
-            wrench = tuple(float(v) for v in np.concatenate([f, tau]))
-            arms[arm] = ArmReference(wrench=wrench, gripper=op.gripper[arm])  # type: ignore[arg-type]
-        head = tuple(float(v) for v in quat_canonical(op.head_quat))
+        for arm, wrench in zip(ARMS, self.sensors.measure(), strict=True):
+            arms[arm] = ArmReference(wrench=wrench, gripper=self.operator.gripper[arm])  # type: ignore[arg-type]
+        head_quat = self.operator.head_quat(self._last_grip.body[2])
+        head = tuple(float(v) for v in quat_canonical(head_quat))
         self.last_out = self.ctx.publish(
             keys.MASTER_OUT, MasterOut, t_ns=t_ns, right=arms["right"], left=arms["left"], head=head
         )  # type: ignore[assignment]
@@ -347,21 +411,20 @@ class MasterMhi(Participant):
             )
             values[f"q_{arm}"] = self.data.qpos[self.mhi.arms[arm].qpos_adr].tolist()
             values[f"remote_{arm}_position"] = self.t_s_world[arm].position.tolist()
-        values["base_pose"] = self.data.qpos[self.mhi.base.qpos_adr].tolist()
+        values["base_pose"] = self.data.qpos[self._base_qpos].tolist()
         if self._world_offset is not None:  # robot world → master world (DESIGN.md §2)
             values["world_offset"] = self._world_offset.tolist()
-        body = self._last_operator.body
+        x, y, yaw = self._last_grip.body
         # The operator's body, under the name the report plots as the body (Fig. 6/7).
-        values["body_position"] = [float(body.position[0]), float(body.position[1]), body.yaw_rad]
+        values["body_position"] = [x, y, yaw]
         self.ctx.telemetry(t_ns, values)
         rejected = rejected_counts(self.guards)
         self.ctx.timing.update({k: float(v) for k, v in rejected.items()})
 
     def safe_stop(self, reason: str) -> None:
         """Stop the base and hold the arms where they are (motors at the servo's hold)."""
-        self.data.ctrl[self.mhi.base.actuator_ids] = 0.0
-        for arm in ARMS:
-            self.q_desired[arm] = self.data.qpos[self.mhi.arms[arm].qpos_adr].copy()
+        self.data.ctrl[self._base_ctrl] = 0.0
+        self.ik.hold(self.data.qpos[self.joints.qpos])
         self.ctx.log.warning("master stopped: %s", reason)
 
     def close(self) -> None:

@@ -1,0 +1,339 @@
+"""The master's 1 kHz inner loop, both arms at once, on arrays allocated once.
+
+Each class does one job of the control tick of :class:`sides.master.site.MasterMhi`
+(paper Sec. IV: the "inner position control loop" that the admittance's x_d feeds):
+
+- :class:`ArmJoints`: where the fourteen arm joints (right j1..j7, left j1..j7) are in
+  ``qpos``/``qvel``/``ctrl`` — one contiguous block, so every per-joint operation is one
+  numpy call on a view — with their limits and the comfortable posture;
+- :class:`HandleWrenches`: the force/torque sensors of both handles, tared
+  (:func:`sides.master.kinematics.handle_wrench`'s formulas on floats);
+- :class:`HandleFrames`: both handles' poses, twists and Jacobians, read once per tick
+  from the simulation's own kinematics (after ``mj_step1``), instead of a scratch
+  forward kinematics per IK iteration;
+- :class:`TrackingIk`: one warm-started damped least-squares step per tick
+  (:class:`sides.master.kinematics.DlsStep`), linearised at the simulated posture;
+- :class:`JointServo`: the computed-gravity joint PD within the motors' limits.
+
+Conventions as in :mod:`sides.master.kinematics` (world frame, Jacobian rows linear then
+angular velocity, quaternions w, x, y, z). Arrays returned are buffers reused by the
+next call. The readers are bound to one ``MjData``: they take numpy views of the rows
+they read once, at construction (MuJoCo never moves an ``MjData``'s arrays), since
+creating a view costs as much as reading it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from sides.master.kinematics import (
+    ARMS,
+    JOINTS_PER_ARM,
+    DlsStep,
+    FloatArray,
+    IkSettings,
+    MhiModel,
+)
+from sides.master.scalar import Quat, Vec3, quat_conj, quat_from_matrix, quat_log, quat_mul
+
+__all__ = [
+    "ArmJoints",
+    "HandleFrames",
+    "HandleWrenches",
+    "JointServo",
+    "TrackingIk",
+    "consecutive_slice",
+]
+
+_SPATIAL_DIM = 3
+_TWIST_DIM = 6
+
+
+def consecutive_slice(addresses: Sequence[int], what: str) -> slice:
+    """The slice of consecutive ``addresses`` (ValueError if they are not consecutive)."""
+    first = int(addresses[0])
+    if [int(a) for a in addresses] != list(range(first, first + len(addresses))):
+        raise ValueError(f"the arms' {what} are not one consecutive block: {list(addresses)}")
+    return slice(first, first + len(addresses))
+
+
+@dataclass(frozen=True, eq=False)
+class ArmJoints:
+    """The joints of both arms as one block, right arm first (the order of :data:`ARMS`).
+
+    Attributes:
+        qpos, dof, ctrl: their slices of ``qpos``, of ``qvel``/``qfrc_*`` and of ``ctrl``.
+        lower, upper: joint limits (rad, the slides j3 in m).
+        home: the comfortable posture (keyframe ``home``), the IK's null-space target.
+        effort_limit: the motors' force limits (N·m, the slides in N).
+    """
+
+    qpos: slice
+    dof: slice
+    ctrl: slice
+    lower: FloatArray
+    upper: FloatArray
+    home: FloatArray
+    effort_limit: FloatArray
+
+    @classmethod
+    def of(cls, mhi: MhiModel) -> ArmJoints:
+        """Read from the model (ValueError if a model interleaves the arms' joints)."""
+        arms = [mhi.arms[arm] for arm in ARMS]
+
+        def joined(name: str) -> FloatArray:
+            return np.concatenate([getattr(a, name) for a in arms]).astype(float)
+
+        return cls(
+            qpos=consecutive_slice(np.concatenate([a.qpos_adr for a in arms]), "qpos addresses"),
+            dof=consecutive_slice(np.concatenate([a.dof_adr for a in arms]), "dof addresses"),
+            ctrl=consecutive_slice(np.concatenate([a.actuator_ids for a in arms]), "actuators"),
+            lower=joined("q_lower"),
+            upper=joined("q_upper"),
+            home=joined("q_home"),
+            effort_limit=joined("effort_limit"),
+        )
+
+    @property
+    def size(self) -> int:
+        """The number of joints (14)."""
+        return self.qpos.stop - self.qpos.start
+
+
+class HandleWrenches:
+    """The wrench the operator applies at each grip centre, world frame, from the sensors.
+
+    As :func:`sides.master.kinematics.handle_wrench`: with the sensor's force f_s and
+    torque τ_s (site frame R, about the mount o), the handle's mass m, centre of mass c,
+    gravity g and grip centre h,
+
+        f = −R f_s − m g,    τ = −R τ_s − (c − o) × m g − (h − o) × f,
+
+    the reading with the handle's own weight tared, for both arms from one read of each
+    array. Reads ``sensordata`` and the frames it was computed with: call it before
+    ``mj_step1`` of the next tick (after ``mj_step``/``mj_step2`` the two belong to the
+    same state).
+
+    Args:
+        mhi: the device.
+        data: the simulation read.
+    """
+
+    def __init__(self, mhi: MhiModel, data: mujoco.MjData) -> None:
+        m = mhi.model
+        arms = [mhi.arms[arm] for arm in ARMS]
+        self._weights: list[Vec3] = [
+            tuple(float(v) for v in m.body_mass[a.handle_body_id] * m.opt.gravity)  # type: ignore[misc]
+            for a in arms
+        ]
+        self._sensors = data.sensordata
+        self._force = [slice(a.force_adr, a.force_adr + _SPATIAL_DIM) for a in arms]
+        self._torque = [slice(a.torque_adr, a.torque_adr + _SPATIAL_DIM) for a in arms]
+        self._mount_rot = [data.site_xmat[a.ft_site_id] for a in arms]
+        self._mount = [data.site_xpos[a.ft_site_id] for a in arms]
+        self._grip = [data.site_xpos[a.handle_site_id] for a in arms]
+        self._com = [data.xipos[a.handle_body_id] for a in arms]
+
+    def measure(self) -> list[tuple[float, ...]]:
+        """Per arm (:data:`ARMS` order), the wrench (f N, τ N·m; 6 floats, world axes)."""
+        sensors = self._sensors.tolist()
+        out: list[tuple[float, ...]] = []
+        for i, (wx, wy, wz) in enumerate(self._weights):
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._mount_rot[i].tolist()
+            fx, fy, fz = sensors[self._force[i]]
+            tx, ty, tz = sensors[self._torque[i]]
+            ox, oy, oz = self._mount[i].tolist()
+            cx, cy, cz = self._com[i].tolist()
+            hx, hy, hz = self._grip[i].tolist()
+            cx, cy, cz, hx, hy, hz = cx - ox, cy - oy, cz - oz, hx - ox, hy - oy, hz - oz
+            f0 = -(r00 * fx + r01 * fy + r02 * fz) - wx
+            f1 = -(r10 * fx + r11 * fy + r12 * fz) - wy
+            f2 = -(r20 * fx + r21 * fy + r22 * fz) - wz
+            t0 = -(r00 * tx + r01 * ty + r02 * tz) - (cy * wz - cz * wy) - (hy * f2 - hz * f1)
+            t1 = -(r10 * tx + r11 * ty + r12 * tz) - (cz * wx - cx * wz) - (hz * f0 - hx * f2)
+            t2 = -(r20 * tx + r21 * ty + r22 * tz) - (cx * wy - cy * wx) - (hx * f1 - hy * f0)
+            out.append((f0, f1, f2, t0, t1, t2))
+        return out
+
+
+class HandleFrames:
+    """Both handles' poses, twists and Jacobians from the simulation's current kinematics.
+
+    After :meth:`update` (call it when the kinematics of ``data`` are current: after
+    ``mj_step1``, ``mj_forward`` or ``mj_kinematics`` + ``mj_comPos``):
+
+    - ``jacobian[a]``: the 6×nv geometric Jacobian of handle a's grip centre over every
+      dof (``mj_jacSite``; rows ṗ then ω, world frame), so ``arm_jacobian`` — its
+      columns of the arm joints, both arms stacked: 12×14, block diagonal because one
+      arm's joints do not move the other handle — is the IK's J without a copy;
+    - ``twist[a]``: (ṗ, ω) = J q̇ (6 floats), the handle's velocity including the base's;
+    - ``position[a]``, ``quat[a]``: the grip centre's position (m) and orientation
+      (w ≥ 0), as floats.
+    """
+
+    def __init__(self, mhi: MhiModel, joints: ArmJoints, data: mujoco.MjData) -> None:
+        self.model = mhi.model
+        self.data = data
+        nv = self.model.nv
+        sites = [mhi.arms[arm].handle_site_id for arm in ARMS]
+        self._sites = sites
+        self.jacobian = np.zeros((len(ARMS), _TWIST_DIM, nv))
+        self._jac_halves = [(self.jacobian[a, :3], self.jacobian[a, 3:]) for a in range(len(ARMS))]
+        self._rows = self.jacobian.reshape(len(ARMS) * _TWIST_DIM, nv)
+        self.arm_jacobian = self._rows[:, joints.dof]
+        self._twists = np.zeros(len(ARMS) * _TWIST_DIM)
+        self._qvel = data.qvel
+        self._positions = [data.site_xpos[s] for s in sites]
+        self._rotations = [data.site_xmat[s] for s in sites]
+        self.position: list[Vec3] = []
+        self.quat: list[Quat] = []
+        self.twist: list[tuple[float, ...]] = []
+
+    def update(self) -> None:
+        """Read the frames of the simulation's current kinematics (see the class)."""
+        m, d = self.model, self.data
+        for site, (jac_p, jac_r) in zip(self._sites, self._jac_halves, strict=True):
+            mujoco.mj_jacSite(m, d, jac_p, jac_r, site)
+        np.dot(self._rows, self._qvel, out=self._twists)
+        twists = self._twists.tolist()
+        self.position = [tuple(p.tolist()) for p in self._positions]  # type: ignore[misc]
+        self.quat = [quat_from_matrix(r.tolist()) for r in self._rotations]
+        self.twist = [
+            tuple(twists[a * _TWIST_DIM : (a + 1) * _TWIST_DIM]) for a in range(len(ARMS))
+        ]
+
+
+class TrackingIk:
+    """The arms' desired joint values q_d, one damped least-squares step per 1 ms tick.
+
+    The servo tracks q_d and the targets x_t (x_d of eq. (9)) move little in a
+    millisecond, so instead of iterating to convergence every tick, q_d takes one
+    :class:`~sides.master.kinematics.DlsStep` per tick, warm-started from the last tick's
+    q_d, toward the targets. The step needs the task error and the Jacobian at q_d; both
+    come from the simulation's kinematics at the actual posture q (:class:`HandleFrames`),
+    to first order in the servo's lag q_d − q (about a milliradian):
+
+        x(q_d) ≈ x(q) + J(q) (q_d − q),
+        e = (x_t ⊖ x(q)) − J(q) (q_d − q),          J(q_d) ≈ J(q),
+
+    with ``x_t ⊖ x`` = (p_t − p, log(q_t ⊗ q*)), the rotation on world axes as the
+    Jacobian's angular rows. At rest (q = q_d) this is the exact Newton step of
+    :func:`~sides.master.kinematics.solve_ik`; a static target is reached in a few ticks
+    (the test checks it). Both arms' tasks go into one 12×14 block-diagonal system
+    (:attr:`HandleFrames.arm_jacobian`), each arm's step scaled on its own.
+
+    Args:
+        joints: the arms' joint block (limits, the null-space posture ``home``).
+        settings: λ, the null-space gain, the largest step per tick.
+        track_orientation: track the handles' orientations too (else positions only).
+        q_start: the initial q_d (14), clamped to the limits.
+    """
+
+    def __init__(
+        self,
+        joints: ArmJoints,
+        settings: IkSettings,
+        track_orientation: bool,
+        q_start: FloatArray,
+    ) -> None:
+        self.joints = joints
+        self.track_orientation = track_orientation
+        self._rows = _TWIST_DIM if track_orientation else _SPATIAL_DIM
+        n_rows = len(ARMS) * self._rows
+        self._step = DlsStep(
+            n_rows, joints.lower, joints.upper, joints.home, settings, blocks=len(ARMS)
+        )
+        self.q_desired = np.clip(np.array(q_start, dtype=float), joints.lower, joints.upper)
+        self._error = np.zeros(n_rows)
+        self._lag = np.zeros(joints.size)
+        self._j_lag = np.zeros(n_rows)
+
+    def arm(self, index: int) -> FloatArray:
+        """A view of the q_d of arm ``index`` (:data:`ARMS` order), 7 values."""
+        return self.q_desired[index * JOINTS_PER_ARM : (index + 1) * JOINTS_PER_ARM]
+
+    def step(
+        self,
+        frames: HandleFrames,
+        q: FloatArray,
+        positions: Sequence[Sequence[float]],
+        quats: Sequence[Sequence[float]],
+    ) -> FloatArray:
+        """Advance q_d one step toward the targets (per arm: position m, quaternion).
+
+        Args:
+            frames: the handles at the actual posture (updated this tick).
+            q: the actual arm joint values (14; ``qpos`` of :attr:`ArmJoints.qpos`).
+            positions, quats: the targets x_t, world frame, :data:`ARMS` order.
+
+        Returns:
+            q_d (14), within the joint limits.
+        """
+        error: list[float] = []
+        for a in range(len(ARMS)):
+            px, py, pz = frames.position[a]
+            tx, ty, tz = positions[a]
+            error += (tx - px, ty - py, tz - pz)
+            if self.track_orientation:
+                error += quat_log(quat_mul(quats[a], quat_conj(frames.quat[a])))
+        self._error[:] = error
+        if self.track_orientation:
+            jac = frames.arm_jacobian
+        else:
+            jac = frames.jacobian[:, :_SPATIAL_DIM, self.joints.dof].reshape(len(error), -1)
+        np.subtract(self.q_desired, q, out=self._lag)
+        np.dot(jac, self._lag, out=self._j_lag)
+        self._error -= self._j_lag
+        self._step.advance(jac, self._error, self.q_desired)
+        return self.q_desired
+
+    def hold(self, q: FloatArray) -> None:
+        """q_d ← q (clamped): hold the arms where they are."""
+        np.clip(q, self.joints.lower, self.joints.upper, out=self.q_desired)
+
+
+class JointServo:
+    """The arms' inner position loop: τ = Kp (q_d − q) − Kd q̇ + τ_bias, clipped to the motors.
+
+    τ_bias is MuJoCo's ``qfrc_bias`` (gravity and velocity terms) of the current state,
+    so the loop is a computed-gravity PD; ``ctrl`` of the arm motors is written in place.
+
+    Args:
+        joints: the arms' joint block.
+        kp, kd: gains per joint j1..j7 (the same for both arms).
+        data: the simulation driven.
+    """
+
+    def __init__(
+        self,
+        joints: ArmJoints,
+        kp: Sequence[float],
+        kd: Sequence[float],
+        data: mujoco.MjData,
+    ) -> None:
+        self.joints = joints
+        self._kp = np.tile(np.asarray(kp, dtype=float), len(ARMS))
+        self._kd = np.tile(np.asarray(kd, dtype=float), len(ARMS))
+        self._upper = joints.effort_limit.copy()
+        self._lower = -joints.effort_limit
+        self._tau = np.zeros(joints.size)
+        self._damping = np.zeros(joints.size)
+        self._q = data.qpos[joints.qpos]
+        self._qd = data.qvel[joints.dof]
+        self._bias = data.qfrc_bias[joints.dof]
+        self._ctrl = data.ctrl[joints.ctrl]
+
+    def apply(self, q_desired: FloatArray) -> None:
+        """Write the arm motors' ``ctrl`` for ``q_desired`` (14) at the current state."""
+        tau = self._tau
+        np.subtract(q_desired, self._q, out=tau)
+        tau *= self._kp
+        np.multiply(self._kd, self._qd, out=self._damping)
+        tau -= self._damping
+        tau += self._bias
+        np.minimum(tau, self._upper, out=tau)
+        np.maximum(tau, self._lower, out=self._ctrl)
