@@ -126,6 +126,23 @@ def test_master_admittance_is_exact(
 
 
 @pytest.mark.parametrize("version", VERSIONS)
+def test_step_vector_calls_the_fmu_directly_with_the_wrappers_results(
+    built: dict, version: int
+) -> None:
+    """The direct C calls of step_vector give what fmpy's wrappers read, in a new array."""
+    fmu_file = built["MasterAdmittance", version]
+    params = {"M_x": 2.0, "B_x": 50.0, "K_x": 100.0}
+    with FmuStepper(MASTER, step_s=1e-3, parameters=params, fmi=version, fmu=fmu_file) as fmu:
+        outputs = [fmu.step_vector([10.0, 0, 0, 0, 0, 0.3, 0, 0, 0]) for _ in range(50)]
+        assert fmu.time_s == pytest.approx(50e-3)
+        assert outputs[-1] is not outputs[-2] and outputs[-1][0] != outputs[-2][0]
+        read = fmu._fmu.getReal if version == 2 else fmu._fmu.getFloat64
+        np.testing.assert_array_equal(read(list(fmu._out_vr)), outputs[-1])
+        with pytest.raises(FmuError, match="inputs expected"):
+            fmu.step_vector([1.0])
+
+
+@pytest.mark.parametrize("version", VERSIONS)
 @pytest.mark.parametrize("kind", ["step", "sine"])
 @pytest.mark.parametrize("h", [SLAVE.default_step_s, SLAVE.default_step_s / 10])
 def test_slave_admittance_with_full_inertia_is_exact(

@@ -21,6 +21,7 @@ import sys
 from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -310,3 +311,43 @@ def test_scenario_events_script_the_grippers_and_the_head() -> None:
     assert outs[-1].left.gripper == pytest.approx(1.0)
     w, _, _, z = outs[-1].head
     assert 2 * math.atan2(z, w) == pytest.approx(0.3, abs=1e-6)  # the head turned 0.3 rad
+
+
+def test_the_tick_is_the_model_time_step_and_the_realtime_step() -> None:
+    adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
+    site = MasterMhi(site_context("master", _scenario(adm)))
+    assert MasterMhi.realtime_step_ns == MasterMhi.TICK_NS
+    assert round(site.model.opt.timestep * NS_PER_S) == MasterMhi.TICK_NS
+    with pytest.raises(ValueError, match="whole number"):
+        site.step(0, MasterMhi.TICK_NS // 2, [])
+
+
+def test_stepping_tick_by_tick_is_stepping_by_communication_steps() -> None:
+    """Realtime mode's 20 × 1 ms steps: the same telemetry (count and values) and per-tick
+    samples as lockstep's one 20 ms step."""
+    adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
+    path = [{"t": 0.0, "x": 0.0}, {"t": 10.0, "x": 3.0}]
+    coarse = MasterMhi(site_context("master", _scenario(adm, path)))
+    fine = MasterMhi(site_context("master", _scenario(adm, path)))
+    tick = MasterMhi.TICK_NS
+    steps = 10
+
+    def run(site: MasterMhi, h_ns: int) -> tuple[list[Any], int]:
+        published, samples = [], 0
+        for k in range(steps * STEP_NS // h_ns):
+            site.step(k * h_ns, h_ns, [])
+            published += site.ctx.outbox.take()
+            samples += len(site.ctx.samples.pop("tick_ms", []))
+            assert len(site.ctx.samples.pop("mj_step_ms", [])) == h_ns // tick
+        return published, samples
+
+    (coarse_out, coarse_samples), (fine_out, fine_samples) = run(coarse, STEP_NS), run(fine, tick)
+    telemetry = [
+        [m for key, m in out if key.endswith("telemetry")] for out in (coarse_out, fine_out)
+    ]
+    assert len(telemetry[0]) == len(telemetry[1]) == steps
+    assert [m.t_ns for m in telemetry[0]] == [m.t_ns for m in telemetry[1]]
+    assert [m.values for m in telemetry[0]] == [m.values for m in telemetry[1]]
+    assert coarse_samples == fine_samples == steps * STEP_NS // tick
+    outs = [[m for key, m in out if key == "master/out"] for out in (coarse_out, fine_out)]
+    assert [m.t_ns for m in outs[0]] == [m.t_ns for m in outs[1]]

@@ -1,7 +1,9 @@
 """The mobile haptic interface model (sides/master/model/mhi.xml) and its kinematics.
 
 Paper Sec. IV and Fig. 4: two 7-DOF ViSHaRD7-like arms on an omnidirectional base;
-the base placement needs the handles' manipulability and the radius r_opt.
+the base placement needs the handles' manipulability and the radius r_opt. The 1 kHz
+loop's readers, IK step and servo (sides/master/inner_loop.py, the C kernels of
+sides/master/native.py) against the per-arm functions and an SVD reference.
 """
 
 from __future__ import annotations
@@ -12,12 +14,15 @@ import mujoco
 import numpy as np
 import pytest
 
+from sides.master.inner_loop import ArmJoints, HandleFrames, HandleWrenches, JointServo, TrackingIk
 from sides.master.kinematics import (
     ARMS,
     BASE_JOINTS,
     JOINTS_PER_ARM,
     MHI_XML,
     Arm,
+    DlsStep,
+    IkSettings,
     MhiModel,
     default_mhi,
     full_manipulability,
@@ -43,6 +48,10 @@ IK_TOL_RAD = 1e-3
 SETTLE_S = 10.0
 FT_REL_TOL = 0.02
 R_OPT_PROBE_M = 0.05
+#: Ticks of the one-step-per-tick IK to reach a static target, and how close.
+TRACKING_TICKS = 30
+TRACKING_TOL_M = 1e-6
+TRACKING_TOL_RAD = 1e-6
 
 
 @pytest.fixture(scope="module")
@@ -385,3 +394,170 @@ def test_ft_sensor_reads_the_wrench_applied_at_the_handle(mhi, arm):
         d.xipos[body] - d.site_xpos[idx.ft_site_id], weight
     )
     np.testing.assert_allclose(raw_t, expected, atol=FT_REL_TOL * np.linalg.norm(expected))
+
+
+# ----------------------------------------------------------------------------- the 1 kHz loop
+
+
+def _random_state(mhi: MhiModel, rng: np.random.Generator) -> mujoco.MjData:
+    """A posture and velocity of the device, base included, with mj_forward done."""
+    d = mhi.make_data()
+    d.qpos[mhi.base.qpos_adr] = rng.uniform([-1, -1, -math.pi], [1, 1, math.pi])
+    for arm in ARMS:
+        d.qpos[mhi.arms[arm].qpos_adr] = random_arm_q(mhi, arm, rng)
+    d.qvel[:] = rng.normal(scale=0.3, size=mhi.model.nv)
+    d.sensordata[:] = rng.normal(size=mhi.model.nsensordata)  # any reading: a formula check
+    mujoco.mj_forward(mhi.model, d)
+    return d
+
+
+def test_handle_frames_and_wrenches_match_the_per_arm_functions(mhi):
+    rng = np.random.default_rng(SEED + 10)
+    joints = ArmJoints.of(mhi)
+    for _ in range(5):
+        d = _random_state(mhi, rng)
+        frames, wrenches = HandleFrames(mhi, joints, d), HandleWrenches(mhi, d)
+        frames.update()
+        measured = wrenches.measure()
+        for a, arm in enumerate(ARMS):
+            p, quat = handle_pose(mhi, d, arm)
+            np.testing.assert_allclose(frames.position[a], p, atol=1e-12)
+            np.testing.assert_allclose(frames.quat[a], quat, atol=1e-12)
+            jac = frames.jacobian[a][:, mhi.arms[arm].dof_adr]
+            np.testing.assert_allclose(jac, handle_jacobian(mhi, d, arm), atol=1e-12)
+            velocity = np.zeros(6)  # (ω, v) at the site, world axes
+            site = mhi.arms[arm].handle_site_id
+            mujoco.mj_objectVelocity(mhi.model, d, mujoco.mjtObj.mjOBJ_SITE, site, velocity, 0)
+            np.testing.assert_allclose(frames.twist[a], [*velocity[3:], *velocity[:3]], atol=1e-9)
+            f, tau = handle_wrench(mhi, d, arm)
+            np.testing.assert_allclose(measured[a], [*f, *tau], atol=1e-12)
+
+
+def _dls_reference(jac, e, q, rest, lower, upper, settings):
+    """The step of DlsStep by SVDs (the formulation the C kernel replaced)."""
+    n = q.size
+    free = np.ones(n, dtype=bool)
+    at_lower, at_upper = q <= lower + settings.stall_step, q >= upper - settings.stall_step
+    for _ in range(n + 1):
+        jf = jac * free
+        u, s, vt = np.linalg.svd(jf, full_matrices=True)
+        dq = vt[: s.size].T @ (s / (s**2 + settings.damping**2) * (u.T @ e)[: s.size])
+        v_r = vt[: int(np.sum(s > 1e-9))].T
+        pull = settings.null_gain * (rest - q) * free
+        dq = (dq + pull - v_r @ (v_r.T @ pull)) * free
+        blocked = free & ((at_lower & (dq < 0.0)) | (at_upper & (dq > 0.0)))
+        if not blocked.any():
+            break
+        free &= ~blocked
+    largest = float(np.max(np.abs(dq)))
+    return dq * min(1.0, settings.max_step / largest) if largest > 0 else dq
+
+
+@pytest.mark.parametrize("rows", [3, 6])
+def test_dls_step_is_the_damped_least_squares_with_the_null_space_pull(mhi, rows):
+    rng = np.random.default_rng(SEED + 11)
+    idx = mhi.arms["right"]
+    settings = IkSettings(max_step=0.05)
+    step = DlsStep(rows, idx.q_lower, idx.q_upper, idx.q_home, settings)
+    d = mhi.make_data()
+    for trial in range(20):
+        q = random_arm_q(mhi, "right", rng)
+        if trial % 4 == 0:  # a joint at its limit, the task pushing it outward (or not)
+            j = int(rng.integers(JOINTS_PER_ARM))
+            q[j] = idx.q_lower[j] if trial % 8 == 0 else idx.q_upper[j]
+        d.qpos[idx.qpos_adr] = q
+        update_kinematics(mhi, d)
+        jac = np.ascontiguousarray(handle_jacobian(mhi, d, "right")[:rows])
+        e = rng.normal(scale=0.02 if trial % 3 else 0.5, size=rows)  # some steps get scaled
+        expected = _dls_reference(jac, e, q, idx.q_home, idx.q_lower, idx.q_upper, settings)
+        np.testing.assert_allclose(step(jac, e, q), expected, atol=1e-9, rtol=1e-7)
+
+
+def _kinematic_tracking(mhi, targets, ticks, lag=0.0):
+    """TrackingIk driving an ideal servo: q follows q_d (``lag`` of the way behind)."""
+    d = mhi.make_data()
+    joints = ArmJoints.of(mhi)
+    frames = HandleFrames(mhi, joints, d)
+    q = d.qpos[joints.qpos]
+    ik = TrackingIk(joints, frames, q, IkSettings(), track_orientation=True)
+    history = []
+    for _ in range(ticks):
+        update_kinematics(mhi, d)
+        frames.update()
+        q_d = ik.step([t[0] for t in targets], [t[1] for t in targets]).copy()
+        q[:] = q_d - lag * (q_d - q)
+        history.append(q_d)
+    update_kinematics(mhi, d)
+    return d, np.array(history)
+
+
+def test_tracking_ik_reaches_a_static_target_in_a_few_ticks_within_the_limits(mhi):
+    rng = np.random.default_rng(SEED + 12)
+    joints = ArmJoints.of(mhi)
+    targets = [pose_at(mhi, arm, random_arm_q(mhi, arm, rng, share=0.5)) for arm in ARMS]
+    for lag in (0.0, 0.5):  # an ideal servo, and one that closes only half the gap per tick
+        d, history = _kinematic_tracking(mhi, targets, ticks=TRACKING_TICKS, lag=lag)
+        assert np.all(history >= joints.lower) and np.all(history <= joints.upper)
+        for arm, (p_t, quat_t) in zip(ARMS, targets, strict=True):
+            p, quat = handle_pose(mhi, d, arm)
+            assert np.linalg.norm(p - p_t) < TRACKING_TOL_M, (arm, lag)
+            assert np.linalg.norm(orientation_error_rad(quat_t, quat)) < TRACKING_TOL_RAD
+
+
+def test_tracking_ik_toward_an_unreachable_target_stops_at_the_limits(mhi):
+    joints = ArmJoints.of(mhi)
+    d = mhi.make_data()
+    targets = []
+    for arm in ARMS:
+        p, quat = handle_pose(mhi, d, arm)
+        targets.append((p + np.array([0.0, 0.0, 1.0]), quat))  # 1 m up: beyond the stage
+    _, history = _kinematic_tracking(mhi, targets, ticks=TRACKING_TICKS)
+    assert np.all(history >= joints.lower) and np.all(history <= joints.upper)
+    stage = [JOINTS_PER_ARM * a + 2 for a in range(len(ARMS))]  # j3, the vertical slide
+    np.testing.assert_allclose(history[-1, stage], joints.upper[stage])
+
+
+def test_tracking_error_linearised_at_the_lagging_posture_is_second_order(mhi):
+    """e = (x_t ⊖ x(q)) − J(q)(q_d − q) is x_t ⊖ x(q_d) up to O(|q_d − q|²) near the target.
+
+    (With the target far away the orientation rows gain a term of order |e|·|q_d − q|: J_ω
+    is the derivative of log(q_t ⊗ q*) only at e = 0, as in any Gauss–Newton IK step.)
+    """
+    rng = np.random.default_rng(SEED + 13)
+    idx = mhi.arms["right"]
+    q = random_arm_q(mhi, "right", rng)
+    p_t, quat_t = pose_at(mhi, "right", q)
+    direction = rng.normal(size=JOINTS_PER_ARM)
+    d = mhi.make_data()
+
+    def task_error(q_at):
+        p, quat = pose_at(mhi, "right", q_at, d)
+        return np.concatenate([p_t - p, orientation_error_rad(quat_t, quat)])
+
+    d.qpos[idx.qpos_adr] = q
+    update_kinematics(mhi, d)
+    jac = handle_jacobian(mhi, d, "right")
+    e_q = task_error(q)
+    residuals = []
+    for lag in (1e-2, 5e-3):
+        q_d = q + lag * direction
+        residuals.append(np.linalg.norm(e_q - jac @ (q_d - q) - task_error(q_d)))
+    assert residuals[0] / residuals[1] == pytest.approx(4.0, rel=0.1)
+
+
+def test_joint_servo_is_the_computed_gravity_pd_within_the_motors(mhi):
+    rng = np.random.default_rng(SEED + 14)
+    joints = ArmJoints.of(mhi)
+    d = _random_state(mhi, rng)
+    kp, kd = rng.uniform(10, 3000, JOINTS_PER_ARM), rng.uniform(1, 100, JOINTS_PER_ARM)
+    servo = JointServo(joints, kp, kd, d)
+    q_d = np.clip(d.qpos[joints.qpos] + rng.normal(scale=0.05, size=joints.size), -3, 3)
+    servo.apply(q_d)
+    tau = (
+        np.tile(kp, 2) * (q_d - d.qpos[joints.qpos])
+        - np.tile(kd, 2) * d.qvel[joints.dof]
+        + d.qfrc_bias[joints.dof]
+    )
+    expected = np.clip(tau, -joints.effort_limit, joints.effort_limit)
+    assert np.any(np.abs(tau) > joints.effort_limit)  # the clipping is exercised
+    np.testing.assert_allclose(d.ctrl[joints.ctrl], expected, rtol=1e-12, atol=1e-9)

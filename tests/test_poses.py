@@ -3,12 +3,14 @@ DESIGN.md §2, "Poses and eq. (9)")."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
 from sides.bus import messages
+from sides.master import scalar
 from sides.master.poses import (
     Pose,
     compose,
@@ -290,3 +292,46 @@ def test_rotation_distance():
     a = quat_from_yaw(0.2)
     assert quat_angle_between(a, quat_from_yaw(-0.3)) == pytest.approx(0.5)
     assert quat_angle_between(a, -a) == pytest.approx(0.0, abs=1e-7)
+
+
+# --------------------------------------------------------------------------------------------
+# the same arithmetic on floats (sides/master/scalar.py)
+
+
+def _unit_quats(rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    """Random unit quaternions, with rotations near 0 and near π among them."""
+    out = [quat_normalize(q) for q in rng.normal(size=(n, 4))]
+    out.append(so3_exp([1e-7, -2e-7, 5e-8]))
+    out.append(so3_exp(np.array([0.0, 0.6, 0.8]) * (math.pi - 1e-9)))
+    return out
+
+
+def test_scalar_quaternion_functions_agree_with_the_numpy_ones() -> None:
+    rng = np.random.default_rng(7)
+    quats = _unit_quats(rng, N_RANDOM)
+    for a, b in itertools.pairwise(quats):
+        np.testing.assert_allclose(scalar.quat_mul(a, b), quat_multiply(a, b), atol=1e-15)
+        np.testing.assert_allclose(scalar.quat_conj(a), quat_conjugate(a), atol=0)
+        np.testing.assert_allclose(scalar.quat_log(a), so3_log(a), atol=1e-12)
+        np.testing.assert_allclose(
+            scalar.quat_from_matrix(quat_to_matrix(a).ravel()),
+            matrix_to_quat(quat_to_matrix(a)),
+            atol=1e-12,
+        )
+    for r in [*rng.normal(size=(N_RANDOM, 3)), np.array([1e-6, 0.0, -2e-6]), np.zeros(3)]:
+        np.testing.assert_allclose(scalar.quat_exp(r), so3_exp(r), atol=1e-15)
+    for u, v in rng.normal(size=(N_RANDOM, 2, 3)):
+        np.testing.assert_allclose(scalar.cross(u, v), np.cross(u, v), atol=1e-14)
+        assert scalar.norm(u) == pytest.approx(np.linalg.norm(u), rel=1e-15)
+
+
+def test_eq9_in_the_world_is_the_base_frame_composition() -> None:
+    """T_B ∘ (R_Bᵀ xΔ ⊕ T_B⁻¹ T_S) = T_S ⊕ xΔ: the base pose cancels (any base pose)."""
+    rng = np.random.default_rng(8)
+    for _ in range(N_RANDOM):
+        base = Pose(rng.normal(size=3), quat_normalize(rng.normal(size=4)))
+        remote = Pose(rng.normal(size=3), quat_normalize(rng.normal(size=4)))
+        x_delta = rng.normal(scale=0.3, size=6)
+        expected = compose(base, desired_handle_pose(wrench_in_frame(x_delta, base), base, remote))
+        p, q = scalar.desired_handle_world(x_delta, remote.position, remote.quat)
+        assert Pose(np.array(p), np.array(q)).isclose(expected, atol_m=1e-12, atol_rad=1e-9)

@@ -15,6 +15,8 @@ Each class does one job of the control tick of :class:`sides.master.site.MasterM
   (:class:`sides.master.kinematics.DlsStep`), linearised at the simulated posture;
 - :class:`JointServo`: the computed-gravity joint PD within the motors' limits.
 
+The last two run as C kernels (:mod:`sides.master.native`): one call each per tick.
+
 Conventions as in :mod:`sides.master.kinematics` (world frame, Jacobian rows linear then
 angular velocity, quaternions w, x, y, z). Arrays returned are buffers reused by the
 next call. The readers are bound to one ``MjData``: they take numpy views of the rows
@@ -30,6 +32,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from sides.master import native
 from sides.master.kinematics import (
     ARMS,
     JOINTS_PER_ARM,
@@ -167,9 +170,8 @@ class HandleFrames:
     ``mj_step1``, ``mj_forward`` or ``mj_kinematics`` + ``mj_comPos``):
 
     - ``jacobian[a]``: the 6×nv geometric Jacobian of handle a's grip centre over every
-      dof (``mj_jacSite``; rows ṗ then ω, world frame), so ``arm_jacobian`` — its
-      columns of the arm joints, both arms stacked: 12×14, block diagonal because one
-      arm's joints do not move the other handle — is the IK's J without a copy;
+      dof (``mj_jacSite``; rows ṗ then ω, world frame); its columns of arm a's joints are
+      the IK's J (:class:`TrackingIk` reads them in place);
     - ``twist[a]``: (ṗ, ω) = J q̇ (6 floats), the handle's velocity including the base's;
     - ``position[a]``, ``quat[a]``: the grip centre's position (m) and orientation
       (w ≥ 0), as floats.
@@ -183,8 +185,8 @@ class HandleFrames:
         self._sites = sites
         self.jacobian = np.zeros((len(ARMS), _TWIST_DIM, nv))
         self._jac_halves = [(self.jacobian[a, :3], self.jacobian[a, 3:]) for a in range(len(ARMS))]
-        self._rows = self.jacobian.reshape(len(ARMS) * _TWIST_DIM, nv)
-        self.arm_jacobian = self._rows[:, joints.dof]
+        #: Both handles' Jacobian rows (12×nv, C-contiguous): right ṗ, ω, then left.
+        self.jacobian_rows = self.jacobian.reshape(len(ARMS) * _TWIST_DIM, nv)
         self._twists = np.zeros(len(ARMS) * _TWIST_DIM)
         self._qvel = data.qvel
         self._positions = [data.site_xpos[s] for s in sites]
@@ -198,7 +200,7 @@ class HandleFrames:
         m, d = self.model, self.data
         for site, (jac_p, jac_r) in zip(self._sites, self._jac_halves, strict=True):
             mujoco.mj_jacSite(m, d, jac_p, jac_r, site)
-        np.dot(self._rows, self._qvel, out=self._twists)
+        np.dot(self.jacobian_rows, self._qvel, out=self._twists)
         twists = self._twists.tolist()
         self.position = [tuple(p.tolist()) for p in self._positions]  # type: ignore[misc]
         self.quat = [quat_from_matrix(r.tolist()) for r in self._rotations]
@@ -221,58 +223,61 @@ class TrackingIk:
         e = (x_t ⊖ x(q)) − J(q) (q_d − q),          J(q_d) ≈ J(q),
 
     with ``x_t ⊖ x`` = (p_t − p, log(q_t ⊗ q*)), the rotation on world axes as the
-    Jacobian's angular rows. At rest (q = q_d) this is the exact Newton step of
-    :func:`~sides.master.kinematics.solve_ik`; a static target is reached in a few ticks
-    (the test checks it). Both arms' tasks go into one 12×14 block-diagonal system
-    (:attr:`HandleFrames.arm_jacobian`), each arm's step scaled on its own.
+    Jacobian's angular rows; then ``q_d ← clamp(q_d + Δq, q_lower, q_upper)``. At rest
+    (q = q_d) this is the exact Newton step of :func:`~sides.master.kinematics.solve_ik`;
+    a static target is reached in a few ticks (the test checks it). Each arm is one block
+    of the step (its rows of :attr:`HandleFrames.jacobian`, its joints' columns).
 
     Args:
         joints: the arms' joint block (limits, the null-space posture ``home``).
+        frames: the handles' frames, whose Jacobian the step reads in place.
+        q: the actual arm joint values (14; a view of ``qpos``, read in place).
         settings: λ, the null-space gain, the largest step per tick.
         track_orientation: track the handles' orientations too (else positions only).
-        q_start: the initial q_d (14), clamped to the limits.
     """
 
     def __init__(
         self,
         joints: ArmJoints,
+        frames: HandleFrames,
+        q: FloatArray,
         settings: IkSettings,
         track_orientation: bool,
-        q_start: FloatArray,
     ) -> None:
         self.joints = joints
+        self.frames = frames
         self.track_orientation = track_orientation
-        self._rows = _TWIST_DIM if track_orientation else _SPATIAL_DIM
-        n_rows = len(ARMS) * self._rows
+        rows = _TWIST_DIM if track_orientation else _SPATIAL_DIM
+        self.q_desired = np.clip(q, joints.lower, joints.upper)
+        self._error = np.zeros(len(ARMS) * rows)
+        jac = frames.jacobian_rows
         self._step = DlsStep(
-            n_rows, joints.lower, joints.upper, joints.home, settings, blocks=len(ARMS)
+            rows,
+            joints.lower,
+            joints.upper,
+            joints.home,
+            settings,
+            blocks=len(ARMS),
+            ld=jac.shape[1],
+            col0=joints.dof.start,
+            block_rows=_TWIST_DIM,
         )
-        self.q_desired = np.clip(np.array(q_start, dtype=float), joints.lower, joints.upper)
-        self._error = np.zeros(n_rows)
-        self._lag = np.zeros(joints.size)
-        self._j_lag = np.zeros(n_rows)
+        self._advance = self._step.tracker(jac, self._error, q, self.q_desired)
 
     def arm(self, index: int) -> FloatArray:
         """A view of the q_d of arm ``index`` (:data:`ARMS` order), 7 values."""
         return self.q_desired[index * JOINTS_PER_ARM : (index + 1) * JOINTS_PER_ARM]
 
     def step(
-        self,
-        frames: HandleFrames,
-        q: FloatArray,
-        positions: Sequence[Sequence[float]],
-        quats: Sequence[Sequence[float]],
+        self, positions: Sequence[Sequence[float]], quats: Sequence[Sequence[float]]
     ) -> FloatArray:
-        """Advance q_d one step toward the targets (per arm: position m, quaternion).
-
-        Args:
-            frames: the handles at the actual posture (updated this tick).
-            q: the actual arm joint values (14; ``qpos`` of :attr:`ArmJoints.qpos`).
-            positions, quats: the targets x_t, world frame, :data:`ARMS` order.
+        """Advance q_d one step toward the targets x_t (per arm, :data:`ARMS` order: the
+        position m and the quaternion, world frame), from the frames updated this tick.
 
         Returns:
             q_d (14), within the joint limits.
         """
+        frames = self.frames
         error: list[float] = []
         for a in range(len(ARMS)):
             px, py, pz = frames.position[a]
@@ -281,14 +286,7 @@ class TrackingIk:
             if self.track_orientation:
                 error += quat_log(quat_mul(quats[a], quat_conj(frames.quat[a])))
         self._error[:] = error
-        if self.track_orientation:
-            jac = frames.arm_jacobian
-        else:
-            jac = frames.jacobian[:, :_SPATIAL_DIM, self.joints.dof].reshape(len(error), -1)
-        np.subtract(self.q_desired, q, out=self._lag)
-        np.dot(jac, self._lag, out=self._j_lag)
-        self._error -= self._j_lag
-        self._step.advance(jac, self._error, self.q_desired)
+        self._advance()
         return self.q_desired
 
     def hold(self, q: FloatArray) -> None:
@@ -300,7 +298,8 @@ class JointServo:
     """The arms' inner position loop: τ = Kp (q_d − q) − Kd q̇ + τ_bias, clipped to the motors.
 
     τ_bias is MuJoCo's ``qfrc_bias`` (gravity and velocity terms) of the current state,
-    so the loop is a computed-gravity PD; ``ctrl`` of the arm motors is written in place.
+    so the loop is a computed-gravity PD; ``ctrl`` of the arm motors is written in place
+    (one call of the C kernel ``tw_servo``, :mod:`sides.master.native`).
 
     Args:
         joints: the arms' joint block.
@@ -318,22 +317,19 @@ class JointServo:
         self.joints = joints
         self._kp = np.tile(np.asarray(kp, dtype=float), len(ARMS))
         self._kd = np.tile(np.asarray(kd, dtype=float), len(ARMS))
-        self._upper = joints.effort_limit.copy()
-        self._lower = -joints.effort_limit
-        self._tau = np.zeros(joints.size)
-        self._damping = np.zeros(joints.size)
-        self._q = data.qpos[joints.qpos]
-        self._qd = data.qvel[joints.dof]
-        self._bias = data.qfrc_bias[joints.dof]
-        self._ctrl = data.ctrl[joints.ctrl]
+        self._limit = joints.effort_limit.copy()
+        views = (
+            data.qpos[joints.qpos],
+            data.qvel[joints.dof],
+            data.qfrc_bias[joints.dof],
+            data.ctrl[joints.ctrl],
+        )
+        q, qd, bias, ctrl = (v.ctypes.data for v in views)
+        self._views = views  # kept with the addresses taken of them
+        self._servo = native.library().tw_servo
+        self._args = (joints.size, self._kp.ctypes.data, self._kd.ctypes.data)
+        self._state = (q, qd, bias, self._limit.ctypes.data, ctrl)
 
     def apply(self, q_desired: FloatArray) -> None:
-        """Write the arm motors' ``ctrl`` for ``q_desired`` (14) at the current state."""
-        tau = self._tau
-        np.subtract(q_desired, self._q, out=tau)
-        tau *= self._kp
-        np.multiply(self._kd, self._qd, out=self._damping)
-        tau -= self._damping
-        tau += self._bias
-        np.minimum(tau, self._upper, out=tau)
-        np.maximum(tau, self._lower, out=self._ctrl)
+        """Write the arm motors' ``ctrl`` for ``q_desired`` (14, C-contiguous float64)."""
+        self._servo(*self._args, q_desired.ctypes.data, *self._state)

@@ -28,8 +28,10 @@ Every function that reads ``data`` expects its kinematics to be current: call
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final, Literal
@@ -39,6 +41,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import minimize_scalar
 
+from sides.master import native
 from sides.master.poses import quat_conjugate, quat_multiply, so3_log
 
 __all__ = [
@@ -506,7 +509,8 @@ def full_manipulability(jacobian: npt.ArrayLike) -> float:
 
 
 class DlsStep:
-    """One damped least-squares step within the joint limits, on arrays allocated once.
+    """One damped least-squares step within the joint limits (the C kernel of
+    :mod:`sides.master.native`, on arrays allocated once).
 
     For a task Jacobian J (m×n), a task error e (m), joint values q within [q_lower,
     q_upper] and the comfortable posture q_rest, with λ the damping and k the null-space
@@ -524,17 +528,22 @@ class DlsStep:
 
     Joints at a limit (within ``stall_step``) that Δq pushes beyond it are blocked: their
     columns of J and their pull are zeroed and the step is solved again, until no free
-    joint pushes outward. Then each block of ``n / blocks`` columns (one arm) is scaled
-    down so that none of its joints moves more than ``max_step``. :meth:`advance` adds Δq
-    to q and clamps to the limits.
+    joint pushes outward. Then each block (one arm) is scaled down so that none of its
+    joints moves more than ``max_step``.
+
+    The Jacobian is passed whole, C-contiguous, row-major: block b's m rows start at row
+    ``b · block_rows`` and its n columns at column ``col0 + b · n`` (so the 12×nv rows of
+    both handles serve without a copy, :class:`sides.master.inner_loop.HandleFrames`).
 
     Args:
-        rows: m, the task dimension (3 position, 6 pose; 12 for two arms at once).
-        lower, upper: the joint limits (n).
-        rest: q_rest (n).
+        rows: m, the task rows of one block (3 position, 6 pose).
+        lower, upper: the joint limits (blocks · n).
+        rest: q_rest (blocks · n).
         settings: λ, k, ``max_step``, ``stall_step``.
-        blocks: independent groups of columns, each scaled on its own (two arms whose
-            tasks do not couple: a block-diagonal J).
+        blocks: independent blocks (arms) whose tasks do not couple.
+        ld: doubles per row of the Jacobian (default: blocks · n).
+        col0: the column of block 0's first joint.
+        block_rows: rows from one block's first row to the next one's (default: m).
     """
 
     def __init__(
@@ -545,86 +554,87 @@ class DlsStep:
         rest: npt.ArrayLike,
         settings: IkSettings,
         blocks: int = 1,
+        *,
+        ld: int | None = None,
+        col0: int = 0,
+        block_rows: int | None = None,
     ) -> None:
         self.lower = np.array(lower, dtype=float)
         self.upper = np.array(upper, dtype=float)
         self.rest = np.array(rest, dtype=float)
-        cols = self.lower.size
-        if cols % blocks:
-            raise ValueError(f"{cols} joints do not split into {blocks} equal blocks")
+        total = self.lower.size
+        cols = total // blocks
+        if cols * blocks != total or not (0 < rows <= native.MAX_ROWS and cols <= native.MAX_COLS):
+            raise ValueError(
+                f"a block of {rows} rows and {total}/{blocks} joints: at most "
+                f"{native.MAX_ROWS} rows and {native.MAX_COLS} joints per block"
+            )
         self.settings = settings
-        self.rows, self.cols = rows, cols
-        # A step that ends within stall_step of a limit is the only kind that can push a
-        # joint at it outward: |q + Δq − mid| / half_room > 1 finds it in four calls.
-        self._mid = (self.lower + self.upper) / 2.0
-        self._inv_half_room = 1.0 / ((self.upper - self.lower) / 2.0 - settings.stall_step)
-        self._damping_eye = settings.damping**2 * np.eye(rows)
-        self._jjt = np.zeros((rows, rows))  # J Jᵀ, then its Cholesky factor
-        self._damped = np.zeros((rows, rows))  # J Jᵀ + λ² I, then its Cholesky factor
-        self._y = np.zeros(rows)
-        self._z = np.zeros(rows)
-        self._j_pull = np.zeros(rows)
-        self._pull = np.zeros(cols)
-        self._dq = np.zeros(cols)
-        self._probe = np.zeros(cols)
-        self._dq_blocks = self._dq.reshape(blocks, cols // blocks)
-        #: Whether the last step came near a limit (then :meth:`advance` clamps).
+        self.rows, self.cols, self.blocks = rows, cols, blocks
+        self.ld = total if ld is None else ld
+        self.block_rows = rows if block_rows is None else block_rows
+        self.params = native.DlsParams(
+            rows=rows,
+            cols=cols,
+            blocks=blocks,
+            ld=self.ld,
+            col0=col0,
+            block_rows=self.block_rows,
+            damping2=settings.damping**2,
+            null_gain=settings.null_gain,
+            max_step=settings.max_step,
+            stall=settings.stall_step,
+            rank_tol2=_RANK_TOL**2,
+            lower=self.lower.ctypes.data,
+            upper=self.upper.ctypes.data,
+            rest=self.rest.ctypes.data,
+        )
+        self._params = ctypes.addressof(self.params)
+        self._dq = np.zeros(total)
+        self._dq_adr = self._dq.ctypes.data
+        lib = native.library()
+        self._c_step = lib.tw_dls_step
+        self._c_track = lib.tw_track_step
+        #: Whether the last step ended within ``stall_step`` of a limit.
         self.near_limit = False
+
+    def _check(self, jac: FloatArray, e: FloatArray, q: FloatArray) -> None:
+        rows_needed = (self.blocks - 1) * self.block_rows + self.rows
+        if not (jac.flags.c_contiguous and jac.dtype == np.float64 and jac.ndim == 2):
+            raise ValueError("the Jacobian must be a C-contiguous float64 matrix")
+        if jac.shape[1] != self.ld or jac.shape[0] < rows_needed:
+            raise ValueError(f"Jacobian of shape {jac.shape}, expected ≥ {rows_needed}×{self.ld}")
+        if e.shape != (self.blocks * self.rows,) or q.shape != (self.blocks * self.cols,):
+            raise ValueError(f"e of shape {e.shape} or q of shape {q.shape} do not fit")
+        for a in (e, q):
+            if not (a.flags.c_contiguous and a.dtype == np.float64):
+                raise ValueError("e and q must be C-contiguous float64 vectors")
 
     def __call__(self, jac: FloatArray, e: FloatArray, q: FloatArray) -> FloatArray:
         """Δq for the task (J, e) at q (the array is reused by the next call)."""
-        s = self.settings
-        np.subtract(self.rest, q, out=self._pull)
-        self._pull *= s.null_gain
-        dq = self._solve(jac, e, self._pull)
-        probe = np.add(q, dq, out=self._probe)
-        probe -= self._mid
-        np.abs(probe, out=probe)
-        probe *= self._inv_half_room
-        self.near_limit = bool(probe.max() > 1.0)
-        if self.near_limit:
-            dq = self._solve_blocked(jac, e, q)
-        if np.abs(dq, out=self._probe).max() > s.max_step:
-            largest = np.abs(self._dq_blocks).max(axis=1)
-            self._dq_blocks *= np.minimum(s.max_step / largest, 1.0)[:, None]
-        return dq
-
-    def advance(self, jac: FloatArray, e: FloatArray, q: FloatArray) -> None:
-        """``q ← clamp(q + Δq, q_lower, q_upper)`` in place."""
-        q += self(jac, e, q)
-        if self.near_limit:
-            np.clip(q, self.lower, self.upper, out=q)
-
-    def _solve(self, jac: FloatArray, e: FloatArray, pull: FloatArray) -> FloatArray:
-        """Δq = Jᵀ ((J Jᵀ + λ² I)⁻¹ e − (J Jᵀ)⁻¹ J pull) + pull, into the step buffer."""
-        np.dot(jac, jac.T, out=self._jjt)
-        np.add(self._jjt, self._damping_eye, out=self._damped)
-        mujoco.mju_cholFactor(self._damped, 0.0)
-        mujoco.mju_cholFactor(self._jjt, _RANK_TOL**2)
-        np.dot(jac, pull, out=self._j_pull)
-        mujoco.mju_cholSolve(self._y, self._damped, e)
-        mujoco.mju_cholSolve(self._z, self._jjt, self._j_pull)
-        np.subtract(self._y, self._z, out=self._y)
-        np.dot(jac.T, self._y, out=self._dq)
-        self._dq += pull
+        self._check(jac, e, q)
+        self.near_limit = bool(
+            self._c_step(self._params, jac.ctypes.data, e.ctypes.data, q.ctypes.data, self._dq_adr)
+        )
         return self._dq
 
-    def _solve_blocked(self, jac: FloatArray, e: FloatArray, q: FloatArray) -> FloatArray:
-        """The step with the joints at a limit that it pushes outward frozen (see the class)."""
-        stall = self.settings.stall_step
-        at_lower = q <= self.lower + stall
-        at_upper = q >= self.upper - stall
-        free = np.ones(self.cols, dtype=bool)
-        pull = self._pull.copy()
-        dq = self._dq
-        for _ in range(self.cols + 1):
-            blocked = free & ((at_lower & (dq < 0.0)) | (at_upper & (dq > 0.0)))
-            if not blocked.any():
-                break
-            free &= ~blocked
-            dq = self._solve(jac * free, e, pull * free)
-            dq *= free
-        return dq
+    def tracker(
+        self, jac: FloatArray, e: FloatArray, q: FloatArray, q_desired: FloatArray
+    ) -> Callable[[], int]:
+        """A call without arguments that does ``e ← e − J (q_d − q)``, then
+        ``q_d ← clamp(q_d + Δq(J, e, q_d), q_lower, q_upper)``, on these arrays (checked
+        now, read in place at every call; ``e`` is overwritten): the 1 kHz loop's step."""
+        self._check(jac, e, q)
+        self._check(jac, e, q_desired)
+        args = (
+            self._params,
+            jac.ctypes.data,
+            e.ctypes.data,
+            q.ctypes.data,
+            q_desired.ctypes.data,
+            self._dq_adr,
+        )
+        return functools.partial(self._c_track, *args)
 
 
 def solve_ik(
@@ -696,7 +706,7 @@ def solve_ik(
         if err_p < settings.tol_position_m and err_r < settings.tol_orientation_rad:
             converged = True
             break
-        jac = handle_jacobian(model, scratch, arm)[:rows]
+        jac = np.ascontiguousarray(handle_jacobian(model, scratch, arm)[:rows])
         e = e_p if quat_t is None else np.concatenate([e_p, e_r])
         dq = step(jac, e, q)
         q_new = np.clip(q + dq, lower, upper)

@@ -209,9 +209,10 @@ class MasterMhi(Participant):
         mujoco.mj_forward(self.model, self.data)
         self.ik = TrackingIk(
             self.joints,
+            self.frames,
+            self._arm_q,
             self.ik_settings,
             self.config.ik.track_orientation,
-            self.data.qpos[self.joints.qpos],
         )
         for _ in range(round(self.config.settle_s / self.dt_s)):
             mujoco.mj_step1(self.model, self.data)
@@ -315,7 +316,7 @@ class MasterMhi(Participant):
             self.x_d_world[arm] = x_d
             positions.append(x_d[0])
             quats.append(x_d[1])
-        self.servo.apply(self.ik.step(frames, self._arm_q, positions, quats))
+        self.servo.apply(self.ik.step(positions, quats))
         self._drive_base()
         began = time.perf_counter()
         mujoco.mj_step2(m, d)

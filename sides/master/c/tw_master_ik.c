@@ -1,0 +1,168 @@
+/*
+ * The master arms' damped least-squares step and joint servo, for the 1 kHz loop.
+ *
+ * The maths is documented in Python where it is used (sides/master/kinematics.py,
+ * DlsStep; sides/master/inner_loop.py, TrackingIk and JointServo); this file is the
+ * same arithmetic on the arrays in place, so that one tick costs one call instead of
+ * some thirty numpy calls of ~1 us each. For each block b (one arm: m task rows, n
+ * joints), with J_b its rows and columns of the Jacobian, e_b its task error:
+ *
+ *     dq = J^T (J J^T + lambda^2 I)^-1 e  +  (I - J^+ J) k (q_rest - q),   J^+ = J^T (J J^T)^-1
+ *
+ * both inverses by Cholesky factorizations; in the projection, pivots below rank_tol2
+ * are clamped there (as MuJoCo's mju_cholFactor does). Joints at a limit (within
+ * stall) that dq pushes beyond it get their columns and their pull zeroed and the step
+ * is solved again, until none does; then the block is scaled so that no joint moves
+ * more than max_step.
+ */
+#include "tw_master_ik.h"
+
+#include <math.h>
+#include <string.h>
+
+/* Cholesky factor of the n x n matrix a (row-major) in place: a = L L^T, L lower. */
+static void chol_factor(double *a, int n, double mindiag) {
+    for (int j = 0; j < n; j++) {
+        double t = a[j * n + j];
+        for (int k = 0; k < j; k++) t -= a[j * n + k] * a[j * n + k];
+        if (t < mindiag) t = mindiag;
+        double d = sqrt(t);
+        a[j * n + j] = d;
+        for (int i = j + 1; i < n; i++) {
+            double s = a[i * n + j];
+            for (int k = 0; k < j; k++) s -= a[i * n + k] * a[j * n + k];
+            a[i * n + j] = s / d;
+        }
+    }
+}
+
+/* x = (L L^T)^-1 b for the factor L of chol_factor (x and b may not alias). */
+static void chol_solve(const double *l, int n, const double *b, double *x) {
+    for (int i = 0; i < n; i++) {
+        double s = b[i];
+        for (int k = 0; k < i; k++) s -= l[i * n + k] * x[k];
+        x[i] = s / l[i * n + i];
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        double s = x[i];
+        for (int k = i + 1; k < n; k++) s -= l[k * n + i] * x[k];
+        x[i] = s / l[i * n + i];
+    }
+}
+
+/* dq = J^T ((J J^T + lambda^2 I)^-1 e - (J J^T)^-1 J p) + p, J of m rows and n columns. */
+static void solve(const tw_dls_t *s, int m, int n, const double jac[TW_MAX_ROWS][TW_MAX_COLS],
+                  const double *e, const double *pull, double *dq) {
+    double a[TW_MAX_ROWS * TW_MAX_ROWS], damped[TW_MAX_ROWS * TW_MAX_ROWS];
+    double j_pull[TW_MAX_ROWS], y[TW_MAX_ROWS], z[TW_MAX_ROWS];
+    for (int i = 0; i < m; i++) {
+        for (int k = 0; k <= i; k++) {
+            double v = 0.0;
+            for (int j = 0; j < n; j++) v += jac[i][j] * jac[k][j];
+            a[i * m + k] = a[k * m + i] = v;
+        }
+        double v = 0.0;
+        for (int j = 0; j < n; j++) v += jac[i][j] * pull[j];
+        j_pull[i] = v;
+    }
+    memcpy(damped, a, sizeof(double) * (size_t)(m * m));
+    for (int i = 0; i < m; i++) damped[i * m + i] += s->damping2;
+    chol_factor(damped, m, s->rank_tol2);
+    chol_factor(a, m, s->rank_tol2);
+    chol_solve(damped, m, e, y);
+    chol_solve(a, m, j_pull, z);
+    for (int j = 0; j < n; j++) {
+        double v = pull[j];
+        for (int i = 0; i < m; i++) v += jac[i][j] * (y[i] - z[i]);
+        dq[j] = v;
+    }
+}
+
+int tw_dls_step(const tw_dls_t *s, const double *jac, const double *e, const double *q,
+                double *dq) {
+    const int m = s->rows, n = s->cols;
+    int near_limit = 0;
+    for (int b = 0; b < s->blocks; b++) {
+        const int c0 = b * n;
+        double jb[TW_MAX_ROWS][TW_MAX_COLS], jf[TW_MAX_ROWS][TW_MAX_COLS];
+        double pull[TW_MAX_COLS], pf[TW_MAX_COLS];
+        int free_[TW_MAX_COLS];
+        const double *qb = q + c0, *lo = s->lower + c0, *hi = s->upper + c0;
+        double *dqb = dq + c0;
+        for (int i = 0; i < m; i++) {
+            const double *row = jac + (size_t)(b * s->block_rows + i) * (size_t)s->ld
+                                + s->col0 + c0;
+            for (int j = 0; j < n; j++) jb[i][j] = row[j];
+        }
+        for (int j = 0; j < n; j++) {
+            pull[j] = s->null_gain * (s->rest[c0 + j] - qb[j]);
+            free_[j] = 1;
+        }
+        solve(s, m, n, (const double(*)[TW_MAX_COLS])jb, e + b * m, pull, dqb);
+        for (int round = 0; round < n; round++) {
+            int blocked = 0;
+            for (int j = 0; j < n; j++) {
+                if (!free_[j]) continue;
+                int at_lower = qb[j] <= lo[j] + s->stall, at_upper = qb[j] >= hi[j] - s->stall;
+                if ((at_lower && dqb[j] < 0.0) || (at_upper && dqb[j] > 0.0)) {
+                    free_[j] = 0;
+                    blocked = 1;
+                }
+            }
+            if (!blocked) break;
+            for (int i = 0; i < m; i++)
+                for (int j = 0; j < n; j++) jf[i][j] = free_[j] ? jb[i][j] : 0.0;
+            for (int j = 0; j < n; j++) pf[j] = free_[j] ? pull[j] : 0.0;
+            solve(s, m, n, (const double(*)[TW_MAX_COLS])jf, e + b * m, pf, dqb);
+            for (int j = 0; j < n; j++)
+                if (!free_[j]) dqb[j] = 0.0;
+        }
+        double largest = 0.0;
+        for (int j = 0; j < n; j++) {
+            double a = fabs(dqb[j]);
+            if (a > largest) largest = a;
+        }
+        if (largest > s->max_step) {
+            double k = s->max_step / largest;
+            for (int j = 0; j < n; j++) dqb[j] *= k;
+        }
+        for (int j = 0; j < n; j++) {
+            double next = qb[j] + dqb[j];
+            if (next < lo[j] + s->stall || next > hi[j] - s->stall) near_limit = 1;
+        }
+    }
+    return near_limit;
+}
+
+int tw_track_step(const tw_dls_t *s, const double *jac, double *e, const double *q,
+                  double *q_des, double *dq) {
+    const int m = s->rows, n = s->cols;
+    for (int b = 0; b < s->blocks; b++) {
+        for (int i = 0; i < m; i++) {
+            const double *row = jac + (size_t)(b * s->block_rows + i) * (size_t)s->ld
+                                + s->col0 + b * n;
+            double v = 0.0;
+            for (int j = 0; j < n; j++) v += row[j] * (q_des[b * n + j] - q[b * n + j]);
+            e[b * m + i] -= v;
+        }
+    }
+    int near_limit = tw_dls_step(s, jac, e, q_des, dq);
+    const int total = s->blocks * n;
+    for (int j = 0; j < total; j++) {
+        double v = q_des[j] + dq[j];
+        if (v < s->lower[j]) v = s->lower[j];
+        if (v > s->upper[j]) v = s->upper[j];
+        q_des[j] = v;
+    }
+    return near_limit;
+}
+
+void tw_servo(int n, const double *kp, const double *kd, const double *q_des, const double *q,
+              const double *qd, const double *bias, const double *limit, double *ctrl) {
+    for (int j = 0; j < n; j++) {
+        double tau = kp[j] * (q_des[j] - q[j]) - kd[j] * qd[j] + bias[j];
+        if (tau > limit[j]) tau = limit[j];
+        if (tau < -limit[j]) tau = -limit[j];
+        ctrl[j] = tau;
+    }
+}
