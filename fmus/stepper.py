@@ -229,51 +229,47 @@ class FmuStepper:
         return self.start_time_s + self.steps * self.step_s
 
     def _bind_direct_calls(self) -> None:
-        """The C functions of the stepping loop, as ctypes pointers with fixed argument types.
+        """The C functions of the stepping loop, as ctypes pointers called on ready objects.
 
-        ``dll[name]`` makes a new function pointer, so the argument types set here do not
-        touch fmpy's own pointers to the same functions. Pointers are declared ``void *`` and
-        passed as the buffers' addresses: ctypes then converts a Python int instead of checking
-        an array's type on every call (which costs more than the call).
+        ``dll[name]`` makes a new function pointer, so nothing set here touches fmpy's own
+        pointers to the same functions. The calls declare no argument types and pass ctypes
+        objects made once (the component, the value-reference and value arrays, their
+        lengths, the step size, a time whose value is set per step): ctypes then hands
+        them over as they are, where argument types would convert and check each on every
+        call, which costs more than the call.
         """
         dll = self._fmu.dll
-        ptr, size, real = ctypes.c_void_p, ctypes.c_size_t, self._real_type
-        if self.fmi == 2:
-            self._c_set = dll["fmi2SetReal"]
-            self._c_set.argtypes = [ptr, ptr, size, ptr]
-            self._c_get = dll["fmi2GetReal"]
-            self._c_get.argtypes = [ptr, ptr, size, ptr]
-            self._c_do_step = dll["fmi2DoStep"]
-            self._c_do_step.argtypes = [ptr, real, real, fmi2Boolean]
-        else:
-            self._c_set = dll["fmi3SetFloat64"]
-            self._c_set.argtypes = [ptr, ptr, size, ptr, size]
-            self._c_get = dll["fmi3GetFloat64"]
-            self._c_get.argtypes = [ptr, ptr, size, ptr, size]
-            self._c_do_step = dll["fmi3DoStep"]
-            self._c_do_step.argtypes = [ptr, real, real, fmi3Boolean, ptr, ptr, ptr, ptr]
-            # fmi3DoStep's out-arguments (event, terminate, early return, last time)
-            flags = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
-            self._step_flags = flags  # kept alive: the addresses below point into them
-            self._step_flag_adr = tuple(ctypes.addressof(f) for f in flags)
-        for fn in (self._c_set, self._c_get, self._c_do_step):
+        names = (
+            ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+            if self.fmi == 2
+            else ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
+        )
+        self._c_set, self._c_do_step, self._c_get = (dll[name] for name in names)
+        for fn in (self._c_set, self._c_do_step, self._c_get):
             fn.restype = ctypes.c_int
-        self._component = self._fmu.component
+        self._component = ctypes.c_void_p(self._fmu.component)
         self._n_in = len(self.inputs)
         self._n_out = len(self.outputs)
-        self._in_vr_adr = ctypes.addressof(self._in_vr)
-        self._out_vr_adr = ctypes.addressof(self._out_vr)
-        self._in_adr = ctypes.addressof(self._in_values)
-        self._out_adr = ctypes.addressof(self._out_values)
+        self._c_n_in = ctypes.c_size_t(self._n_in)
+        self._c_n_out = ctypes.c_size_t(self._n_out)
+        self._c_time = self._real_type(self.start_time_s)
+        self._c_step = self._real_type(self.step_s)
+        if self.fmi == 2:
+            self._c_no_prior_state = fmi2Boolean(True)
+        else:
+            self._c_no_prior_state = fmi3Boolean(True)
+            # fmi3DoStep's out-arguments (event, terminate, early return, last time)
+            flags = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
+            self._step_flags = tuple(ctypes.byref(f) for f in flags)
+            self._kept_flags = flags
 
     def _pull(self, vrs: ctypes.Array[Any], values: ctypes.Array[Any]) -> None:
         """Read the Float64 variables ``vrs`` into ``values``."""
-        n = len(vrs)
-        vr_adr, adr = ctypes.addressof(vrs), ctypes.addressof(values)
+        n = ctypes.c_size_t(len(vrs))
         if self.fmi == 2:
-            status = self._c_get(self._component, vr_adr, n, adr)
+            status = self._c_get(self._component, vrs, n, values)
         else:
-            status = self._c_get(self._component, vr_adr, n, adr, n)
+            status = self._c_get(self._component, vrs, n, values, n)
         self._check(status)
 
     def _check(self, status: int) -> None:
@@ -299,18 +295,28 @@ class FmuStepper:
                 f"{self.spec.identifier}: {self._n_in} inputs expected, got {len(inputs)}"
             )
         self._in_array[:] = inputs
-        c, n_in, n_out = self._component, self._n_in, self._n_out
+        self._c_time.value = self.time_s
+        c, n_in, n_out = self._component, self._c_n_in, self._c_n_out
         if self.fmi == 2:
-            self._check(self._c_set(c, self._in_vr_adr, n_in, self._in_adr))
-            self._check(self._c_do_step(c, self.time_s, self.step_s, True))
-            self._check(self._c_get(c, self._out_vr_adr, n_out, self._out_adr))
+            self._check(self._c_set(c, self._in_vr, n_in, self._in_values))
+            self._check(self._c_do_step(c, self._c_time, self._c_step, self._c_no_prior_state))
+            self._check(self._c_get(c, self._out_vr, n_out, self._out_values))
         else:
-            event, terminate, early, last = self._step_flag_adr
-            self._check(self._c_set(c, self._in_vr_adr, n_in, self._in_adr, n_in))
+            event, terminate, early, last = self._step_flags
+            self._check(self._c_set(c, self._in_vr, n_in, self._in_values, n_in))
             self._check(
-                self._c_do_step(c, self.time_s, self.step_s, True, event, terminate, early, last)
+                self._c_do_step(
+                    c,
+                    self._c_time,
+                    self._c_step,
+                    self._c_no_prior_state,
+                    event,
+                    terminate,
+                    early,
+                    last,
+                )
             )
-            self._check(self._c_get(c, self._out_vr_adr, n_out, self._out_adr, n_out))
+            self._check(self._c_get(c, self._out_vr, n_out, self._out_values, n_out))
         self.steps += 1
         return self._out_array.copy()
 

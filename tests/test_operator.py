@@ -77,6 +77,18 @@ def test_path_interpolates_and_holds():
     assert pose.yaw_rad == pytest.approx(0.25)
 
 
+def test_path_state_is_planar_and_velocity_together():
+    path = PlanarPath(
+        [
+            PathPoint(t=1.0, x=0.0, y=0.0, yaw=0.0),
+            PathPoint(t=11.0, x=1.0, y=2.0, yaw=3.0),
+            PathPoint(t=12.0, x=1.0, y=2.0, yaw=-3.0),
+        ]
+    )
+    for t in (0.0, 1.0, 6.0, 11.0, 11.5, 12.0, 50.0):
+        np.testing.assert_allclose(path.state(t), (*path.planar(t), *path.velocity(t)))
+
+
 def test_path_piecewise_through_several_waypoints():
     path = PlanarPath([PathPoint(t=0.0), PathPoint(t=2.0, x=1.0), PathPoint(t=4.0, x=1.0, y=-1.0)])
     np.testing.assert_allclose(path.planar(1.0), (0.5, 0.0, 0.0))

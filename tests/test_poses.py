@@ -313,6 +313,8 @@ def test_scalar_quaternion_functions_agree_with_the_numpy_ones() -> None:
         np.testing.assert_allclose(scalar.quat_mul(a, b), quat_multiply(a, b), atol=1e-15)
         np.testing.assert_allclose(scalar.quat_conj(a), quat_conjugate(a), atol=0)
         np.testing.assert_allclose(scalar.quat_log(a), so3_log(a), atol=1e-12)
+        expected = so3_log(quat_multiply(a, quat_conjugate(b)))
+        np.testing.assert_allclose(scalar.quat_error(a, b), expected, atol=1e-12)
         np.testing.assert_allclose(
             scalar.quat_from_matrix(quat_to_matrix(a).ravel()),
             matrix_to_quat(quat_to_matrix(a)),

@@ -26,6 +26,8 @@ creating a view costs as much as reading it.
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -41,7 +43,7 @@ from sides.master.kinematics import (
     IkSettings,
     MhiModel,
 )
-from sides.master.scalar import Quat, Vec3, quat_conj, quat_from_matrix, quat_log, quat_mul
+from sides.master.scalar import Quat, Vec3, quat_from_matrix
 
 __all__ = [
     "ArmJoints",
@@ -54,6 +56,7 @@ __all__ = [
 
 _SPATIAL_DIM = 3
 _TWIST_DIM = 6
+_POSE_SIZE = 7  # position (3) and quaternion (4)
 
 
 def consecutive_slice(addresses: Sequence[int], what: str) -> slice:
@@ -189,8 +192,9 @@ class HandleFrames:
         self.jacobian_rows = self.jacobian.reshape(len(ARMS) * _TWIST_DIM, nv)
         self._twists = np.zeros(len(ARMS) * _TWIST_DIM)
         self._qvel = data.qvel
-        self._positions = [data.site_xpos[s] for s in sites]
-        self._rotations = [data.site_xmat[s] for s in sites]
+        #: Views of the handles' rows of ``site_xpos`` and ``site_xmat`` (read in place).
+        self.position_rows = [data.site_xpos[s] for s in sites]
+        self.rotation_rows = [data.site_xmat[s] for s in sites]
         self.position: list[Vec3] = []
         self.quat: list[Quat] = []
         self.twist: list[tuple[float, ...]] = []
@@ -202,8 +206,8 @@ class HandleFrames:
             mujoco.mj_jacSite(m, d, jac_p, jac_r, site)
         np.dot(self.jacobian_rows, self._qvel, out=self._twists)
         twists = self._twists.tolist()
-        self.position = [tuple(p.tolist()) for p in self._positions]  # type: ignore[misc]
-        self.quat = [quat_from_matrix(r.tolist()) for r in self._rotations]
+        self.position = [tuple(p.tolist()) for p in self.position_rows]  # type: ignore[misc]
+        self.quat = [quat_from_matrix(r.tolist()) for r in self.rotation_rows]
         self.twist = [
             tuple(twists[a * _TWIST_DIM : (a + 1) * _TWIST_DIM]) for a in range(len(ARMS))
         ]
@@ -249,7 +253,7 @@ class TrackingIk:
         self.track_orientation = track_orientation
         rows = _TWIST_DIM if track_orientation else _SPATIAL_DIM
         self.q_desired = np.clip(q, joints.lower, joints.upper)
-        self._error = np.zeros(len(ARMS) * rows)
+        self._targets = np.zeros(len(ARMS) * _POSE_SIZE)  # per arm: p_t (3), q_t (4)
         jac = frames.jacobian_rows
         self._step = DlsStep(
             rows,
@@ -262,7 +266,9 @@ class TrackingIk:
             col0=joints.dof.start,
             block_rows=_TWIST_DIM,
         )
-        self._advance = self._step.tracker(jac, self._error, q, self.q_desired)
+        self._advance = self._step.tracker(
+            jac, frames.position_rows, frames.rotation_rows, self._targets, q, self.q_desired
+        )
 
     def arm(self, index: int) -> FloatArray:
         """A view of the q_d of arm ``index`` (:data:`ARMS` order), 7 values."""
@@ -277,15 +283,8 @@ class TrackingIk:
         Returns:
             q_d (14), within the joint limits.
         """
-        frames = self.frames
-        error: list[float] = []
-        for a in range(len(ARMS)):
-            px, py, pz = frames.position[a]
-            tx, ty, tz = positions[a]
-            error += (tx - px, ty - py, tz - pz)
-            if self.track_orientation:
-                error += quat_log(quat_mul(quats[a], quat_conj(frames.quat[a])))
-        self._error[:] = error
+        (p_right, p_left), (q_right, q_left) = positions, quats
+        self._targets[:] = (*p_right, *q_right, *p_left, *q_left)
         self._advance()
         return self.q_desired
 
@@ -318,6 +317,7 @@ class JointServo:
         self._kp = np.tile(np.asarray(kp, dtype=float), len(ARMS))
         self._kd = np.tile(np.asarray(kd, dtype=float), len(ARMS))
         self._limit = joints.effort_limit.copy()
+        self._q_desired = np.zeros(joints.size)  # the servo's copy of q_d
         views = (
             data.qpos[joints.qpos],
             data.qvel[joints.dof],
@@ -326,10 +326,30 @@ class JointServo:
         )
         q, qd, bias, ctrl = (v.ctypes.data for v in views)
         self._views = views  # kept with the addresses taken of them
-        self._servo = native.library().tw_servo
-        self._args = (joints.size, self._kp.ctypes.data, self._kd.ctypes.data)
-        self._state = (q, qd, bias, self._limit.ctypes.data, ctrl)
+        self._arrays = native.ServoArrays(
+            n=joints.size,
+            kp=self._kp.ctypes.data,
+            kd=self._kd.ctypes.data,
+            limit=self._limit.ctypes.data,
+            q_des=self._q_desired.ctypes.data,
+            q=q,
+            qd=qd,
+            bias=bias,
+            ctrl=ctrl,
+        )
+        self._servo = functools.partial(native.library().tw_servo, ctypes.byref(self._arrays))
 
-    def apply(self, q_desired: FloatArray) -> None:
-        """Write the arm motors' ``ctrl`` for ``q_desired`` (14, C-contiguous float64)."""
-        self._servo(*self._args, q_desired.ctypes.data, *self._state)
+    def apply(self, q_desired: FloatArray | None = None) -> None:
+        """Write the arm motors' ``ctrl`` for ``q_desired`` (14) at the current state;
+        ``None``: for the q_d given last (or bound by :meth:`follow`)."""
+        if q_desired is not None:
+            self._q_desired[:] = q_desired
+        self._servo()
+
+    def follow(self, q_desired: FloatArray) -> None:
+        """Read q_d from ``q_desired`` (14, C-contiguous float64) in place at every
+        :meth:`apply` (the array must live as long as the servo)."""
+        if q_desired.shape != (self.joints.size,) or not q_desired.flags.c_contiguous:
+            raise ValueError(f"q_d of shape {q_desired.shape}, not {self.joints.size} contiguous")
+        self._followed = q_desired
+        self._arrays.q_des = q_desired.ctypes.data

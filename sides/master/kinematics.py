@@ -31,7 +31,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final, Literal
@@ -94,6 +94,7 @@ _STAGE: Final[int] = 2  # j3, vertical slide
 
 _SPATIAL_DIM: Final[int] = 3
 _TWIST_DIM: Final[int] = 6
+_POSE_SIZE: Final[int] = 7  # position (3) and quaternion (4)
 _RANK_TOL: Final[float] = 1e-9  # singular values below this span no task direction
 
 # r_opt search: a coarse grid over the reach brackets the maximum, then Brent's
@@ -564,7 +565,11 @@ class DlsStep:
         self.rest = np.array(rest, dtype=float)
         total = self.lower.size
         cols = total // blocks
-        if cols * blocks != total or not (0 < rows <= native.MAX_ROWS and cols <= native.MAX_COLS):
+        if (
+            cols * blocks != total
+            or not (0 < rows <= native.MAX_ROWS and cols <= native.MAX_COLS)
+            or blocks > native.MAX_BLOCKS
+        ):
             raise ValueError(
                 f"a block of {rows} rows and {total}/{blocks} joints: at most "
                 f"{native.MAX_ROWS} rows and {native.MAX_COLS} joints per block"
@@ -619,22 +624,45 @@ class DlsStep:
         return self._dq
 
     def tracker(
-        self, jac: FloatArray, e: FloatArray, q: FloatArray, q_desired: FloatArray
+        self,
+        jac: FloatArray,
+        positions: Sequence[FloatArray],
+        rotations: Sequence[FloatArray],
+        targets: FloatArray,
+        q: FloatArray,
+        q_desired: FloatArray,
     ) -> Callable[[], int]:
-        """A call without arguments that does ``e ← e − J (q_d − q)``, then
-        ``q_d ← clamp(q_d + Δq(J, e, q_d), q_lower, q_upper)``, on these arrays (checked
-        now, read in place at every call; ``e`` is overwritten): the 1 kHz loop's step."""
+        """A call without arguments that does one tracking step on these arrays (checked
+        now, read in place at every call): per block b, with p_b, R_b its end effector's
+        position and rotation matrix now and ``targets[7b : 7b + 7]`` = (p_t, q_t),
+
+            e_b = (p_t − p_b, log(q_t ⊗ q(R_b)*)) − J_b (q_d − q)    (3 rows: position only),
+
+        then ``q_d ← clamp(q_d + Δq(J, e, q_d), q_lower, q_upper)``: the 1 kHz loop's step
+        (:class:`sides.master.inner_loop.TrackingIk`)."""
+        e = np.zeros(self.blocks * self.rows)
         self._check(jac, e, q)
         self._check(jac, e, q_desired)
-        args = (
-            self._params,
-            jac.ctypes.data,
-            e.ctypes.data,
-            q.ctypes.data,
-            q_desired.ctypes.data,
-            self._dq_adr,
+        if len(positions) != self.blocks or len(rotations) != self.blocks:
+            raise ValueError(f"{self.blocks} end-effector positions and rotations expected")
+        if targets.shape != (self.blocks * _POSE_SIZE,) or not targets.flags.c_contiguous:
+            raise ValueError(f"targets of shape {targets.shape}, not ({self.blocks * _POSE_SIZE},)")
+        for p, r in zip(positions, rotations, strict=True):
+            if p.size != _SPATIAL_DIM or r.size != _SPATIAL_DIM**2 or not r.flags.c_contiguous:
+                raise ValueError("positions (3) and row-major rotation matrices (9) expected")
+        arrays = native.TrackArrays(
+            dls=self._params,
+            jac=jac.ctypes.data,
+            pos=(ctypes.c_void_p * native.MAX_BLOCKS)(*(p.ctypes.data for p in positions)),
+            rot=(ctypes.c_void_p * native.MAX_BLOCKS)(*(r.ctypes.data for r in rotations)),
+            target=targets.ctypes.data,
+            e=e.ctypes.data,
+            q=q.ctypes.data,
+            q_des=q_desired.ctypes.data,
+            dq=self._dq_adr,
         )
-        return functools.partial(self._c_track, *args)
+        self._kept = (arrays, jac, positions, rotations, targets, e, q, q_desired)
+        return functools.partial(self._c_track, ctypes.byref(arrays))
 
 
 def solve_ik(

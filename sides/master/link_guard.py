@@ -49,7 +49,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from sides.bus.messages import QUATERNION_NORM_TOLERANCE
 from sides.master.operator import ARMS, Arm
 from sides.master.poses import FloatArray, Pose, quat_angle_between, vector_norm
-from sides.master.scalar import quat_conj, quat_exp, quat_log, quat_mul
+from sides.master.scalar import quat_error, quat_exp, quat_mul
 
 __all__ = [
     "COUNTER_NAMES",
@@ -261,7 +261,7 @@ class HandPoseGuard:
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         max_dist = c.max_speed_m_per_s * dt_s
         q_current = current.quat.tolist()
-        rx, ry, rz = quat_log(quat_mul(target.quat.tolist(), quat_conj(q_current)))
+        rx, ry, rz = quat_error(target.quat.tolist(), q_current)
         angle = math.sqrt(rx * rx + ry * ry + rz * rz)
         max_angle = c.max_angular_speed_rad_per_s * dt_s
         if dist <= max_dist and angle <= max_angle:

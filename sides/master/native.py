@@ -8,9 +8,10 @@ thirty calls on 6×7 arrays at about a microsecond each, nearly all of it interp
 overhead; in C it is one call. The library is compiled from source on first use and
 cached (:func:`fmus.cbuild.compile_shared`; nothing binary is committed).
 
-Arguments are passed as ``void *`` addresses (ints): numpy arrays by
-``arr.ctypes.data``, which the callers take once, at construction, for the arrays they
-keep; so a call converts a few ints and checks no array types.
+The per-tick kernels take one argument, a struct of the addresses of the arrays they
+work on (numpy arrays by ``arr.ctypes.data``), filled once, at construction: a ctypes
+call costs about a microsecond plus a fraction per argument converted, so the tick's
+calls pass one ready ``byref`` each.
 """
 
 from __future__ import annotations
@@ -21,8 +22,18 @@ from pathlib import Path
 from typing import Final
 
 from fmus.cbuild import compile_shared
+from sides.master.poses import SMALL_ANGLE_RAD
 
-__all__ = ["C_DIR", "MAX_COLS", "MAX_ROWS", "DlsParams", "library"]
+__all__ = [
+    "C_DIR",
+    "MAX_BLOCKS",
+    "MAX_COLS",
+    "MAX_ROWS",
+    "DlsParams",
+    "ServoArrays",
+    "TrackArrays",
+    "library",
+]
 
 C_DIR: Final[Path] = Path(__file__).resolve().parent / "c"
 LIBRARY_NAME: Final[str] = "tw_master_ik"
@@ -53,11 +64,48 @@ class DlsParams(ctypes.Structure):
     )
 
 
+#: Largest number of blocks of a tracking tick (``TW_MAX_BLOCKS``: two arms).
+MAX_BLOCKS: Final[int] = 2
+
+
+class TrackArrays(ctypes.Structure):
+    """``tw_track_t``: the arrays of one tracking tick (``tw_track_step``)."""
+
+    _fields_ = (
+        ("dls", ctypes.c_void_p),
+        ("jac", ctypes.c_void_p),
+        ("pos", ctypes.c_void_p * MAX_BLOCKS),
+        ("rot", ctypes.c_void_p * MAX_BLOCKS),
+        ("target", ctypes.c_void_p),
+        ("e", ctypes.c_void_p),
+        ("q", ctypes.c_void_p),
+        ("q_des", ctypes.c_void_p),
+        ("dq", ctypes.c_void_p),
+    )
+
+
+class ServoArrays(ctypes.Structure):
+    """``tw_servo_t``: the arrays of the joint servo (``tw_servo``)."""
+
+    _fields_ = (
+        ("n", ctypes.c_int),
+        ("kp", ctypes.c_void_p),
+        ("kd", ctypes.c_void_p),
+        ("limit", ctypes.c_void_p),
+        ("q_des", ctypes.c_void_p),
+        ("q", ctypes.c_void_p),
+        ("qd", ctypes.c_void_p),
+        ("bias", ctypes.c_void_p),
+        ("ctrl", ctypes.c_void_p),
+    )
+
+
 _P = ctypes.c_void_p
-_SIGNATURES: Final[dict[str, tuple[type | None, list[type]]]] = {
+_SIGNATURES: Final[dict[str, tuple[type | None, list[type] | None]]] = {
     "tw_dls_step": (ctypes.c_int, [_P, _P, _P, _P, _P]),
-    "tw_track_step": (ctypes.c_int, [_P, _P, _P, _P, _P, _P]),
-    "tw_servo": (None, [ctypes.c_int, _P, _P, _P, _P, _P, _P, _P, _P]),
+    # One ready byref each, no conversion (so no argtypes, which would check it).
+    "tw_track_step": (ctypes.c_int, None),
+    "tw_servo": (None, None),
 }
 
 
@@ -68,7 +116,9 @@ def library() -> ctypes.CDLL:
     Raises:
         fmus.exceptions.BuildError: when the C sources do not compile.
     """
-    lib = ctypes.CDLL(str(compile_shared(LIBRARY_NAME, SOURCES, include_dirs=(C_DIR,))))
+    defines = {"TW_SMALL_ANGLE_RAD": repr(SMALL_ANGLE_RAD)}
+    path = compile_shared(LIBRARY_NAME, SOURCES, include_dirs=(C_DIR,), defines=defines)
+    lib = ctypes.CDLL(str(path))
     for name, (restype, argtypes) in _SIGNATURES.items():
         fn = getattr(lib, name)
         fn.restype = restype

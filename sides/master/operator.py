@@ -64,7 +64,7 @@ from sides.master.poses import (
     vector_norm,
     wrap_angle,
 )
-from sides.master.scalar import Quat, Vec3, quat_conj, quat_log, quat_mul
+from sides.master.scalar import Quat, Vec3, quat_error, quat_mul
 
 if TYPE_CHECKING:
     from orchestrator.scenario import Operator as ScenarioOperator
@@ -210,6 +210,29 @@ class PlanarPath:
             (self.x_m[i + 1] - self.x_m[i]) / dt,
             (self.y_m[i + 1] - self.y_m[i]) / dt,
             (self.yaw_unwrapped_rad[i + 1] - self.yaw_unwrapped_rad[i]) / dt,
+        )
+
+    def state(self, t_s: float) -> tuple[float, float, float, float, float, float]:
+        """:meth:`planar` and :meth:`velocity` at ``t_s`` from one segment search:
+        ``(x, y, yaw, ẋ, ẏ, ψ̇)``."""
+        i = self._segment(t_s)
+        if i is None:
+            j = 0 if t_s < self.t_s[0] else -1
+            return self.x_m[j], self.y_m[j], wrap_angle(self.yaw_unwrapped_rad[j]), 0.0, 0.0, 0.0
+        dt = self.t_s[i + 1] - self.t_s[i]
+        a = (t_s - self.t_s[i]) / dt
+        dx, dy = self.x_m[i + 1] - self.x_m[i], self.y_m[i + 1] - self.y_m[i]
+        yaw0, dyaw = (
+            self.yaw_unwrapped_rad[i],
+            self.yaw_unwrapped_rad[i + 1] - self.yaw_unwrapped_rad[i],
+        )
+        return (
+            self.x_m[i] + a * dx,
+            self.y_m[i] + a * dy,
+            wrap_angle(yaw0 + a * dyaw),
+            dx / dt,
+            dy / dt,
+            dyaw / dt,
         )
 
     def pose(self, t_s: float) -> Pose:
@@ -519,10 +542,9 @@ class Operator:
         k_rot, d_rot = c.rotational_stiffness_Nm_per_rad, c.rotational_damping_Nms_per_rad
         max_force, max_torque = c.max_force_N, c.max_torque_Nm
 
-        x_path, y_path, yaw_path = self.path.planar(t_s)
+        x_path, y_path, yaw_path, vx_path, vy_path, yaw_rate_path = self.path.state(t_s)
         drift_x, drift_y, drift_yaw = self._drift
         x, y, yaw = x_path + drift_x, y_path + drift_y, wrap_angle(yaw_path + drift_yaw)
-        vx_path, vy_path, yaw_rate_path = self.path.velocity(t_s)
         comp_x, comp_y, comp_yaw = self._compliance
         vx, vy, yaw_rate = vx_path + comp_x, vy_path + comp_y, yaw_rate_path + comp_yaw
         cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
@@ -546,7 +568,7 @@ class Operator:
                 k * (p_want[1] - py) + d * (vy + yaw_rate * lx - hvy),
                 k * (p_want[2] - pz) + d * (0.0 - hvz),
             )
-            rx, ry, rz = quat_log(quat_mul(q_want, quat_conj(quats[i])))
+            rx, ry, rz = quat_error(q_want, quats[i])
             torque = (
                 k_rot * rx + d_rot * (0.0 - wx),
                 k_rot * ry + d_rot * (0.0 - wy),

@@ -9,7 +9,8 @@ nanoseconds, and the loop does a few hundred of them per tick. Inputs are truste
 which is what :mod:`sides.master.poses` is for.
 
 - :func:`quat_mul`, :func:`quat_conj`, :func:`quat_exp` (= ``so3_exp``), :func:`quat_log`
-  (= ``so3_log``), :func:`quat_from_matrix` (Shepperd, as ``matrix_to_quat``);
+  (= ``so3_log``), :func:`quat_error` (``log(a ⊗ b*)``), :func:`quat_from_matrix`
+  (Shepperd, as ``matrix_to_quat``);
 - :func:`cross`, :func:`norm`;
 - :func:`desired_handle_world`: eq. (9) of the paper in the world frame (see there why
   the base pose cancels).
@@ -29,6 +30,7 @@ __all__ = [
     "desired_handle_world",
     "norm",
     "quat_conj",
+    "quat_error",
     "quat_exp",
     "quat_from_matrix",
     "quat_log",
@@ -85,6 +87,22 @@ def quat_log(q: Sequence[float]) -> Vec3:
     else:
         factor = 2.0 * math.atan2(s, w) / s
     return (factor * x, factor * y, factor * z)
+
+
+def quat_error(a: Sequence[float], b: Sequence[float]) -> Vec3:
+    """``log(a ⊗ b*)``: the rotation vector e, on the parent frame's axes, with
+    ``a = exp(e) ⊗ b`` (:func:`quat_log` of the product, in one call: the loop's most
+    frequent pair)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return quat_log(
+        (
+            aw * bw + ax * bx + ay * by + az * bz,
+            -aw * bx + ax * bw - ay * bz + az * by,
+            -aw * by + ax * bz + ay * bw - az * bx,
+            -aw * bz - ax * by + ay * bx + az * bw,
+        )
+    )
 
 
 def quat_from_matrix(m: Sequence[float]) -> Quat:

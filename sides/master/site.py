@@ -147,11 +147,12 @@ class MasterMhi(Participant):
         self.frames = HandleFrames(self.mhi, self.joints, self.data)
         self.servo = JointServo(self.joints, config.servo.kp, config.servo.kd, self.data)
         self._arm_q = self.data.qpos[self.joints.qpos]
-        self._com = self.data.xipos
         self._base_q = self.data.qpos[self._base_qpos]
         self._base_qd = self.data.qvel[self._base_dof]
         self._base_u = self.data.ctrl[self._base_ctrl]
-        self._handle_bodies = [self.mhi.arms[arm].handle_body_id for arm in ARMS]
+        bodies = [self.mhi.arms[arm].handle_body_id for arm in ARMS]
+        #: Per arm: the handle body's rows of xfrc_applied and of xipos (its centre of mass).
+        self._grip_bodies = [(self.data.xfrc_applied[b], self.data.xipos[b]) for b in bodies]
         self.operator = Operator(config.operator, ctx.scenario.master.operator)
         self.admittance = {
             arm: FmuStepper(
@@ -164,6 +165,8 @@ class MasterMhi(Participant):
         }
         self._place_device_at_start()
         self.guards = make_guards(config.guard, initial=None)
+        #: Per arm: its name, its admittance FMU and its guard (the tick's loop).
+        self._arm_loops = [(arm, self.admittance[arm], self.guards[arm]) for arm in ARMS]
         self.t_s_world: dict[Arm, Pose] = dict(self._start_handles)  # T_S before any arrival
         self._t_s_floats = [self._floats(self.t_s_world[arm]) for arm in ARMS]
         self._world_offset: np.ndarray | None = None  # robot world → master world, m
@@ -214,9 +217,10 @@ class MasterMhi(Participant):
             self.ik_settings,
             self.config.ik.track_orientation,
         )
+        self.servo.follow(self.ik.q_desired)  # the servo reads the IK's q_d in place
         for _ in range(round(self.config.settle_s / self.dt_s)):
             mujoco.mj_step1(self.model, self.data)
-            self.servo.apply(self.ik.q_desired)
+            self.servo.apply()
             self.data.ctrl[self._base_ctrl] = 0.0
             mujoco.mj_step2(self.model, self.data)
         self._start_handles = {arm: self._handle_pose(arm) for arm in ARMS}
@@ -287,13 +291,12 @@ class MasterMhi(Participant):
         # The operator's grip acts at the grip centre, in the physics. xfrc_applied acts at
         # the body's centre of mass (the sensors see it, unlike a joint-space force): the
         # torque gains the lever's moment, (h − c) × f.
-        for i, wrench in enumerate(self._grip_wrenches(t_s)):
-            body = self._handle_bodies[i]
-            fx, fy, fz, tx, ty, tz = wrench
-            hx, hy, hz = frames.position[i]
-            cx, cy, cz = self._com[body].tolist()
+        for (xfrc, com), (hx, hy, hz), (fx, fy, fz, tx, ty, tz) in zip(
+            self._grip_bodies, frames.position, self._grip_wrenches(t_s), strict=True
+        ):
+            cx, cy, cz = com.tolist()
             lx, ly, lz = hx - cx, hy - cy, hz - cz
-            d.xfrc_applied[body] = (
+            xfrc[:] = (
                 fx,
                 fy,
                 fz,
@@ -303,11 +306,11 @@ class MasterMhi(Participant):
             )
         positions: list[Vec3] = []
         quats: list[Quat] = []
-        for i, arm in enumerate(ARMS):
+        for i, (arm, stepper, guard) in enumerate(self._arm_loops):
             # Eq. (8) on world axes (see the module docstring), then eq. (9).
-            x_delta = self.admittance[arm].step_vector((*measured[i], *_NO_X_S))[:_X_DELTA_SIZE]
+            x_delta = stepper.step_vector(measured[i] + _NO_X_S)[:_X_DELTA_SIZE]
             self.x_delta[arm] = x_delta
-            reference = self.guards[arm].reference(t_s)
+            reference = guard.reference(t_s)
             if reference is not None and reference is not self.t_s_world[arm]:
                 self.t_s_world[arm] = reference
                 self._t_s_floats[i] = self._floats(reference)
@@ -316,7 +319,8 @@ class MasterMhi(Participant):
             self.x_d_world[arm] = x_d
             positions.append(x_d[0])
             quats.append(x_d[1])
-        self.servo.apply(self.ik.step(positions, quats))
+        self.ik.step(positions, quats)
+        self.servo.apply()
         self._drive_base()
         began = time.perf_counter()
         mujoco.mj_step2(m, d)

@@ -20,6 +20,12 @@
 #include <math.h>
 #include <string.h>
 
+/* Below this angle the rotation vector's factor is its series: defined by the build from
+ * sides.master.poses.SMALL_ANGLE_RAD (sides/master/native.py). */
+#ifndef TW_SMALL_ANGLE_RAD
+#error "TW_SMALL_ANGLE_RAD must be defined by the build"
+#endif
+
 /* Cholesky factor of the n x n matrix a (row-major) in place: a = L L^T, L lower. */
 static void chol_factor(double *a, int n, double mindiag) {
     for (int j = 0; j < n; j++) {
@@ -134,35 +140,80 @@ int tw_dls_step(const tw_dls_t *s, const double *jac, const double *e, const dou
     return near_limit;
 }
 
-int tw_track_step(const tw_dls_t *s, const double *jac, double *e, const double *q,
-                  double *q_des, double *dq) {
+/* The unit quaternion (w >= 0) of a row-major rotation matrix (Shepperd's method). */
+static void quat_from_matrix(const double *m, double *q) {
+    double trace = m[0] + m[4] + m[8], s;
+    if (trace > 0.0) {
+        s = 2.0 * sqrt(trace + 1.0);
+        q[0] = 0.25 * s, q[1] = (m[7] - m[5]) / s, q[2] = (m[2] - m[6]) / s, q[3] = (m[3] - m[1]) / s;
+    } else if (m[0] > m[4] && m[0] > m[8]) {
+        s = 2.0 * sqrt(1.0 + m[0] - m[4] - m[8]);
+        q[0] = (m[7] - m[5]) / s, q[1] = 0.25 * s, q[2] = (m[1] + m[3]) / s, q[3] = (m[2] + m[6]) / s;
+    } else if (m[4] > m[8]) {
+        s = 2.0 * sqrt(1.0 + m[4] - m[0] - m[8]);
+        q[0] = (m[2] - m[6]) / s, q[1] = (m[1] + m[3]) / s, q[2] = 0.25 * s, q[3] = (m[5] + m[7]) / s;
+    } else {
+        s = 2.0 * sqrt(1.0 + m[8] - m[0] - m[4]);
+        q[0] = (m[3] - m[1]) / s, q[1] = (m[2] + m[6]) / s, q[2] = (m[5] + m[7]) / s, q[3] = 0.25 * s;
+    }
+    double k = 1.0 / sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    if (q[0] < 0.0) k = -k;
+    for (int i = 0; i < 4; i++) q[i] *= k;
+}
+
+/* r = log(a (x) b^*), the shortest rotation vector (sides/master/scalar.py, quat_error). */
+static void quat_error(const double *a, const double *b, double *r) {
+    double w = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+    double x = -a[0] * b[1] + a[1] * b[0] - a[2] * b[3] + a[3] * b[2];
+    double y = -a[0] * b[2] + a[1] * b[3] + a[2] * b[0] - a[3] * b[1];
+    double z = -a[0] * b[3] - a[1] * b[2] + a[2] * b[1] + a[3] * b[0];
+    double k = 1.0 / sqrt(w * w + x * x + y * y + z * z);
+    if (w < 0.0) k = -k;
+    w *= k, x *= k, y *= k, z *= k;
+    double s = sqrt(x * x + y * y + z * z), factor;
+    if (s < TW_SMALL_ANGLE_RAD)
+        factor = (2.0 / w) * (1.0 - s * s / (3.0 * w * w));
+    else
+        factor = 2.0 * atan2(s, w) / s;
+    r[0] = factor * x, r[1] = factor * y, r[2] = factor * z;
+}
+
+int tw_track_step(const tw_track_t *t) {
+    const tw_dls_t *s = t->dls;
     const int m = s->rows, n = s->cols;
     for (int b = 0; b < s->blocks; b++) {
+        const double *target = t->target + 7 * b, *p = t->pos[b];
+        double *e = t->e + b * m;
+        for (int i = 0; i < 3; i++) e[i] = target[i] - p[i];
+        if (m == 6) {
+            double q[4];
+            quat_from_matrix(t->rot[b], q);
+            quat_error(target + 3, q, e + 3);
+        }
         for (int i = 0; i < m; i++) {
-            const double *row = jac + (size_t)(b * s->block_rows + i) * (size_t)s->ld
+            const double *row = t->jac + (size_t)(b * s->block_rows + i) * (size_t)s->ld
                                 + s->col0 + b * n;
             double v = 0.0;
-            for (int j = 0; j < n; j++) v += row[j] * (q_des[b * n + j] - q[b * n + j]);
-            e[b * m + i] -= v;
+            for (int j = 0; j < n; j++) v += row[j] * (t->q_des[b * n + j] - t->q[b * n + j]);
+            e[i] -= v;
         }
     }
-    int near_limit = tw_dls_step(s, jac, e, q_des, dq);
+    int near_limit = tw_dls_step(s, t->jac, t->e, t->q_des, t->dq);
     const int total = s->blocks * n;
     for (int j = 0; j < total; j++) {
-        double v = q_des[j] + dq[j];
+        double v = t->q_des[j] + t->dq[j];
         if (v < s->lower[j]) v = s->lower[j];
         if (v > s->upper[j]) v = s->upper[j];
-        q_des[j] = v;
+        t->q_des[j] = v;
     }
     return near_limit;
 }
 
-void tw_servo(int n, const double *kp, const double *kd, const double *q_des, const double *q,
-              const double *qd, const double *bias, const double *limit, double *ctrl) {
-    for (int j = 0; j < n; j++) {
-        double tau = kp[j] * (q_des[j] - q[j]) - kd[j] * qd[j] + bias[j];
-        if (tau > limit[j]) tau = limit[j];
-        if (tau < -limit[j]) tau = -limit[j];
-        ctrl[j] = tau;
+void tw_servo(const tw_servo_t *s) {
+    for (int j = 0; j < s->n; j++) {
+        double tau = s->kp[j] * (s->q_des[j] - s->q[j]) - s->kd[j] * s->qd[j] + s->bias[j];
+        if (tau > s->limit[j]) tau = s->limit[j];
+        if (tau < -s->limit[j]) tau = -s->limit[j];
+        s->ctrl[j] = tau;
     }
 }

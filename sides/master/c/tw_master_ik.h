@@ -27,13 +27,36 @@ typedef struct {
 int tw_dls_step(const tw_dls_t *s, const double *jac, const double *e, const double *q,
                 double *dq);
 
-/* The tracking tick: e -= J (q_des - q), then q_des <- clamp(q_des + dq); e and dq are
- * overwritten. Returns tw_dls_step's flag. */
-int tw_track_step(const tw_dls_t *s, const double *jac, double *e, const double *q,
-                  double *q_des, double *dq);
+/* Largest number of blocks of a tracking tick (two arms). */
+#define TW_MAX_BLOCKS 2
 
-/* ctrl = clip(kp (q_des - q) - kd qd + bias, -limit, limit), n joints. */
-void tw_servo(int n, const double *kp, const double *kd, const double *q_des, const double *q,
-              const double *qd, const double *bias, const double *limit, double *ctrl);
+/* The arrays of one tracking tick (tw_track_step), fixed for the run. */
+typedef struct {
+    const tw_dls_t *dls;
+    const double *jac;                   /* the Jacobian rows, as in tw_dls_step */
+    const double *pos[TW_MAX_BLOCKS];    /* each block's end-effector position now (3) */
+    const double *rot[TW_MAX_BLOCKS];    /* its rotation matrix, row-major (9) */
+    const double *target;                /* per block: position (3), quaternion w,x,y,z (4) */
+    double *e;                           /* the task error, written */
+    const double *q;                     /* the actual joint values */
+    double *q_des;                       /* the desired ones, advanced */
+    double *dq;                          /* the step, written */
+} tw_track_t;
+
+/* The tracking tick: e = (x_t - x(q)) - J (q_des - q), with the rotation part
+ * log(q_t (x) q(q)^*) when the blocks have 6 rows; then q_des <- clamp(q_des + dq).
+ * Returns tw_dls_step's flag. */
+int tw_track_step(const tw_track_t *t);
+
+/* The arrays of the joint servo (tw_servo), fixed for the run; n joints. */
+typedef struct {
+    int n;
+    const double *kp, *kd, *limit;
+    const double *q_des, *q, *qd, *bias;
+    double *ctrl;
+} tw_servo_t;
+
+/* ctrl = clip(kp (q_des - q) - kd qd + bias, -limit, limit). */
+void tw_servo(const tw_servo_t *s);
 
 #endif
