@@ -81,7 +81,6 @@ from sides.master.kinematics import (
     Arm,
     IkSettings,
     MhiModel,
-    handle_jacobian,
     handle_pose,
     solve_ik,
     translational_manipulability,
@@ -405,17 +404,19 @@ class MasterMhi(Participant):
         )  # type: ignore[assignment]
 
     def _telemetry(self, t_ns: int) -> None:
+        """The communication step's telemetry, from the last tick's frames (``mj_step2``
+        leaves the kinematics that ``mj_step1`` computed, the state the sample shows)."""
         values: dict[str, float | list[float]] = {}
-        for arm in ARMS:
-            pose = self._handle_pose(arm)
-            values[f"hand_{arm}_position"] = pose.position.tolist()
-            values[f"hand_{arm}_orientation"] = pose.quat.tolist()
+        frames = self.frames
+        for i, arm in enumerate(ARMS):
+            values[f"hand_{arm}_position"] = list(frames.position[i])
+            values[f"hand_{arm}_orientation"] = list(frames.quat[i])
             values[f"x_delta_{arm}"] = self.x_delta[arm].tolist()
             values[f"manipulability_{arm}"] = translational_manipulability(
-                handle_jacobian(self.mhi, self.data, arm)
+                frames.jacobian[i][:, self.mhi.arms[arm].dof_adr]
             )
             values[f"q_{arm}"] = self.data.qpos[self.mhi.arms[arm].qpos_adr].tolist()
-            values[f"remote_{arm}_position"] = self.t_s_world[arm].position.tolist()
+            values[f"remote_{arm}_position"] = list(self._t_s_floats[i][0])
         values["base_pose"] = self.data.qpos[self._base_qpos].tolist()
         if self._world_offset is not None:  # robot world → master world (DESIGN.md §2)
             values["world_offset"] = self._world_offset.tolist()
