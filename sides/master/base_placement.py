@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -72,9 +72,13 @@ class PlacementGeometry:
     min_separation_m: float = 1e-3
 
 
-@dataclass(frozen=True)
-class BasePlacement:
-    """A base pose (x, y, yaw) in the world frame and which case of Fig. 4 produced it."""
+class BasePlacement(NamedTuple):
+    """A base pose (x, y, yaw) in the world frame and which case of Fig. 4 produced it.
+
+    Immutable; a named tuple rather than a frozen dataclass because the 1 kHz loop makes
+    one per tick (a frozen dataclass's constructor sets each field through
+    ``object.__setattr__``, several times the cost).
+    """
 
     x_m: float
     y_m: float

@@ -176,8 +176,8 @@ class HandleFrames:
       dof (``mj_jacSite``; rows ṗ then ω, world frame); its columns of arm a's joints are
       the IK's J (:class:`TrackingIk` reads them in place);
     - ``twist[a]``: (ṗ, ω) = J q̇ (6 floats), the handle's velocity including the base's;
-    - ``position[a]``, ``quat[a]``: the grip centre's position (m) and orientation
-      (w ≥ 0), as floats.
+    - ``position[a]``, ``quat[a]``: the grip centre's position (m, 3 floats) and
+      orientation (w ≥ 0).
     """
 
     def __init__(self, mhi: MhiModel, joints: ArmJoints, data: mujoco.MjData) -> None:
@@ -195,9 +195,9 @@ class HandleFrames:
         #: Views of the handles' rows of ``site_xpos`` and ``site_xmat`` (read in place).
         self.position_rows = [data.site_xpos[s] for s in sites]
         self.rotation_rows = [data.site_xmat[s] for s in sites]
-        self.position: list[Vec3] = []
+        self.position: list[list[float]] = []
         self.quat: list[Quat] = []
-        self.twist: list[tuple[float, ...]] = []
+        self.twist: list[list[float]] = []
 
     def update(self) -> None:
         """Read the frames of the simulation's current kinematics (see the class)."""
@@ -206,11 +206,9 @@ class HandleFrames:
             mujoco.mj_jacSite(m, d, jac_p, jac_r, site)
         np.dot(self.jacobian_rows, self._qvel, out=self._twists)
         twists = self._twists.tolist()
-        self.position = [tuple(p.tolist()) for p in self.position_rows]  # type: ignore[misc]
+        self.position = [p.tolist() for p in self.position_rows]
         self.quat = [quat_from_matrix(r.tolist()) for r in self.rotation_rows]
-        self.twist = [
-            tuple(twists[a * _TWIST_DIM : (a + 1) * _TWIST_DIM]) for a in range(len(ARMS))
-        ]
+        self.twist = [twists[a * _TWIST_DIM : (a + 1) * _TWIST_DIM] for a in range(len(ARMS))]
 
 
 class TrackingIk:
