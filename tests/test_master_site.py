@@ -7,7 +7,9 @@
   follows, the handles stay in the workspace and no joint reaches a limit;
 - camera frames (synthetic JPEGs) are decoded at the rate they arrive;
 - bad hand poses from the link (NaN, non-unit quaternion, a 10 m jump) are
-  rejected and counted, and the arms stay inside their limits.
+  rejected and counted, and the arms stay inside their limits;
+- the tick is the model's time step and realtime mode's step: 20 steps of 1 ms give the
+  same telemetry and per-tick samples as one 20 ms step.
 """
 
 from __future__ import annotations
