@@ -43,7 +43,6 @@ from sides.master.kinematics import (
     IkSettings,
     MhiModel,
 )
-from sides.master.scalar import Quat, Vec3, quat_from_matrix
 
 __all__ = [
     "ArmJoints",
@@ -119,8 +118,8 @@ class HandleWrenches:
 
         f = −R f_s − m g,    τ = −R τ_s − (c − o) × m g − (h − o) × f,
 
-    the reading with the handle's own weight tared, for both arms from one read of each
-    array. Reads ``sensordata`` and the frames it was computed with: call it before
+    the reading with the handle's own weight tared, for both arms in one call of the C
+    kernel ``tw_wrenches``. Reads ``sensordata`` and the frames it was computed with: call it before
     ``mj_step1`` of the next tick (after ``mj_step``/``mj_step2`` the two belong to the
     same state).
 
@@ -132,38 +131,31 @@ class HandleWrenches:
     def __init__(self, mhi: MhiModel, data: mujoco.MjData) -> None:
         m = mhi.model
         arms = [mhi.arms[arm] for arm in ARMS]
-        self._weights: list[Vec3] = [
-            tuple(float(v) for v in m.body_mass[a.handle_body_id] * m.opt.gravity)  # type: ignore[misc]
-            for a in arms
-        ]
-        self._sensors = data.sensordata
-        self._force = [slice(a.force_adr, a.force_adr + _SPATIAL_DIM) for a in arms]
-        self._torque = [slice(a.torque_adr, a.torque_adr + _SPATIAL_DIM) for a in arms]
-        self._mount_rot = [data.site_xmat[a.ft_site_id] for a in arms]
-        self._mount = [data.site_xpos[a.ft_site_id] for a in arms]
-        self._grip = [data.site_xpos[a.handle_site_id] for a in arms]
-        self._com = [data.xipos[a.handle_body_id] for a in arms]
+        sensors = data.sensordata
+        rows = {
+            "force": [sensors[a.force_adr : a.force_adr + _SPATIAL_DIM] for a in arms],
+            "torque": [sensors[a.torque_adr : a.torque_adr + _SPATIAL_DIM] for a in arms],
+            "mount_rot": [data.site_xmat[a.ft_site_id] for a in arms],
+            "mount": [data.site_xpos[a.ft_site_id] for a in arms],
+            "grip": [data.site_xpos[a.handle_site_id] for a in arms],
+            "com": [data.xipos[a.handle_body_id] for a in arms],
+        }
+        self._out = np.zeros(len(ARMS) * _TWIST_DIM)
+        self._arrays = native.WrenchArrays(
+            blocks=len(ARMS),
+            out=self._out.ctypes.data,
+            **{name: native.pointers(views) for name, views in rows.items()},
+        )
+        for i, a in enumerate(arms):
+            self._arrays.weight[i][:] = m.body_mass[a.handle_body_id] * m.opt.gravity
+        self._kept = rows  # the views whose addresses the kernel reads
+        self._kernel = functools.partial(native.library().tw_wrenches, ctypes.byref(self._arrays))
 
     def measure(self) -> list[tuple[float, ...]]:
         """Per arm (:data:`ARMS` order), the wrench (f N, τ N·m; 6 floats, world axes)."""
-        sensors = self._sensors.tolist()
-        out: list[tuple[float, ...]] = []
-        for i, (wx, wy, wz) in enumerate(self._weights):
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._mount_rot[i].tolist()
-            fx, fy, fz = sensors[self._force[i]]
-            tx, ty, tz = sensors[self._torque[i]]
-            ox, oy, oz = self._mount[i].tolist()
-            cx, cy, cz = self._com[i].tolist()
-            hx, hy, hz = self._grip[i].tolist()
-            cx, cy, cz, hx, hy, hz = cx - ox, cy - oy, cz - oz, hx - ox, hy - oy, hz - oz
-            f0 = -(r00 * fx + r01 * fy + r02 * fz) - wx
-            f1 = -(r10 * fx + r11 * fy + r12 * fz) - wy
-            f2 = -(r20 * fx + r21 * fy + r22 * fz) - wz
-            t0 = -(r00 * tx + r01 * ty + r02 * tz) - (cy * wz - cz * wy) - (hy * f2 - hz * f1)
-            t1 = -(r10 * tx + r11 * ty + r12 * tz) - (cz * wx - cx * wz) - (hz * f0 - hx * f2)
-            t2 = -(r20 * tx + r21 * ty + r22 * tz) - (cx * wy - cy * wx) - (hx * f1 - hy * f0)
-            out.append((f0, f1, f2, t0, t1, t2))
-        return out
+        self._kernel()
+        w = self._out.tolist()
+        return [tuple(w[i * _TWIST_DIM : (i + 1) * _TWIST_DIM]) for i in range(len(ARMS))]
 
 
 class HandleFrames:
@@ -177,7 +169,9 @@ class HandleFrames:
       the IK's J (:class:`TrackingIk` reads them in place);
     - ``twist[a]``: (ṗ, ω) = J q̇ (6 floats), the handle's velocity including the base's;
     - ``position[a]``, ``quat[a]``: the grip centre's position (m, 3 floats) and
-      orientation (w ≥ 0).
+      orientation (w ≥ 0), from ``site_xpos`` and ``site_xmat`` (Shepperd's method).
+
+    Past the two ``mj_jacSite`` calls, one call of the C kernel ``tw_frames``.
     """
 
     def __init__(self, mhi: MhiModel, joints: ArmJoints, data: mujoco.MjData) -> None:
@@ -190,13 +184,23 @@ class HandleFrames:
         self._jac_halves = [(self.jacobian[a, :3], self.jacobian[a, 3:]) for a in range(len(ARMS))]
         #: Both handles' Jacobian rows (12×nv, C-contiguous): right ṗ, ω, then left.
         self.jacobian_rows = self.jacobian.reshape(len(ARMS) * _TWIST_DIM, nv)
-        self._twists = np.zeros(len(ARMS) * _TWIST_DIM)
-        self._qvel = data.qvel
         #: Views of the handles' rows of ``site_xpos`` and ``site_xmat`` (read in place).
         self.position_rows = [data.site_xpos[s] for s in sites]
         self.rotation_rows = [data.site_xmat[s] for s in sites]
+        self._out = np.zeros(len(ARMS) * native.FRAME_SIZE)
+        self._arrays = native.FrameArrays(
+            blocks=len(ARMS),
+            nv=nv,
+            jac=native.pointers(list(self.jacobian)),
+            pos=native.pointers(self.position_rows),
+            rot=native.pointers(self.rotation_rows),
+            qvel=data.qvel.ctypes.data,
+            out=self._out.ctypes.data,
+        )
+        self._qvel = data.qvel  # kept: the kernel reads it in place
+        self._kernel = functools.partial(native.library().tw_frames, ctypes.byref(self._arrays))
         self.position: list[list[float]] = []
-        self.quat: list[Quat] = []
+        self.quat: list[list[float]] = []
         self.twist: list[list[float]] = []
 
     def update(self) -> None:
@@ -204,11 +208,12 @@ class HandleFrames:
         m, d = self.model, self.data
         for site, (jac_p, jac_r) in zip(self._sites, self._jac_halves, strict=True):
             mujoco.mj_jacSite(m, d, jac_p, jac_r, site)
-        np.dot(self.jacobian_rows, self._qvel, out=self._twists)
-        twists = self._twists.tolist()
-        self.position = [p.tolist() for p in self.position_rows]
-        self.quat = [quat_from_matrix(r.tolist()) for r in self.rotation_rows]
-        self.twist = [twists[a * _TWIST_DIM : (a + 1) * _TWIST_DIM] for a in range(len(ARMS))]
+        self._kernel()
+        out = self._out.tolist()
+        size = native.FRAME_SIZE
+        self.position = [out[a * size : a * size + 3] for a in range(len(ARMS))]
+        self.quat = [out[a * size + 3 : a * size + 7] for a in range(len(ARMS))]
+        self.twist = [out[a * size + 7 : (a + 1) * size] for a in range(len(ARMS))]
 
 
 class TrackingIk:

@@ -18,21 +18,29 @@ from __future__ import annotations
 
 import ctypes
 import functools
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Final
+
+import numpy as np
+import numpy.typing as npt
 
 from fmus.cbuild import compile_shared
 from sides.master.poses import SMALL_ANGLE_RAD
 
 __all__ = [
     "C_DIR",
+    "FRAME_SIZE",
     "MAX_BLOCKS",
     "MAX_COLS",
     "MAX_ROWS",
     "DlsParams",
+    "FrameArrays",
     "ServoArrays",
     "TrackArrays",
+    "WrenchArrays",
     "library",
+    "pointers",
 ]
 
 C_DIR: Final[Path] = Path(__file__).resolve().parent / "c"
@@ -100,12 +108,59 @@ class ServoArrays(ctypes.Structure):
     )
 
 
+#: Doubles per handle in ``tw_frames``' output (``TW_FRAME_SIZE``): p (3), q (4), twist (6).
+FRAME_SIZE: Final[int] = 13
+_BLOCK_POINTERS = ctypes.c_void_p * MAX_BLOCKS
+
+
+class FrameArrays(ctypes.Structure):
+    """``tw_frames_t``: the handles' frames (``tw_frames``)."""
+
+    _fields_ = (
+        ("blocks", ctypes.c_int),
+        ("nv", ctypes.c_int),
+        ("jac", _BLOCK_POINTERS),
+        ("pos", _BLOCK_POINTERS),
+        ("rot", _BLOCK_POINTERS),
+        ("qvel", ctypes.c_void_p),
+        ("out", ctypes.c_void_p),
+    )
+
+
+class WrenchArrays(ctypes.Structure):
+    """``tw_wrenches_t``: the handles' force/torque sensors (``tw_wrenches``)."""
+
+    _fields_ = (
+        ("blocks", ctypes.c_int),
+        ("force", _BLOCK_POINTERS),
+        ("torque", _BLOCK_POINTERS),
+        ("mount_rot", _BLOCK_POINTERS),
+        ("mount", _BLOCK_POINTERS),
+        ("grip", _BLOCK_POINTERS),
+        ("com", _BLOCK_POINTERS),
+        ("weight", (ctypes.c_double * 3) * MAX_BLOCKS),
+        ("out", ctypes.c_void_p),
+    )
+
+
+def pointers(arrays: Sequence[npt.NDArray[np.float64]]) -> ctypes.Array[ctypes.c_void_p]:
+    """The addresses of C-contiguous float64 arrays, one per block (ValueError otherwise)."""
+    if len(arrays) > MAX_BLOCKS:
+        raise ValueError(f"at most {MAX_BLOCKS} blocks, got {len(arrays)}")
+    for a in arrays:
+        if a.dtype != np.float64 or not a.flags.c_contiguous:
+            raise ValueError("the C kernels read C-contiguous float64 arrays")
+    return _BLOCK_POINTERS(*(a.ctypes.data for a in arrays))
+
+
 _P = ctypes.c_void_p
 _SIGNATURES: Final[dict[str, tuple[type | None, list[type] | None]]] = {
     "tw_dls_step": (ctypes.c_int, [_P, _P, _P, _P, _P]),
     # One ready byref each, no conversion (so no argtypes, which would check it).
     "tw_track_step": (ctypes.c_int, None),
     "tw_servo": (None, None),
+    "tw_frames": (None, None),
+    "tw_wrenches": (None, None),
 }
 
 

@@ -217,3 +217,42 @@ void tw_servo(const tw_servo_t *s) {
         s->ctrl[j] = tau;
     }
 }
+
+void tw_frames(const tw_frames_t *f) {
+    for (int b = 0; b < f->blocks; b++) {
+        double *out = f->out + TW_FRAME_SIZE * b;
+        for (int i = 0; i < 3; i++) out[i] = f->pos[b][i];
+        quat_from_matrix(f->rot[b], out + 3);
+        for (int i = 0; i < 6; i++) {
+            const double *row = f->jac[b] + (size_t)i * (size_t)f->nv;
+            double v = 0.0;
+            for (int j = 0; j < f->nv; j++) v += row[j] * f->qvel[j];
+            out[7 + i] = v;
+        }
+    }
+}
+
+static void cross(const double *a, const double *b, double *r) {
+    r[0] = a[1] * b[2] - a[2] * b[1];
+    r[1] = a[2] * b[0] - a[0] * b[2];
+    r[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+void tw_wrenches(const tw_wrenches_t *w) {
+    for (int b = 0; b < w->blocks; b++) {
+        const double *r = w->mount_rot[b], *fs = w->force[b], *ts = w->torque[b];
+        const double *g = w->weight[b];
+        double *f = w->out + 6 * b, *tau = f + 3;
+        double lever_c[3], lever_h[3], c_x_w[3], h_x_f[3];
+        for (int i = 0; i < 3; i++) {
+            lever_c[i] = w->com[b][i] - w->mount[b][i];
+            lever_h[i] = w->grip[b][i] - w->mount[b][i];
+            f[i] = -(r[3 * i] * fs[0] + r[3 * i + 1] * fs[1] + r[3 * i + 2] * fs[2]) - g[i];
+        }
+        cross(lever_c, g, c_x_w);
+        cross(lever_h, f, h_x_f);
+        for (int i = 0; i < 3; i++)
+            tau[i] = -(r[3 * i] * ts[0] + r[3 * i + 1] * ts[1] + r[3 * i + 2] * ts[2]) - c_x_w[i]
+                     - h_x_f[i];
+    }
+}

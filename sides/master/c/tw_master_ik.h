@@ -59,4 +59,37 @@ typedef struct {
 /* ctrl = clip(kp (q_des - q) - kd qd + bias, -limit, limit). */
 void tw_servo(const tw_servo_t *s);
 
+/* Per block: position (3), quaternion w >= 0 (4), twist (6: linear, angular). */
+#define TW_FRAME_SIZE 13
+
+/* The handles' frames (tw_frames), fixed for the run. */
+typedef struct {
+    int blocks;
+    int nv;                              /* columns of the Jacobian rows */
+    const double *jac[TW_MAX_BLOCKS];    /* each handle's 6 x nv Jacobian rows */
+    const double *pos[TW_MAX_BLOCKS];    /* its position (3) */
+    const double *rot[TW_MAX_BLOCKS];    /* its rotation matrix, row-major (9) */
+    const double *qvel;                  /* nv */
+    double *out;                         /* blocks * TW_FRAME_SIZE */
+} tw_frames_t;
+
+/* out = per handle (p, q(R), J qvel). */
+void tw_frames(const tw_frames_t *f);
+
+/* The force/torque sensors of the handles (tw_wrenches), fixed for the run. */
+typedef struct {
+    int blocks;
+    const double *force[TW_MAX_BLOCKS];     /* the sensor's force, site frame (3) */
+    const double *torque[TW_MAX_BLOCKS];    /* its torque about the mount, site frame (3) */
+    const double *mount_rot[TW_MAX_BLOCKS]; /* the sensor site's rotation matrix (9) */
+    const double *mount[TW_MAX_BLOCKS];     /* the sensor site's position (3) */
+    const double *grip[TW_MAX_BLOCKS];      /* the grip centre (3) */
+    const double *com[TW_MAX_BLOCKS];       /* the handle body's centre of mass (3) */
+    double weight[TW_MAX_BLOCKS][3];        /* the handle's weight m g (3) */
+    double *out;                            /* per block: f (3), tau about the grip (3) */
+} tw_wrenches_t;
+
+/* out = per handle f = -R f_s - m g, tau = -R tau_s - (c - o) x m g - (h - o) x f. */
+void tw_wrenches(const tw_wrenches_t *w);
+
 #endif
