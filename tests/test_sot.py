@@ -271,7 +271,8 @@ def test_generated_c_limits_equal_numpy():
         pos = rng.uniform(-0.1, 0.1, N)
         expected = solve_hierarchy(jacs, edots, weight=w, limits=limits, position=pos)
 
-        def generated(mask, target, scales, jacs=jacs, edots=edots, w=w):
+        def generated(mask, target, scales, same_clamps, jacs=jacs, edots=edots, w=w):
+            del same_clamps  # every solve from scratch here
             fill(solver, jacs, edots, weight=w, mask=mask, target=target, scales=scales)
             return solver.columns.copy()
 
@@ -611,3 +612,61 @@ def test_first_too_fast_vectorized_is_the_level_by_level_ratio_test(seed):
         got = first_too_fast(parts * scale, qdot_max)
         assert got == _first_too_fast_level_by_level(parts * scale, qdot_max)
     assert first_too_fast(parts * 1e-3, qdot_max) is None
+
+
+def test_a_rescaled_solve_by_apply_alone_is_the_whole_solve_bit_for_bit(compiled):
+    """Other speed scales on the same factorization (``apply`` only) give the bits of a whole
+    solve (``factorize`` + ``apply``) with those scales, clamped or not, for partial
+    activations too, weighted and not."""
+    rng = np.random.default_rng(31)
+    for weighted, solver in compiled.items():
+        for trial in range(20):
+            jacs, edots = random_stack(rng, DIMS)
+            acts = np.where(rng.uniform(size=len(DIMS)) < 0.3, rng.uniform(size=len(DIMS)), 1.0)
+            mask = (rng.uniform(size=N) < 0.1 * (trial % 3)).astype(float)
+            w = random_weight(rng) if weighted else None
+            fill(solver, jacs, edots, acts, w, mask, rng.normal(size=N))
+            scales = rng.uniform(0.0, 1.0, size=len(DIMS))
+            solver.inputs["scale"][:, 0] = scales
+            solver.apply()
+            rescaled = (solver.output.copy(), solver.columns.copy())
+            solver.evaluate()
+            assert np.array_equal(rescaled[0], solver.output)
+            assert np.array_equal(rescaled[1], solver.columns)
+
+
+def test_the_stacks_limits_loop_reusing_its_factorization_is_the_loop_from_scratch(compiled):
+    """The stack's clamping loop (a new factorization only when the clamped set changes, the
+    speed scalings by ``apply`` alone) gives the q̇ of the same loop solving everything from
+    scratch every time, bit for bit, with joints at their position and speed limits."""
+    del compiled  # warms the cache: prepare() below is a lookup
+    rng = np.random.default_rng(32)
+    limits = JointLimits(-0.1 * np.ones(N), 0.1 * np.ones(N), 2.0 * np.ones(N), 0.005, 0.5)
+    stack = Stack(N, weighted=True, limits=limits, solver="generated")
+    features = [LinearFeature(np.zeros((m, N)), np.zeros(m)) for m in DIMS]
+    for i, feature in enumerate(features):
+        stack.push(Task(feature, gain_per_s=1.0, name=f"t{i}"))
+    stack.prepare()
+    solver = stack.generated_solver()
+    rescaled = 0
+    for _ in range(20):
+        jacs, edots = random_stack(rng, DIMS)
+        for feature, jac, edot in zip(features, jacs, edots, strict=True):
+            feature.set(jac, -10.0 * edot)  # ė* = −λ e with λ = 1
+        w = random_weight(rng)
+        pos = rng.uniform(-0.1, 0.1, N)
+        got = stack.solve(np.zeros(N), weight=w, position=pos)
+        assert stack.last_clamp is not None
+        rescaled += int(stack.last_clamp.level_scales.min() < 1.0)
+
+        def from_scratch(mask, target, scales, same_clamps):
+            del same_clamps
+            solver.inputs["clamp_mask"][:, 0] = mask
+            solver.inputs["clamp_qdot"][:, 0] = target
+            solver.inputs["scale"][:, 0] = scales
+            solver.evaluate()
+            return solver.columns
+
+        expected = clamping_loop(from_scratch, limits, pos, len(DIMS)).qdot
+        assert np.array_equal(got, expected)
+    assert rescaled > 0  # the speed scalings were exercised

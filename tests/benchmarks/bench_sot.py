@@ -109,11 +109,15 @@ def main() -> int:
             ref = solve_hierarchy(jacs, edots, weight=w, options=options)  # nothing clamped
             worst = max(worst, float(np.max(np.abs(out - ref))))
 
-    def solve(mask: np.ndarray, target: np.ndarray, scales: np.ndarray) -> np.ndarray:
-        buf["clamp_mask"][:, 0] = mask
-        buf["clamp_qdot"][:, 0] = target
+    def solve(
+        mask: np.ndarray, target: np.ndarray, scales: np.ndarray, same_clamps: bool
+    ) -> np.ndarray:
         buf["scale"][:, 0] = scales
-        solver.evaluate()
+        if not same_clamps:  # only the scales changed: the factorization stands
+            buf["clamp_mask"][:, 0] = mask
+            buf["clamp_qdot"][:, 0] = target
+            solver.factorize()
+        solver.apply()
         return solver.columns
 
     at_limit = np.zeros(N_DOF)

@@ -16,7 +16,7 @@ from sides.slave.sot.codegen import (
     CompiledSolver,
     Solver,
     SolverStructure,
-    build_function,
+    build_functions,
     load_solver,
     precompile,
 )
@@ -57,7 +57,7 @@ __all__ = [
     "StructureError",
     "Task",
     "TaskNotFoundError",
-    "build_function",
+    "build_functions",
     "clamping_loop",
     "gram_filter",
     "load_solver",

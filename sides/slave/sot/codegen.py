@@ -1,8 +1,10 @@
-"""The whole hierarchy (eq. (3), (5)) as one CasADi Function, generated to C and compiled.
+"""The whole hierarchy (eq. (3), (5)) as CasADi Functions, generated to C and compiled.
 
 For a fixed structure (n, the levels' dimensions m_1..m_L, weighted or not, limited or not),
-:func:`build_function` returns ``tw_sot(jacobian, edot, activation[, weight][, clamp_mask,
-clamp_qdot]) -> (qdot)`` with
+:func:`build_functions` returns two Functions that solve the hierarchy one after the other,
+``tw_sot_factor(jacobian, edot, activation[, weight][, clamp_mask, clamp_qdot]) ->
+factorization`` and ``tw_sot_apply(activation, scale, factorization) -> (qdot,
+qdot_levels)``, with
 
 - ``jacobian`` (M, n), M = Σ m_i: the J_i stacked, highest priority first (column-major);
 - ``edot`` (M,): the ė*_i stacked; ``activation`` (L,): the a_i; ``scale`` (L,): the s_i of
@@ -10,8 +12,15 @@ clamp_qdot]) -> (qdot)`` with
 - ``weight`` (n, n): W of eq. (5), symmetric positive definite (the robot passes A);
 - ``clamp_mask`` (n,) of 0/1 and ``clamp_qdot`` (n,): the degrees of freedom the joint limits
   fix, and their velocities, an exact level above every task (:mod:`.limits`; the clamping
-  loop that chooses them runs in Python around the call);
-- ``qdot`` (n,).
+  loop that chooses them runs in Python around the calls);
+- ``qdot`` (n,) and ``qdot_levels`` (n, L + 1), its parts [q̇_0, Δ_1, …, Δ_L].
+
+The factorization is everything the scales do not change (T', q̇_0, per level J'_i, J̃_i
+and its filter F_i: O(M n²), the cost of a solve); the application is the increments'
+recursion and q̇ (O(M n + n² L), a tenth of it). The clamping loop's re-solves that only
+rescale a level (:mod:`.limits`) call the application alone. Both are the one graph of the
+whole solve cut in two, with the same operations on the same sparsities, so that the two
+calls give the bits of one call of the uncut graph (tested).
 
 The law is that of :mod:`.reference`, computed another way. With W = L Lᵀ (Cholesky) and
 T = L⁻ᵀ, q̇ = T u turns the W-weighted problem into the unweighted one in u (J^#_W = T (J T)^#,
@@ -22,7 +31,8 @@ eq. (5)), where every projector is symmetric: with J'_i = J_i T, P'_0 = I, u_0 =
     u_i = u_{i−1} + s_i a_i J̃_iᵀ F_i (ė*_i − J'_i u_{i−1}),  P'_i = P'_{i−1} − a_i J̃_iᵀ (F_i J̃_i)
 
 and q̇ = T u_L (f and μ as in :mod:`.pinv`); the last level needs no projector and applies F
-to the residual only.
+to the residual only. ``tw_sot_factor`` computes J'_i, J̃_i, F_i (and the P'_i to get them),
+``tw_sot_apply`` the u_i.
 
 The clamped level (the joint limits, :mod:`.limits`) is solved by elimination, not by one more
 projector: with C the clamped degrees of freedom at velocities v_C and F the free ones, the
@@ -57,7 +67,7 @@ import logging
 import os
 import tempfile
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -344,21 +354,56 @@ def clamped_problem(
     return jac_free, factor, q0
 
 
-def build_function(structure: SolverStructure) -> ca.Function:
-    """The CasADi Function of the whole hierarchy for ``structure`` (see the module)."""
+def _factor_outputs(structure: SolverStructure) -> list[str]:
+    """The names of the factorization's outputs (:func:`build_functions`), in order: per
+    level i, ``jac_u_i`` = J'_i T' (m_i, n), ``limited_i`` = J̃_i (m_i, n) and its velocity
+    filter (``filter_i``, (m_i, m_i): F_i, or the damped inverse; the last level without
+    damping: ``reg_inv_i`` = R_i and ``gram_i`` = G_i, as it applies f(G) = g G g to its
+    residual only), then ``edot_free`` (M, 1) = ė − J q̇_0, ``q0`` (n, 1) with limits and
+    ``factor`` (n, n, upper triangular) = T' if weighted. Each is passed in CasADi's sparse
+    storage (its nonzeros, column by column), so that :func:`_apply_function` computes with
+    the same sparsity, hence the same operations, as the whole solve in one graph."""
+    last = len(structure.level_dims) - 1
+    out: list[str] = []
+    for level, opts in enumerate(structure.level_options()):
+        out += [f"jac_u_{level}", f"limited_{level}"]
+        if level == last and opts.dls_damping == 0.0:
+            out += [f"reg_inv_{level}", f"gram_{level}"]
+        else:
+            out.append(f"filter_{level}")
+    out.append("edot_free")
+    if structure.limited:
+        out.append("q0")
+    if structure.weighted:
+        out.append("factor")
+    return out
+
+
+def _tikhonov(rhs: ca.MX, reg_inv: ca.MX, mu2: float, order: int) -> ca.MX:
+    """g(G) rhs by Horner: x ← R (rhs + μ² x), k times (g of :mod:`.pinv`)."""
+    x = ca.mtimes(reg_inv, rhs)
+    for _ in range(order - 1):
+        x = ca.mtimes(reg_inv, rhs + mu2 * x)
+    return x
+
+
+def _factor_function(structure: SolverStructure) -> ca.Function:
+    """``tw_sot_factor``: everything of the hierarchy that the speed scales s_i do not
+    change (module docstring): T' and q̇_0 of the clamped level, and per level J'_i, the
+    limited J̃_i = J'_i P'_{i−1} (the projectors' recursion with the activations) and the
+    velocity filter F_i of J̃_i's Gram matrix G_i (or the damped inverse)."""
     n = structure.n_dof
     level_options = structure.level_options()
-    inputs = [ca.MX.sym(name, *shape) for name, shape in structure.input_shapes()]
-    by_name = {name: sym for (name, _), sym in zip(structure.input_shapes(), inputs, strict=True)}
+    shapes = [s for s in structure.input_shapes() if s[0] != "scale"]
+    inputs = [ca.MX.sym(name, *shape) for name, shape in shapes]
+    by_name = {name: sym for (name, _), sym in zip(shapes, inputs, strict=True)}
     act = by_name["activation"]
     jac_all, factor, q0 = clamped_problem(structure, by_name)
-    scale = by_name["scale"]
-    n_levels = len(structure.level_dims)
-    u = ca.MX.zeros(n, 1)
-    increments: list[ca.MX] = []  # each level's part of u
+    outputs: list[ca.MX] = []
+    edots: list[ca.MX] = []
     proj: ca.MX | None = None
     row = 0
-    last = n_levels - 1
+    last = len(structure.level_dims) - 1
     for level, m in enumerate(structure.level_dims):
         dls = level_options[level].dls_damping
         mu2 = level_options[level].damping ** 2
@@ -367,54 +412,102 @@ def build_function(structure: SolverStructure) -> ca.Function:
         edot = by_name["edot"][row : row + m]
         if q0 is not None:
             edot = edot - ca.mtimes(by_name["jacobian"][row : row + m, :], q0)
+        edots.append(edot)
         row += m
         jac_u = jac if factor is None else ca.mtimes(jac, factor)
         limited = jac_u if proj is None else ca.mtimes(jac_u, proj)
         gram = ca.mtimes(limited, limited.T)
         reg_inv = _regularized_inverse_function(m, mu2)(gram)
-        residual = edot - ca.mtimes(jac_u, u)
-
-        def tikhonov(
-            rhs: ca.MX, reg_inv: ca.MX = reg_inv, mu2: float = mu2, order: int = order
-        ) -> ca.MX:
-            """g(G) rhs by Horner: x ← R (rhs + μ² x), k times (g of .pinv)."""
-            x = ca.mtimes(reg_inv, rhs)
-            for _ in range(order - 1):
-                x = ca.mtimes(reg_inv, rhs + mu2 * x)
-            return x
-
         damped = _regularized_inverse_function(m, dls**2)(gram) if dls > 0.0 else None
-        gain = act[level] * scale[level]
-        if level == last:  # only f(G) r is needed: on the vector
-            if damped is not None:
-                x = ca.mtimes(damped, residual)
-            else:
-                x = tikhonov(ca.mtimes(gram, tikhonov(residual)))
-            increments.append(gain * ca.mtimes(limited.T, x))  # J̃ᵀ applied last
-            u = u + increments[-1]
+        outputs += [jac_u, limited]
+        if level == last:
+            outputs += [damped] if damped is not None else [reg_inv, gram]
             break
-        g_mat = tikhonov(ca.MX.eye(m))
+        g_mat = _tikhonov(ca.MX.eye(m), reg_inv, mu2, order)
         filt = ca.mtimes(g_mat, ca.mtimes(gram, g_mat))  # f(G) = g G g
         # The velocity through the damped inverse (if any), the projector through the exact
         # one: the lower levels must not finish what the damping (or the scale) left undone.
-        vel_filt = filt if damped is None else damped
-        increments.append(gain * ca.mtimes(limited.T, ca.mtimes(vel_filt, residual)))
-        u = u + increments[-1]
+        outputs.append(filt if damped is None else damped)
         step = act[level] * ca.mtimes(limited.T, ca.mtimes(filt, limited))
         proj = (ca.MX.eye(n) - step) if proj is None else proj - step
+    outputs.append(ca.vertcat(*edots))
+    if q0 is not None:
+        outputs.append(q0)
+    if factor is not None:
+        outputs.append(factor)
+    return ca.Function(
+        f"{FUNCTION_NAME}_factor",
+        inputs,
+        outputs,
+        [name for name, _ in shapes],
+        _factor_outputs(structure),
+    )
+
+
+def _apply_function(structure: SolverStructure, factorization: ca.Function) -> ca.Function:
+    """``tw_sot_apply``: the increments and q̇ from the factorization (module docstring),
+    with u_0 = 0::
+
+        Δ_i = s_i a_i J̃_iᵀ F_i (ė'_i − J'_i u_{i−1}),   u_i = u_{i−1} + Δ_i,
+        [q̇_0, T' Δ_1, …, T' Δ_L],   q̇ = q̇_0 + T' u_L,
+
+    O(M n + n² L) products: what a re-solve with other speed scales (:mod:`.limits`) costs.
+    Its inputs have the sparsity of ``factorization``'s outputs."""
+    n = structure.n_dof
+    level_options = structure.level_options()
+    act = ca.MX.sym("activation", len(structure.level_dims), 1)
+    scale = ca.MX.sym("scale", len(structure.level_dims), 1)
+    factored = {
+        name: ca.MX.sym(name, factorization.sparsity_out(i))
+        for i, name in enumerate(_factor_outputs(structure))
+    }
+    factor = factored.get("factor")
+    q0 = factored.get("q0")
+    u = ca.MX.zeros(n, 1)
+    increments: list[ca.MX] = []  # each level's part of u
+    row = 0
+    last = len(structure.level_dims) - 1
+    for level, m in enumerate(structure.level_dims):
+        jac_u, limited = factored[f"jac_u_{level}"], factored[f"limited_{level}"]
+        edot = factored["edot_free"][row : row + m]
+        row += m
+        residual = edot - ca.mtimes(jac_u, u)
+        gain = act[level] * scale[level]
+        if f"filter_{level}" in factored:
+            x = ca.mtimes(factored[f"filter_{level}"], residual)
+        else:  # the last level without damping: f(G) r = g(G) G g(G) r on the vector
+            opts = level_options[level]
+            reg_inv, mu2 = factored[f"reg_inv_{level}"], opts.damping**2
+            inner = _tikhonov(residual, reg_inv, mu2, opts.order)
+            x = _tikhonov(ca.mtimes(factored[f"gram_{level}"], inner), reg_inv, mu2, opts.order)
+        increments.append(gain * ca.mtimes(limited.T, x))  # J̃ᵀ applied last
+        u = u + increments[-1]
+        if level == last:
+            break
     parts = ca.horzcat(*increments)
     columns = ca.horzcat(
         q0 if q0 is not None else ca.MX.zeros(n, 1),
         parts if factor is None else ca.mtimes(factor, parts),
     )
-    qdot = ca.mtimes(columns, ca.MX.ones(n_levels + 1, 1))
+    qdot = ca.mtimes(columns, ca.MX.ones(len(structure.level_dims) + 1, 1))
     return ca.Function(
-        FUNCTION_NAME,
-        inputs,
+        f"{FUNCTION_NAME}_apply",
+        [act, scale, *factored.values()],
         [qdot, columns],
-        [n for n, _ in structure.input_shapes()],
+        ["activation", "scale", *factored],
         list(OUTPUTS),
     )
+
+
+def build_functions(structure: SolverStructure) -> tuple[ca.Function, ca.Function]:
+    """The hierarchy for ``structure`` as two CasADi Functions (see the module):
+    ``tw_sot_factor`` (inputs: :meth:`SolverStructure.input_shapes` but ``scale``; outputs:
+    :func:`_factor_outputs`) and ``tw_sot_apply`` (``activation``, ``scale`` and the
+    factorization -> ``qdot``, ``qdot_levels``). Applied one after the other they are the
+    whole solve, operation for operation; a change of the speed scales alone needs only the
+    second."""
+    factorization = _factor_function(structure)
+    return factorization, _apply_function(structure, factorization)
 
 
 # --- evaluation -----------------------------------------------------------------------------
@@ -422,31 +515,60 @@ def build_function(structure: SolverStructure) -> ca.Function:
 
 class Solver(ABC):
     """A solver of one structure with preallocated buffers: fill :attr:`inputs`, call
-    :meth:`evaluate`, read :attr:`output`.
+    :meth:`evaluate` (or :meth:`factorize` then :meth:`apply`), read :attr:`output`.
 
     Attributes:
         structure: what it solves.
         inputs: one contiguous float64 array per input (column-major for matrices), by name.
-        output: q̇ (n,), overwritten by each :meth:`evaluate`.
+        factored: the factorization's outputs (:func:`_factor_outputs`, their nonzeros), by
+            name, written by :meth:`factorize` and read by :meth:`apply`.
+        output: q̇ (n,), overwritten by each :meth:`apply`.
         columns: [q̇_0, Q_1, …, Q_L] (n, L + 1), column-major, overwritten likewise.
     """
 
-    def __init__(self, structure: SolverStructure) -> None:
-        """Allocate the buffers of ``structure``."""
+    def __init__(self, structure: SolverStructure, factored_nnz: Sequence[int]) -> None:
+        """Allocate the buffers of ``structure``; ``factored_nnz``: the nonzeros of each of
+        the factorization's outputs (:func:`_factor_outputs`, in order)."""
         self.structure: SolverStructure = structure
         self.inputs: dict[str, np.ndarray] = {
             name: np.zeros(shape, order="F") for name, shape in structure.input_shapes()
         }
         self.inputs["activation"][:] = 1.0
         self.inputs["scale"][:] = 1.0
+        names = _factor_outputs(structure)
+        if len(factored_nnz) != len(names):
+            raise DimensionError(f"{len(factored_nnz)} factorization outputs, expected {names}")
+        self.factored: dict[str, np.ndarray] = {
+            name: np.zeros(nnz) for name, nnz in zip(names, factored_nnz, strict=True)
+        }
         self.output: FloatArray = np.zeros(structure.n_dof)
         self.columns: FloatArray = np.zeros(
             (structure.n_dof, len(structure.level_dims) + 1), order="F"
         )
 
+    def factor_arguments(self) -> list[np.ndarray]:
+        """The buffers ``tw_sot_factor`` reads, in order (every input but ``scale``)."""
+        return [arr for name, arr in self.inputs.items() if name != "scale"]
+
+    def apply_arguments(self) -> list[np.ndarray]:
+        """The buffers ``tw_sot_apply`` reads, in order: activation, scale, the factored."""
+        return [self.inputs["activation"], self.inputs["scale"], *self.factored.values()]
+
     @abstractmethod
+    def factorize(self) -> None:
+        """The part of the solve the speed scales do not change, from :attr:`inputs` into
+        :attr:`factored`."""
+
+    @abstractmethod
+    def apply(self) -> FloatArray:
+        """q̇ and its parts from :attr:`factored` and the current activations and scales;
+        returns :attr:`output` (the same array each time)."""
+
     def evaluate(self) -> FloatArray:
-        """Solve with the current inputs; returns :attr:`output` (the same array each time)."""
+        """The whole solve with the current inputs (:meth:`factorize`, :meth:`apply`);
+        returns :attr:`output`."""
+        self.factorize()
+        return self.apply()
 
     @property
     @abstractmethod
@@ -454,31 +576,35 @@ class Solver(ABC):
         """``"c"`` (compiled) or ``"casadi"`` (CasADi's virtual machine)."""
 
 
-class CompiledSolver(Solver):
-    """The generated C, called through ctypes with pointers fixed once (no per-call work)."""
+class _CFunction:
+    """One generated C function of a loaded library, its argument and result pointers and
+    its work arrays fixed once: a call is one ctypes call without conversions."""
 
-    def __init__(self, structure: SolverStructure, library: Path) -> None:
-        """Load ``library`` (a compiled :func:`build_function`) and allocate its work arrays."""
-        super().__init__(structure)
-        self.library: Path = library
-        lib = ctypes.CDLL(str(library))
-        self._lib = lib
-        work = getattr(lib, f"{FUNCTION_NAME}_work")
+    def __init__(
+        self,
+        lib: ctypes.CDLL,
+        name: str,
+        arguments: Sequence[np.ndarray],
+        results: Sequence[np.ndarray],
+    ) -> None:
+        """Bind ``name`` of ``lib`` to the contiguous float64 ``arguments`` and ``results``."""
+        self.name: str = name
+        work = getattr(lib, f"{name}_work")
         work.restype = ctypes.c_int
         sizes = [CASADI_INT() for _ in range(4)]
         if work(*(ctypes.byref(s) for s in sizes)) != 0:
-            raise BuildError(f"{library}: {FUNCTION_NAME}_work failed")
+            raise BuildError(f"{name}_work failed")
         n_arg, n_res, n_iw, n_w = (max(int(s.value), 1) for s in sizes)
         self._iw = np.zeros(n_iw, dtype=np.int64)
         self._w = np.zeros(n_w, dtype=np.float64)
         ptr = ctypes.POINTER(ctypes.c_double)
         self._arg = (ptr * n_arg)()
-        for i, arr in enumerate(self.inputs.values()):
+        for i, arr in enumerate(arguments):
             self._arg[i] = arr.ctypes.data_as(ptr)
         self._res = (ptr * n_res)()
-        self._res[0] = self.output.ctypes.data_as(ptr)
-        self._res[1] = self.columns.ctypes.data_as(ptr)
-        self._fn = getattr(lib, FUNCTION_NAME)
+        for i, arr in enumerate(results):
+            self._res[i] = arr.ctypes.data_as(ptr)
+        self._fn = getattr(lib, name)
         self._fn.restype = ctypes.c_int
         self._fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
         self._call_args = (
@@ -489,39 +615,96 @@ class CompiledSolver(Solver):
             0,
         )
 
+    def __call__(self) -> None:
+        """One call on the bound buffers."""
+        if self._fn(*self._call_args) != 0:
+            raise BuildError(f"{self.name} returned an error")
+
+
+class CompiledSolver(Solver):
+    """The generated C, called through ctypes with pointers fixed once (no per-call work)."""
+
+    def __init__(self, structure: SolverStructure, library: Path) -> None:
+        """Load ``library`` (the compiled :func:`build_functions`) and bind its buffers."""
+        lib = ctypes.CDLL(str(library))
+        sparsity = getattr(lib, f"{FUNCTION_NAME}_factor_sparsity_out")
+        sparsity.restype = ctypes.POINTER(CASADI_INT)
+        sparsity.argtypes = [CASADI_INT]
+        n_out = getattr(lib, f"{FUNCTION_NAME}_factor_n_out")
+        n_out.restype = CASADI_INT
+        nnz = []
+        for i in range(int(n_out())):
+            # CasADi's compressed sparsity: [rows, cols, colind (cols + 1), row indices], or
+            # [rows, cols, 1] for a dense matrix (a column pointer list starts at 0).
+            sp = sparsity(i)
+            rows, cols = int(sp[0]), int(sp[1])
+            nnz.append(rows * cols if int(sp[2]) == 1 else int(sp[2 + cols]))
+        super().__init__(structure, nnz)
+        self.library: Path = library
+        self._lib = lib
+        self._factor = _CFunction(
+            self._lib,
+            f"{FUNCTION_NAME}_factor",
+            self.factor_arguments(),
+            list(self.factored.values()),
+        )
+        self._apply = _CFunction(
+            self._lib, f"{FUNCTION_NAME}_apply", self.apply_arguments(), [self.output, self.columns]
+        )
+
     @property
     def backend(self) -> str:
         """``"c"``."""
         return "c"
 
-    def evaluate(self) -> FloatArray:
-        """One call of the C function on the buffers."""
-        if self._fn(*self._call_args) != 0:
-            raise BuildError(f"{self.library}: {FUNCTION_NAME} returned an error")
+    def factorize(self) -> None:
+        """One call of ``tw_sot_factor``."""
+        self._factor()
+
+    def apply(self) -> FloatArray:
+        """One call of ``tw_sot_apply``."""
+        self._apply()
         return self.output
 
 
 class CasadiSolver(Solver):
-    """The same Function evaluated by CasADi (``Function.buffer()``: no conversion per call)."""
+    """The same Functions evaluated by CasADi (``Function.buffer()``: no conversion per call)."""
 
-    def __init__(self, structure: SolverStructure, function: ca.Function | None = None) -> None:
-        """``function`` defaults to :func:`build_function` of ``structure``."""
-        super().__init__(structure)
-        self.function: ca.Function = function or build_function(structure)
-        self._buffer, self._eval = self.function.buffer()
-        for i, arr in enumerate(self.inputs.values()):
-            self._buffer.set_arg(i, memoryview(arr.reshape(-1, order="F")))
-        self._buffer.set_res(0, memoryview(self.output))
-        self._buffer.set_res(1, memoryview(self.columns.reshape(-1, order="F")))
+    def __init__(
+        self,
+        structure: SolverStructure,
+        functions: tuple[ca.Function, ca.Function] | None = None,
+    ) -> None:
+        """``functions`` default to :func:`build_functions` of ``structure``."""
+        functions = functions or build_functions(structure)
+        factorization = functions[0]
+        nnz = [factorization.nnz_out(i) for i in range(factorization.n_out())]
+        super().__init__(structure, nnz)
+        self.functions: tuple[ca.Function, ca.Function] = functions
+        self._evals: list[tuple[object, Callable[[], None]]] = []
+        for function, args, results in (
+            (self.functions[0], self.factor_arguments(), list(self.factored.values())),
+            (self.functions[1], self.apply_arguments(), [self.output, self.columns]),
+        ):
+            buffer, evaluate = function.buffer()
+            for i, arr in enumerate(args):
+                buffer.set_arg(i, memoryview(arr.reshape(-1, order="F")))
+            for i, arr in enumerate(results):
+                buffer.set_res(i, memoryview(arr.reshape(-1, order="F")))
+            self._evals.append((buffer, evaluate))
 
     @property
     def backend(self) -> str:
         """``"casadi"``."""
         return "casadi"
 
-    def evaluate(self) -> FloatArray:
-        """One evaluation by CasADi's virtual machine."""
-        self._eval()
+    def factorize(self) -> None:
+        """The factorization by CasADi's virtual machine."""
+        self._evals[0][1]()
+
+    def apply(self) -> FloatArray:
+        """The increments and q̇ by CasADi's virtual machine."""
+        self._evals[1][1]()
         return self.output
 
 
@@ -555,7 +738,8 @@ def generate_source(structure: SolverStructure, out_dir: Path | None = None) -> 
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory) as tmp:
         generator = ca.CodeGenerator(f"{FUNCTION_NAME}.c", CODEGEN_OPTIONS)
-        generator.add(build_function(structure))
+        for function in build_functions(structure):
+            generator.add(function)
         generator.generate(f"{tmp}/")
         generated = Path(tmp) / f"{FUNCTION_NAME}.c"
         generated.write_text(SOURCE_PREAMBLE + patch_kernels(generated.read_text()))

@@ -171,10 +171,13 @@ def first_too_fast(parts: FloatArray, qdot_max: FloatArray) -> tuple[int, float]
     return i, float(np.clip(np.min(ratio), 0.0, 1.0))
 
 
-SolveClamped = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
-"""``solve(mask, target, scales) -> parts``: the hierarchy with the rows q̇_j = target_j
-(mask_j = 1) above every task and the levels' increments scaled by ``scales``, as its parts
-[q̇_0, Δ_1, …, Δ_L] (n, L + 1) (module docstring)."""
+SolveClamped = Callable[[FloatArray, FloatArray, FloatArray, bool], FloatArray]
+"""``solve(mask, target, scales, same_clamps) -> parts``: the hierarchy with the rows
+q̇_j = target_j (mask_j = 1) above every task and the levels' increments scaled by ``scales``,
+as its parts [q̇_0, Δ_1, …, Δ_L] (n, L + 1) (module docstring). ``same_clamps`` is True when
+only the scales changed since the loop's previous solve: the clamped level, every projector
+and every filter are then those of that solve, and a solver may reuse them (the generated
+one re-applies its factorization: :meth:`.codegen.Solver.apply`)."""
 
 
 def clamping_loop(
@@ -208,13 +211,15 @@ def clamping_loop(
     parts = np.zeros((limits.n_dof, n_levels + 1))
     converged = False
     solves = 0
+    same_clamps = False
     while solves < max_iterations:
-        parts = solve(mask, target, scales)
+        parts = solve(mask, target, scales, same_clamps)
         solves += 1
         too_fast = first_too_fast(parts, vmax)
         if too_fast is not None:
             level, factor = too_fast
             scales[level] *= factor
+            same_clamps = True
             continue
         qdot = parts.sum(axis=1)
         free = mask == 0.0
@@ -226,6 +231,7 @@ def clamping_loop(
         target[above] = np.minimum(hi[above], vmax[above])
         target[below] = np.maximum(lo[below], -vmax[below])
         mask[above | below] = 1.0  # the scales only decrease: no ping-pong
+        same_clamps = False
     qdot = parts.sum(axis=1)
     # A no-op when the loop converged (inside the range; outside it, the speed wins).
     qdot = np.clip(np.minimum(np.maximum(qdot, lo), hi), -vmax, vmax)

@@ -90,7 +90,10 @@ def solve_hierarchy_limited(
         levels.append((jac, edot))
     opts = _per_level(options, len(levels))
 
-    def solve(mask: FloatArray, target: FloatArray, scales: FloatArray) -> FloatArray:
+    def solve(
+        mask: FloatArray, target: FloatArray, scales: FloatArray, same_clamps: bool = False
+    ) -> FloatArray:
+        del same_clamps  # every solve from scratch
         return _recursion(levels, acts, w_inv, opts, mask, target, scales)
 
     if limits is None:

@@ -290,11 +290,15 @@ class Stack:
             if limits is None:
                 return solver.evaluate().copy()
 
-            def clamped(mask: FloatArray, target: FloatArray, scales: FloatArray) -> FloatArray:
-                buf["clamp_mask"][:, 0] = mask
-                buf["clamp_qdot"][:, 0] = target
+            def clamped(
+                mask: FloatArray, target: FloatArray, scales: FloatArray, same_clamps: bool
+            ) -> FloatArray:
                 buf["scale"][:, 0] = scales
-                solver.evaluate()
+                if not same_clamps:  # a new clamped set: a new factorization
+                    buf["clamp_mask"][:, 0] = mask
+                    buf["clamp_qdot"][:, 0] = target
+                    solver.factorize()
+                solver.apply()
                 return solver.columns
 
             result = clamping_loop(clamped, limits, position, len(self._tasks))  # type: ignore[arg-type]
