@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from sides.slave.walking.step_decision import (
     pace_step,
     wants_to_walk,
 )
+from sides.slave.walking.window import SlidingWindow
 
 CONFIG = StepDecisionConfig(hands_reference_m=(0.30, 0.0))
 RIGHT = np.array([0.30, -0.2, 0.9])
@@ -79,3 +81,20 @@ def test_moving_hands_ask_for_steps_that_keep_pace_never_past_them() -> None:
     # hands at their reference pulled backward: nothing to catch up yet
     back = pace_step((-0.1, 0.0), 0.0, period_s, CONFIG)
     assert decide_step(RIGHT, LEFT, (0.0, 0.0), 0.0, CONFIG, back) == (0.0, 0.0, 0.0)
+
+
+def test_the_sliding_window_mean_is_the_deques_bit_for_bit():
+    """The step decision's averages (sides.slave.walking.window): the mean of the last N
+    samples equals np.mean of a deque of them, bit for bit, while filling and once full."""
+    rng = np.random.default_rng(7)
+    for shape in ((2, 3), (3,)):
+        history: deque[np.ndarray] = deque(maxlen=40)
+        window = SlidingWindow(40, shape)
+        for _ in range(120):
+            sample = rng.normal(size=shape) * 10.0 ** rng.uniform(-3.0, 3.0)
+            history.append(sample)
+            window.append(sample)
+            assert len(window) == len(history)
+            assert np.array_equal(window.mean(), np.mean(history, axis=0))
+    with pytest.raises(ValueError):
+        SlidingWindow(3, (2,)).mean()

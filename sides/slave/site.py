@@ -114,6 +114,7 @@ from sides.slave.walking.step_decision import (
     pace_step,
     worth_starting,
 )
+from sides.slave.walking.window import SlidingWindow
 
 NS_PER_S = 1_000_000_000
 HANDS = ("right", "left")
@@ -239,8 +240,8 @@ class SlaveHrp2(Participant):
             side: quat_yaw(self._site_pose(f"{side[0]}sole").quat) for side in ("right", "left")
         }
         self._step_samples = round(config.walking.step_period_s / self.control_dt_s)
-        self._hands_history: deque[np.ndarray] = deque(maxlen=self._step_samples)
-        self._intent_history: deque[np.ndarray] = deque(maxlen=self._step_samples)
+        self._hands_history = SlidingWindow(self._step_samples, (len(HANDS), 3))
+        self._intent_history = SlidingWindow(self._step_samples, (3,))
         #: Each hand's admittance velocity B⁻¹ f (m/s, world): where the forces move it.
         self._hand_intent = {h: np.zeros(3) for h in HANDS}
         self.step_decision = self._step_decision(config)
@@ -684,10 +685,10 @@ class SlaveHrp2(Participant):
         # the person's forces move them), averaged likewise: unlike the hands' own motion it
         # holds while a hand is at the end of its reach, and is gone one period after a pull
         # ends (sides.slave.walking.step_decision: the feed-forward).
-        self._hands_history.append(np.array(hands))
+        self._hands_history.append(hands)
         self._intent_history.append((self._hand_intent["right"] + self._hand_intent["left"]) / 2)
-        right, left = np.mean(self._hands_history, axis=0)
-        velocity = np.mean(self._intent_history, axis=0)
+        right, left = self._hands_history.mean()
+        velocity = self._intent_history.mean()
         pace = pace_step(velocity, yaw, self.config.walking.step_period_s, self.step_decision)
         # Hands moved against the walk's way (the person springing them back when a pull
         # ends) set no pace: a reversal is asked for by where the hands are, beyond the dead

@@ -1,6 +1,6 @@
 """Cost of the robot site's 5 ms control cycle and of its parts; prints a table.
 
-    .venv/bin/python tests/benchmarks/bench_slave.py [--cycles 4000] [--walking]
+    .venv/bin/python tests/benchmarks/bench_slave.py [--cycles 4000] [--walking] [--cpu]
 
 The robot site runs alone, in-process, standing and holding hands with the collaborator
 (``--walking``: walking forward, the step decision replaced by a 0.1 m forward wish), stepped
@@ -14,6 +14,10 @@ targets), the stabilizer with the walking pattern generator's period, the stack 
 generated solver and its joint-limits loop, the integration) and the servo references.
 Targets for the controller cycle: p50 ≤ 0.5 ms, p99 ≤ 1 ms (inside a full run on 2 cores,
 which costs more than alone).
+
+``--cpu`` times everything (the site's samples too) by the thread's CPU time
+(``time.thread_time``) instead of the wall clock: on a shared, loaded machine the wall time
+mostly measures the waits for a core, the CPU time what the code costs.
 
 Run it with ``OPENBLAS_NUM_THREADS=1`` (as the launcher sets for every site) to measure what a
 run sees.
@@ -54,23 +58,33 @@ PARTS: tuple[tuple[str, str], ...] = (
     ("  stabilizer + pattern generator", "_stabilize"),
     ("    of which the pattern generator", "_walk"),
     ("  stack: features, solve, limits loop", "_solve"),
-    ("    of which the solver's evaluations", "evaluate"),
+    ("    of which the solver's factorizations", "factorize"),
+    ("    of which the solver's re-applications", "apply"),
     ("  servo references", "_servo_references"),
     ("collaborator (not the controller)", "_person"),
 )
 
 
-def _timed(fn: Callable[..., Any], into: list[float]) -> Callable[..., Any]:
-    """``fn``, appending each call's wall time (ms) to ``into``."""
+def _timed(
+    fn: Callable[..., Any], into: list[float], clock: Callable[[], float]
+) -> Callable[..., Any]:
+    """``fn``, appending each call's time by ``clock`` (ms) to ``into``."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        began = time.perf_counter()
+        began = clock()
         out = fn(*args, **kwargs)
-        into.append((time.perf_counter() - began) * 1e3)
+        into.append((clock() - began) * 1e3)
         return out
 
     return wrapper
+
+
+class _CpuTime:
+    """The ``time`` module as the site sees it with ``--cpu``: ``perf_counter`` is the
+    thread's CPU time."""
+
+    perf_counter = staticmethod(time.thread_time)
 
 
 def _site(walking: bool) -> SlaveHrp2:
@@ -95,7 +109,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=4000, help="control cycles timed")
     parser.add_argument("--walking", action="store_true", help="walk instead of standing")
+    parser.add_argument("--cpu", action="store_true", help="CPU time instead of wall time")
     args = parser.parse_args()
+    clock = time.thread_time if args.cpu else time.perf_counter
+    if args.cpu:
+        site_module.time = _CpuTime  # type: ignore[assignment]
     site = _site(args.walking)
     period_ns = SlaveHrp2.realtime_step_ns
     assert period_ns is not None
@@ -105,9 +123,11 @@ def main() -> None:
     calls: dict[str, list[float]] = defaultdict(list)
     counts: dict[str, list[int]] = defaultdict(list)
     targets = {name: site for _, name in PARTS if hasattr(site, name)}
-    targets["evaluate"] = site.stack.generated_solver()  # type: ignore[assignment]
+    solver = site.stack.generated_solver()
+    targets["factorize"] = solver  # type: ignore[assignment]
+    targets["apply"] = solver  # type: ignore[assignment]
     for name, owner in targets.items():
-        setattr(owner, name, _timed(getattr(owner, name), calls[name]))
+        setattr(owner, name, _timed(getattr(owner, name), calls[name], clock))
     site.ctx.samples.clear()
     for k in range(WARMUP_CYCLES, WARMUP_CYCLES + args.cycles):
         before = {name: len(calls[name]) for name in targets}
@@ -117,7 +137,8 @@ def main() -> None:
             counts[name].append(len(calls[name]) - before[name])
     samples = {name: np.asarray(v) for name, v in site.ctx.samples.items()}
     mode = "walking" if args.walking else "standing"
-    table = Table(title=f"robot site {mode}, {args.cycles} control cycles of 5 ms (ms, wall)")
+    kind = "CPU" if args.cpu else "wall"
+    table = Table(title=f"robot site {mode}, {args.cycles} control cycles of 5 ms (ms, {kind})")
     for col in ("measure", "p50", "p99", "mean", "target p50 / p99"):
         table.add_column(col, justify="left" if col == "measure" else "right")
 
@@ -132,8 +153,15 @@ def main() -> None:
             row(label, _per_cycle(calls[name], counts[name]))
     row("physics step (mj_step_ms, 1 ms)", samples["mj_step_ms"])
     row("whole period (cycle_ms: + collaborator, 5 physics)", samples["cycle_ms"])
-    solves = np.asarray(counts["evaluate"])
-    table.add_row("solver evaluations per cycle", "", f"{solves.max()}", f"{solves.mean():.2f}", "")
+    for label, name in (("factorizations", "factorize"), ("applications", "apply")):
+        calls_per_cycle = np.asarray(counts[name])
+        table.add_row(
+            f"solver {label} per cycle",
+            "",
+            f"{calls_per_cycle.max()}",
+            f"{calls_per_cycle.mean():.2f}",
+            "",
+        )
     rtf = 5.0 / float(np.median(samples["cycle_ms"]))
     table.add_row("realtime factor (site alone, median)", f"{rtf:.2f}", "", "", "")
     console = Console()
