@@ -311,20 +311,11 @@ def test_scalar_quaternion_functions_agree_with_the_numpy_ones() -> None:
     quats = _unit_quats(rng, N_RANDOM)
     for a, b in itertools.pairwise(quats):
         np.testing.assert_allclose(scalar.quat_mul(a, b), quat_multiply(a, b), atol=1e-15)
-        np.testing.assert_allclose(scalar.quat_conj(a), quat_conjugate(a), atol=0)
         np.testing.assert_allclose(scalar.quat_log(a), so3_log(a), atol=1e-12)
         expected = so3_log(quat_multiply(a, quat_conjugate(b)))
         np.testing.assert_allclose(scalar.quat_error(a, b), expected, atol=1e-12)
-        np.testing.assert_allclose(
-            scalar.quat_from_matrix(quat_to_matrix(a).ravel()),
-            matrix_to_quat(quat_to_matrix(a)),
-            atol=1e-12,
-        )
     for r in [*rng.normal(size=(N_RANDOM, 3)), np.array([1e-6, 0.0, -2e-6]), np.zeros(3)]:
         np.testing.assert_allclose(scalar.quat_exp(r), so3_exp(r), atol=1e-15)
-    for u, v in rng.normal(size=(N_RANDOM, 2, 3)):
-        np.testing.assert_allclose(scalar.cross(u, v), np.cross(u, v), atol=1e-14)
-        assert scalar.norm(u) == pytest.approx(np.linalg.norm(u), rel=1e-15)
 
 
 def test_eq9_in_the_world_is_the_base_frame_composition() -> None:

@@ -8,10 +8,8 @@ nanoseconds, and the loop does a few hundred of them per tick. Inputs are truste
 (finite, right lengths, unit quaternions where it says so): nothing is validated here,
 which is what :mod:`sides.master.poses` is for.
 
-- :func:`quat_mul`, :func:`quat_conj`, :func:`quat_exp` (= ``so3_exp``), :func:`quat_log`
-  (= ``so3_log``), :func:`quat_error` (``log(a ⊗ b*)``), :func:`quat_from_matrix`
-  (Shepperd, as ``matrix_to_quat``);
-- :func:`cross`, :func:`norm`;
+- :func:`quat_mul`, :func:`quat_exp` (= ``so3_exp``), :func:`quat_log` (= ``so3_log``),
+  :func:`quat_error` (``log(a ⊗ b*)``);
 - :func:`desired_handle_world`: eq. (9) of the paper in the world frame (see there why
   the base pose cancels).
 """
@@ -26,13 +24,9 @@ from sides.master.poses import SMALL_ANGLE_RAD
 __all__ = [
     "Quat",
     "Vec3",
-    "cross",
     "desired_handle_world",
-    "norm",
-    "quat_conj",
     "quat_error",
     "quat_exp",
-    "quat_from_matrix",
     "quat_log",
     "quat_mul",
 ]
@@ -53,11 +47,6 @@ def quat_mul(a: Sequence[float], b: Sequence[float]) -> Quat:
         aw * by - ax * bz + ay * bw + az * bx,
         aw * bz + ax * by - ay * bx + az * bw,
     )
-
-
-def quat_conj(q: Sequence[float]) -> Quat:
-    """``q* = (w, −x, −y, −z)``, the inverse rotation of a unit quaternion."""
-    return (q[0], -q[1], -q[2], -q[3])
 
 
 def quat_exp(r: Sequence[float]) -> Quat:
@@ -103,42 +92,6 @@ def quat_error(a: Sequence[float], b: Sequence[float]) -> Vec3:
             -aw * bz - ax * by + ay * bx + az * bw,
         )
     )
-
-
-def quat_from_matrix(m: Sequence[float]) -> Quat:
-    """The unit quaternion (``w ≥ 0``) of a rotation matrix given row-major (9 floats, as
-    MuJoCo's ``xmat``), by Shepperd's method (:func:`sides.master.poses.matrix_to_quat`)."""
-    m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
-    trace = m00 + m11 + m22
-    if trace > 0.0:
-        s = 2.0 * math.sqrt(trace + 1.0)  # s = 4w
-        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)  # s = 4x
-        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)  # s = 4y
-        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)  # s = 4z
-        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
-    w, x, y, z = q
-    scale = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        scale = -scale
-    return (w * scale, x * scale, y * scale, z * scale)
-
-
-def cross(a: Sequence[float], b: Sequence[float]) -> Vec3:
-    """``a × b``."""
-    ax, ay, az = a
-    bx, by, bz = b
-    return (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
-
-
-def norm(v: Sequence[float]) -> float:
-    """Euclidean norm ``√(v·v)``."""
-    return math.sqrt(sum(x * x for x in v))
 
 
 def desired_handle_world(
