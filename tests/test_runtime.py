@@ -2,8 +2,18 @@
 
 from __future__ import annotations
 
+import pytest
+
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Telemetry
-from sides.runtime import Inbound, Outbox, Runtime, Ticker
+from sides.runtime import (
+    BlockingWaits,
+    Inbound,
+    Outbox,
+    RealtimeClock,
+    Runtime,
+    SiteError,
+    Ticker,
+)
 
 MS = 1_000_000
 
@@ -51,3 +61,48 @@ def test_control_traffic_is_published_first() -> None:
     box.publish("master/out", MasterOut, t_ns=0, right=arm, left=arm)
     ordered = Runtime._ordered(box.take())
     assert [s for s, _ in ordered] == ["master/out", "master/telemetry"]
+
+
+def test_a_message_counted_in_a_later_step_is_reported_then() -> None:
+    """The network publishes a batch steps ahead but counts it in plain lockstep's step."""
+    from sides.bus.session import BusConfig
+
+    runtime = Runtime("network", BusConfig(), "run-1")
+    box = Outbox()
+    box.publish("net/to_slave", Telemetry, None, t_ns=0, site="n", values={})
+    box.publish("net/to_slave", Telemetry, 3, t_ns=0, site="n", values={})
+    runtime._count(0, box.take_counted())
+    assert runtime._counts == {0: {"net/to_slave": 1}, 3: {"net/to_slave": 1}}
+    box.publish("net/to_slave", Telemetry, 1, t_ns=0, site="n", values={})
+    with pytest.raises(SiteError, match="counted in step 1, already reported"):
+        runtime._count(2, box.take_counted())
+
+
+def test_blocking_waits_count_one_wait_per_resumption() -> None:
+    waits = BlockingWaits()
+    assert waits.take()["waits"] == 0.0  # inputs were there: no wait
+    waits.ready()
+    waits.blocked("batch")
+    waits.blocked("grant")  # the first reason counts
+    assert waits.waiting
+    out = waits.take()
+    assert (out["waits"], out["waits_batch"], out["waits_grant"]) == (1.0, 1.0, 0.0)
+    assert out["wait_ms"] >= 0.0
+    waits.ready()
+    assert not waits.waiting
+
+
+def test_realtime_clock_counts_ticks_more_than_a_period_late() -> None:
+    clock = RealtimeClock(tick_ns=5 * MS, max_late_ms=20.0, role="slave")
+    for late_ms in (0.1, 4.9, 5.1, 30.0, 2.0):
+        clock.tick(int(late_ms * MS))
+    clock.delivered(-MS)  # on time
+    clock.delivered(3 * MS)
+    samples: dict[str, list[float]] = {}
+    out = clock.take(samples)
+    assert out["deadlines_missed"] == 2.0  # 5.1 and 30 ms: more than one 5 ms period late
+    assert out["late_ms_max"] == pytest.approx(30.0)
+    assert out["delivery_late_ms_max"] == pytest.approx(3.0)
+    assert samples["late_ms"] == pytest.approx([0.1, 4.9, 5.1, 30.0, 2.0])
+    assert clock.missed_total == 2
+    assert clock.take({})["deadlines_missed"] == 0.0  # reset per communication step
