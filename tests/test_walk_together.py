@@ -1,6 +1,6 @@
 """``scenarios/walk-together.yaml`` end to end (issue 6): the operator leads the walking robot
 2 m forward and back through every process (master site, network, robot site, orchestrator)
-over the paper's link."""
+over the paper's link. A 100 s run of every process: slow (``--full``)."""
 
 from __future__ import annotations
 
@@ -50,6 +50,7 @@ def first_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     return out, _run(out)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(RUN_TIMEOUT_S)
 def test_the_operator_leads_the_robot_2_m_forward_and_back(
     first_run: tuple[Path, dict],
