@@ -1,4 +1,4 @@
-"""``scenarios/walk-together.yaml`` end to end (issue 6): the operator leads the walking robot
+"""``scenarios/walk-together.yaml`` end to end: the operator leads the walking robot
 2 m forward and back through every process (master site, network, robot site, orchestrator)
 over the paper's link. A 100 s run of every process: slow (``--full``)."""
 
