@@ -9,6 +9,7 @@ import pytest
 
 from sides.slave.walking.footsteps import Footprint
 from sides.slave.walking.planner import PlannerPatternGenerator, WalkingConfig
+from sides.slave.walking.preview import SupportPoint, ZmpReferenceWindow
 from sides.slave.walking.second_stage import LegMasses
 
 DT_S = 0.005
@@ -264,3 +265,44 @@ def test_marking_time_keeps_the_walk_going_with_steps_in_place() -> None:
         pg.request(0.0, 0.0, 0.0, mark_time=True)
         pg.step()
     assert pg.idle and pg.decisions == []
+
+
+def test_the_generators_time_is_an_integer_count_of_periods() -> None:
+    """t = k dt exactly after k periods (no running sum), and within 1e-12 s of the running
+    sum Σ dt the generator kept before, over 10 s."""
+    pg = _generator()
+    summed = 0.0
+    for k in range(1, 2001):
+        pg.request(0.1, 0.0, 0.0)
+        pg.step()
+        summed += DT_S
+        assert pg.t_s == k * DT_S
+        assert abs(pg.t_s - summed) < 1e-12
+
+
+@pytest.mark.parametrize("second_stage", [False, True])
+def test_the_shifted_zmp_reference_walks_as_the_recomputed_one(
+    second_stage: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The walk with the ZMP reference shifted by one sample per period is, bit for bit, the
+    walk with it recomputed every period (the preview and its second stage)."""
+    masses = LegMasses(4.0, {s: np.array([0.0, 0.0, 0.2]) for s in ("right", "left")}, 58.0)
+    config = WalkingConfig(second_stage=second_stage)
+
+    def walk() -> np.ndarray:
+        refs = _run(_generator(config, masses), 6.0, (0.15, 0.02, 0.05), 3.0)
+        return np.array([np.concatenate([r.com_m, r.com_velocity_m_s, r.zmp_m]) for r in refs])
+
+    shifted = walk()
+
+    at = ZmpReferenceWindow.at
+
+    def rebuilt(
+        self: ZmpReferenceWindow, footprints: list[SupportPoint], first_sample: int
+    ) -> np.ndarray:
+        self._supports = ()  # forget the window: recompute it
+        return at(self, footprints, first_sample)
+
+    monkeypatch.setattr(ZmpReferenceWindow, "at", rebuilt)
+    np.testing.assert_array_equal(walk(), shifted)
+    assert np.ptp(shifted[:, 0]) > 0.2  # it did walk

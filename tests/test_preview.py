@@ -11,10 +11,12 @@ import scipy.linalg
 from sides.slave.walking.preview import (
     PreviewController,
     SupportPoint,
+    ZmpReferenceWindow,
     augmented_system,
     cart_table,
     preview_gains,
     zmp_reference,
+    zmp_reference_at,
 )
 
 G_M_S2 = 9.81
@@ -191,6 +193,55 @@ def test_zmp_reference_double_support_is_linear():
     np.testing.assert_allclose(ref[t < 0.79], 0.0)  # standing on footprint 0 until 0.8 s
     np.testing.assert_allclose(ref[np.isclose(t, 0.9)], [[0.1, -0.05]], atol=1e-12)
     np.testing.assert_allclose(ref[t > 0.99], [[0.2, -0.1]] * int(np.sum(t > 0.99)))
+
+
+def _random_supports(rng: np.random.Generator, start_s: float, count: int) -> list[SupportPoint]:
+    """``count`` support points from ``start_s``, 0.3–0.9 s apart, within ±0.3 m."""
+    times = start_s + np.cumsum(rng.uniform(0.3, 0.9, count))
+    xy = rng.uniform(-0.3, 0.3, (count, 2))
+    return [SupportPoint(float(t), float(x), float(y)) for t, (x, y) in zip(times, xy, strict=True)]
+
+
+@pytest.mark.parametrize("ratio", [0.0, 0.2, 1.0])
+def test_the_shifted_window_is_the_recomputed_reference_bit_for_bit(ratio: float) -> None:
+    """Shifted by one sample per period while the supports stay, recomputed when they change
+    (a point appended, the list replaced) or the period jumps: the window is, to the last
+    bit, the reference computed from scratch at t_i = (k + i) dt."""
+    rng = np.random.default_rng(7)
+    n = N_PREVIEW + 1
+    window = ZmpReferenceWindow(DT_S, n, ratio)
+    supports = _random_supports(rng, 0.5, 4)
+    shifted = 0
+    k = 0
+    while k < 2400:
+        if rng.random() < 0.004:
+            supports = supports + _random_supports(rng, supports[-1].time_s, 1)
+        elif rng.random() < 0.002:
+            supports = _random_supports(rng, k * DT_S - 0.5, 5)
+        before = window._first, window._supports  # what it held
+        ref = window.at(supports, k)
+        shifted += before == (k - 1, tuple(supports))
+        expected = zmp_reference_at(
+            supports, DT_S * np.arange(k, k + n), double_support_ratio=ratio
+        )
+        np.testing.assert_array_equal(ref, expected)
+        k += 1 if rng.random() < 0.995 else 7
+    assert shifted > 2000  # the shift was taken, not only the recomputation
+
+
+def test_the_window_on_integer_time_is_the_reference_on_summed_time_to_round_off() -> None:
+    """k dt and the running sum Σ dt of 2000 periods agree to 1e-12 s, and so do the
+    references sampled at them, to round-off (the ramps' slopes times the times' gap)."""
+    rng = np.random.default_rng(3)
+    supports = _random_supports(rng, 0.2, 20)
+    n = N_PREVIEW + 1
+    window = ZmpReferenceWindow(DT_S, n, 0.2)
+    t_sum = 0.0
+    for k in range(2000):
+        assert abs(k * DT_S - t_sum) < 1e-12
+        old = zmp_reference(supports, t_sum, dt_s=DT_S, n_samples=n, double_support_ratio=0.2)
+        np.testing.assert_allclose(window.at(supports, k), old, rtol=0.0, atol=1e-9)
+        t_sum += DT_S
 
 
 def test_at_rest_off_origin_stays_at_rest(gains):

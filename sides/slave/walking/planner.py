@@ -68,8 +68,8 @@ from sides.slave.walking.preview import (
     DEFAULT_R_JERK,
     PreviewController,
     SupportPoint,
+    ZmpReferenceWindow,
     preview_gains,
-    zmp_reference,
 )
 from sides.slave.walking.second_stage import LegMasses, SecondStage, multibody_zmp
 from sides.slave.walking.swing import swing_pose
@@ -342,6 +342,10 @@ class PlannerPatternGenerator:
             config.r_jerk,
         )
         self.preview = PreviewController(gains, com[XY])
+        n_ref = self.preview.reference_length
+        ratio = config.double_support_ratio
+        self._zmp_now = ZmpReferenceWindow(self.dt_s, n_ref, ratio)
+        self._zmp_ahead = ZmpReferenceWindow(self.dt_s, n_ref, ratio)  # the second stage's
         self.second: SecondStage | None = None
         if config.second_stage and config.generator == "preview":
             if leg_masses is None:
@@ -378,7 +382,7 @@ class PlannerPatternGenerator:
         self._quat0 = {s: np.asarray(q, dtype=np.float64) for s, q in feet_quats.items()}
         self._yaw0 = {"right": right.yaw_rad, "left": left.yaw_rad}
         self._standing = {"right": right, "left": left}
-        self.t_s = 0.0
+        self._ticks = 0  # k, the control periods since the start: t = k dt
         self._support: list[SupportPoint] = [SupportPoint(0.0, *com[XY])]
         self._first_lift_s: float | None = None
         self._end_s: float | None = None
@@ -394,6 +398,14 @@ class PlannerPatternGenerator:
         self._capture_hold_until_s = -math.inf  # no state reset until then (:mod:`.capture`)
 
     # -- footprints -------------------------------------------------------------------------
+
+    @property
+    def t_s(self) -> float:
+        """The generator's time t = k dt, s, k the periods stepped (an integer). A running sum
+        t += dt drifts from k dt by round-off (~2e-10 s after 5 minutes), and sample i + 1 of
+        one period's ZMP reference would then not be sample i of the next
+        (:class:`~.preview.ZmpReferenceWindow`)."""
+        return self._ticks * self.dt_s
 
     @property
     def double_support_s(self) -> float:
@@ -660,19 +672,12 @@ class PlannerPatternGenerator:
             raise ValueError(f"lean_xy_m must be 2 finite numbers, got {lean_xy_m!r}")
         if self.mpc is not None:
             return self._step_mpc(measured_com_xy, measured_com_vel_xy, lean)
-        n = self.preview.reference_length
-        ref = zmp_reference(
-            self._support,
-            self.t_s,
-            dt_s=self.dt_s,
-            n_samples=n,
-            double_support_ratio=self.config.double_support_ratio,
-        )
+        ref = self._zmp_now.at(self._support, self._ticks)
         if self.second is None:
             com, com_vel, _, _ = self.preview.step(ref + lean)
         else:
             com, com_vel = self._two_stages(ref, lean)
-        self.t_s += self.dt_s
+        self._ticks += 1
         feet = {side: self._foot(side) for side in ("right", "left")}
         return WalkingReference(
             np.array([com[0], com[1], self.com_height_m]),
@@ -684,20 +689,15 @@ class PlannerPatternGenerator:
 
     def _two_stages(self, zmp_ref: np.ndarray, lean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The paper's two stages (:mod:`.second_stage`): stage one a preview ahead, on the
-        reference from t + T; its CoM and the feet at t + T + dt into the buffer; stage two
-        on p_ref − p_mb over [t, t + T]; the CoM at t + dt is c₁ + Δc. Both references are
-        shifted by the ``lean`` (:meth:`step`)."""
+        reference from t + T (T = N dt, the preview's N samples); its CoM and the feet at
+        t + T + dt into the buffer; stage two on p_ref − p_mb over [t, t + T]; the CoM at
+        t + dt is c₁ + Δc. Both references are shifted by the ``lean`` (:meth:`step`)."""
         assert self.second is not None
-        ahead = self.t_s + self.config.preview_s
-        ref_ahead = zmp_reference(
-            self._support,
-            ahead,
-            dt_s=self.dt_s,
-            n_samples=self.preview.reference_length,
-            double_support_ratio=self.config.double_support_ratio,
-        )
+        ahead = self._ticks + self.preview.gains.n_preview
+        ref_ahead = self._zmp_ahead.at(self._support, ahead)
         com1, _, acc1, _ = self.preview.step(ref_ahead + lean)
-        soles = {side: self._foot(side, ahead + self.dt_s).position for side in ("right", "left")}
+        after = (ahead + 1) * self.dt_s
+        soles = {side: self._foot(side, after).position for side in ("right", "left")}
         height = self.com_height_m
         self.second.push(np.array([*com1, height]), np.array([*acc1, 0.0]), soles)
         delta, delta_vel = self.second.correction(zmp_ref + lean)
@@ -778,7 +778,7 @@ class PlannerPatternGenerator:
             safety_margin_m=margin,
             zmp_offsets=offsets,
         )
-        self.t_s += self.dt_s
+        self._ticks += 1
         centre, _ = self.mpc.regions_at(self.t_s)
         feet = {side: self._foot(side) for side in ("right", "left")}
         return WalkingReference(

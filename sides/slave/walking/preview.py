@@ -61,6 +61,7 @@ standing there forever. The integral keeps that bias while the robot walks.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -344,6 +345,68 @@ class SupportPoint(NamedTuple):
     y_m: float
 
 
+def _support_rows(footprints: Sequence[SupportPoint] | ArrayLike) -> FloatArray:
+    """``footprints`` as validated rows (time_s, x_m, y_m), times strictly increasing."""
+    prints = np.asarray(footprints, dtype=np.float64)
+    if prints.ndim != 2 or prints.shape[1] != FOOTPRINT_FIELDS or prints.shape[0] < 1:
+        raise ValueError(f"footprints must be rows (time_s, x_m, y_m), got shape {prints.shape}")
+    if not np.isfinite(prints).all():
+        raise ValueError("footprints must be finite")
+    if np.any(np.diff(prints[:, 0]) <= 0.0):
+        raise ValueError(f"footprints times must increase strictly, got {prints[:, 0]}")
+    return prints
+
+
+def _check_ratio(double_support_ratio: float) -> float:
+    """d = ``double_support_ratio`` as a float in [0, 1], or ValueError."""
+    ratio = float(double_support_ratio)
+    if not (np.isfinite(ratio) and 0.0 <= ratio <= 1.0):
+        raise ValueError(f"double_support_ratio must be in [0, 1], got {double_support_ratio!r}")
+    return ratio
+
+
+def _check_samples(n_samples: int) -> int:
+    """``n_samples`` as an int ≥ 1, or ValueError."""
+    if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer) or n_samples < 1:
+        raise ValueError(f"n_samples must be an integer >= 1, got {n_samples!r}")
+    return int(n_samples)
+
+
+def _reference_at(prints: FloatArray, t: FloatArray, ratio: float) -> FloatArray:
+    """p_ref (len(t), 2) at the times ``t`` (:func:`zmp_reference`'s formula), for validated
+    support rows ``prints``. Every sample is computed on its own (elementwise operations
+    only), so a sample's bits do not depend on which other times are in ``t``."""
+    times = prints[:, 0]
+    points = prints[:, 1:]
+    current = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1)
+    ref = points[current].copy()
+    nxt = current + 1
+    has_next = (nxt < len(times)) & (t >= times[0])
+    if ratio > 0.0 and np.any(has_next):
+        idx = np.flatnonzero(has_next)
+        i, j = current[idx], nxt[idx]
+        duration = ratio * (times[j] - times[i])
+        start = times[j] - duration
+        share = np.clip((t[idx] - start) / duration, 0.0, 1.0)
+        ref[idx] = points[i] + (points[j] - points[i]) * share[:, np.newaxis]
+    return ref
+
+
+def zmp_reference_at(
+    footprints: Sequence[SupportPoint] | ArrayLike,
+    times_s: ArrayLike,
+    *,
+    double_support_ratio: float = DEFAULT_DOUBLE_SUPPORT_RATIO,
+) -> FloatArray:
+    """ZMP reference (len(times_s), 2) [m] at the given times: :func:`zmp_reference`'s
+    formula at arbitrary (finite) sample times instead of t_s + i dt_s."""
+    prints = _support_rows(footprints)
+    t = np.asarray(times_s, dtype=np.float64).reshape(-1)
+    if not np.isfinite(t).all():
+        raise ValueError("times_s must be finite")
+    return _reference_at(prints, t, _check_ratio(double_support_ratio))
+
+
 def zmp_reference(
     footprints: Sequence[SupportPoint] | ArrayLike,
     t_s: float,
@@ -368,34 +431,78 @@ def zmp_reference(
     already inside the horizon at the start cannot be prepared for, and the cart-table ZMP
     then jumps (by ~0.13 m for a 0.095 m lateral shift seen 0.8 s ahead).
     """
-    prints = np.asarray(footprints, dtype=np.float64)
-    if prints.ndim != 2 or prints.shape[1] != FOOTPRINT_FIELDS or prints.shape[0] < 1:
-        raise ValueError(f"footprints must be rows (time_s, x_m, y_m), got shape {prints.shape}")
-    if not np.isfinite(prints).all():
-        raise ValueError("footprints must be finite")
-    times = prints[:, 0]
-    if np.any(np.diff(times) <= 0.0):
-        raise ValueError(f"footprints times must increase strictly, got {times}")
+    prints = _support_rows(footprints)
     if not np.isfinite(t_s):
         raise ValueError(f"t_s must be finite, got {t_s!r}")
     dt = check_positive(dt_s, "dt_s")
-    if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer) or n_samples < 1:
-        raise ValueError(f"n_samples must be an integer >= 1, got {n_samples!r}")
-    ratio = float(double_support_ratio)
-    if not (np.isfinite(ratio) and 0.0 <= ratio <= 1.0):
-        raise ValueError(f"double_support_ratio must be in [0, 1], got {double_support_ratio!r}")
+    n = _check_samples(n_samples)
+    ratio = _check_ratio(double_support_ratio)
+    return _reference_at(prints, t_s + dt * np.arange(n), ratio)
 
-    t = t_s + dt * np.arange(n_samples)
-    points = prints[:, 1:]
-    current = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1)
-    ref = points[current].copy()
-    nxt = current + 1
-    has_next = (nxt < len(times)) & (t >= times[0])
-    if ratio > 0.0 and np.any(has_next):
-        idx = np.flatnonzero(has_next)
-        i, j = current[idx], nxt[idx]
-        duration = ratio * (times[j] - times[i])
-        start = times[j] - duration
-        share = np.clip((t[idx] - start) / duration, 0.0, 1.0)
-        ref[idx] = points[i] + (points[j] - points[i]) * share[:, np.newaxis]
-    return ref
+
+class ZmpReferenceWindow:
+    """The preview's ZMP reference on integer time, kept from one period to the next.
+
+    At period k the window holds p_ref(t_i) at t_i = (k + i) dt, i = 0 … n − 1
+    (:func:`zmp_reference`'s formula). The time of a sample is the product of its integer
+    index and dt, never a running sum, so sample i + 1 of period k is, to the last bit,
+    sample i of period k + 1: while the support points do not change, :meth:`at` moves the
+    window by one sample (n − 1 rows shifted, one new row computed at t = (k + n) dt)
+    instead of computing all n. Any other change (other support points, another k than the
+    next) recomputes the window. The result equals the recomputed window bit for bit: each
+    sample is the same elementwise arithmetic on the same floats (tested).
+    """
+
+    def __init__(self, dt_s: float, n_samples: int, double_support_ratio: float) -> None:
+        """A window of ``n_samples`` samples ``dt_s`` apart, with double-support share d =
+        ``double_support_ratio`` of each step."""
+        self.dt_s = check_positive(dt_s, "dt_s")
+        self.n_samples = _check_samples(n_samples)
+        self.ratio = _check_ratio(double_support_ratio)
+        self._ref = np.empty((self.n_samples, XY_DIM))
+        self._first: int | None = None  # k of the window held
+        self._supports: tuple[SupportPoint, ...] = ()
+        self._prints = np.empty((0, FOOTPRINT_FIELDS))
+
+    def at(self, footprints: Sequence[SupportPoint], first_sample: int) -> FloatArray:
+        """p_ref (n, 2) [m] at t_i = (``first_sample`` + i) dt. The array is the window's
+        own, overwritten by the next call: copy what must outlive it."""
+        supports = tuple(footprints)
+        if supports == self._supports and first_sample == self._first:
+            return self._ref
+        if (
+            supports == self._supports
+            and self._first is not None
+            and first_sample == self._first + 1
+        ):
+            ref = self._ref
+            ref[:-1] = ref[1:]
+            ref[-1] = self._sample((first_sample + self.n_samples - 1) * self.dt_s)
+        else:
+            self._prints = _support_rows(supports)
+            self._supports = supports
+            times = self.dt_s * np.arange(first_sample, first_sample + self.n_samples)
+            self._ref[:] = _reference_at(self._prints, times, self.ratio)
+        self._first = first_sample
+        return self._ref
+
+    def _sample(self, t_s: float) -> tuple[float, float]:
+        """p_ref(t) of one sample on Python floats: :func:`_reference_at`'s operations in
+        its order (searchsorted(side="right") is bisect_right; clip is min(max(·)))."""
+        supports = self._supports
+        last = len(supports) - 1
+        current = min(max(bisect.bisect_right(supports, t_s, key=_time) - 1, 0), last)
+        _, x, y = supports[current]
+        if self.ratio > 0.0 and current < last and t_s >= supports[0].time_s:
+            t_i = supports[current].time_s
+            t_j, x_j, y_j = supports[current + 1]
+            duration = self.ratio * (t_j - t_i)
+            start = t_j - duration
+            share = min(max((t_s - start) / duration, 0.0), 1.0)
+            return x + (x_j - x) * share, y + (y_j - y) * share
+        return x, y
+
+
+def _time(point: SupportPoint) -> float:
+    """A support point's time, s (the key of the window's search)."""
+    return point.time_s
