@@ -81,12 +81,25 @@ _WRENCH_SIZE = 6
 _ROTVEC_SIZE = 3
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _vector(value: npt.ArrayLike, size: int, name: str) -> FloatArray:
     """``value`` as a float64 vector of length ``size`` (a ValueError names ``name``)."""
     v = np.asarray(value, dtype=np.float64)
     if v.shape != (size,):
         raise ValueError(f"{name} must have shape ({size},), got {v.shape}")
     return v
+
+
+def _floats(value: npt.ArrayLike, size: int, name: str) -> list[float]:
+    """``value`` (a float64 vector of length ``size``, as :func:`_vector` checks) as Python
+    floats: the arithmetic of the helpers below on them has the bits of numpy's float64
+    scalars (IEEE double, the same operations in the same order) at a fraction of the cost.
+    A float64 array of the right shape, the per-cycle case, skips the conversion."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == (size,):
+        return value.tolist()  # type: ignore[no-any-return]
+    return _vector(value, size, name).tolist()  # type: ignore[no-any-return]
 
 
 def vector_norm(v: npt.ArrayLike) -> float:
@@ -104,8 +117,8 @@ def quat_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
 
     With unit quaternions, ``R(a ⊗ b) = R(a)·R(b)``: the rotation ``b`` is applied first.
     """
-    aw, ax, ay, az = _vector(a, _QUAT_SIZE, "a")
-    bw, bx, by, bz = _vector(b, _QUAT_SIZE, "b")
+    aw, ax, ay, az = _floats(a, _QUAT_SIZE, "a")
+    bw, bx, by, bz = _floats(b, _QUAT_SIZE, "b")
     return np.array(
         [
             aw * bw - ax * bx - ay * by - az * bz,
@@ -118,7 +131,7 @@ def quat_multiply(a: npt.ArrayLike, b: npt.ArrayLike) -> FloatArray:
 
 def quat_conjugate(q: npt.ArrayLike) -> FloatArray:
     """Conjugate ``q* = (w, −x, −y, −z)``; for a unit quaternion, the inverse rotation."""
-    w, x, y, z = _vector(q, _QUAT_SIZE, "q")
+    w, x, y, z = _floats(q, _QUAT_SIZE, "q")
     return np.array([w, -x, -y, -z])
 
 
@@ -144,7 +157,7 @@ def quat_canonical(q: npt.ArrayLike) -> FloatArray:
 
 def quat_to_matrix(q: npt.ArrayLike) -> FloatArray:
     """Rotation matrix ``R(q)`` (3×3) of a quaternion (normalized first)."""
-    w, x, y, z = quat_normalize(q)
+    w, x, y, z = quat_normalize(q).tolist()
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -194,7 +207,8 @@ def so3_exp(rotvec: npt.ArrayLike) -> FloatArray:
     theta = vector_norm(r)
     small = theta < SMALL_ANGLE_RAD
     k = 0.5 - theta * theta / 48.0 if small else math.sin(0.5 * theta) / theta
-    return np.array([math.cos(0.5 * theta), k * r[0], k * r[1], k * r[2]])
+    x, y, z = r.tolist()
+    return np.array([math.cos(0.5 * theta), k * x, k * y, k * z])
 
 
 def so3_log(q: npt.ArrayLike) -> FloatArray:
@@ -207,7 +221,9 @@ def so3_log(q: npt.ArrayLike) -> FloatArray:
     ``(2/w)(1 − s²/(3w²))``. At exactly θ = π the two rotation vectors ``±π·n`` are the same
     rotation; the one along the quaternion's vector part is returned.
     """
-    w, x, y, z = quat_canonical(quat_normalize(q))
+    w, x, y, z = quat_normalize(q).tolist()
+    if w < 0.0:  # quat_canonical
+        w, x, y, z = -w, -x, -y, -z
     s = math.sqrt(x * x + y * y + z * z)
     if s < SMALL_ANGLE_RAD:
         factor = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
@@ -248,7 +264,7 @@ def quat_from_yaw_pitch(yaw_rad: float, pitch_rad: float) -> FloatArray:
 
 def quat_yaw(q: npt.ArrayLike) -> float:
     """Heading (rad, in (−π, π]) of an orientation: the angle of its x axis in the x–y plane."""
-    w, x, y, z = quat_normalize(q)
+    w, x, y, z = quat_normalize(q).tolist()
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
