@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from sides.master.poses import Pose
 from sides.slave.robot import HumanoidModel
 from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
 
@@ -81,3 +82,31 @@ def test_the_sensed_world_maps_onto_the_controllers_by_the_loaded_sole() -> None
     expected = controller.site_xpos[site] + 0.05 * controller.site_xmat[site].reshape(3, 3)[:, 0]
     np.testing.assert_allclose(anchor.transform_point(ahead)[:2], expected[:2], atol=1e-6)
     assert anchor.yaw_rad == pytest.approx(-yaw, abs=1e-6)
+
+
+def _planar_pose(data: mujoco.MjData, site: int) -> Pose:
+    """The site on the floor: (x, y) and the heading of its x axis, as a pose."""
+    r = data.site_xmat[site].reshape(3, 3)
+    x, y = data.site_xpos[site][:2]
+    return Pose.from_planar(float(x), float(y), float(np.arctan2(r[1, 0], r[0, 0])))
+
+
+def test_the_closed_form_map_is_the_composition_of_the_soles_poses() -> None:
+    """A = X_c · X_s⁻¹ in closed form (Δψ, p_c − R(Δψ) p_s) is the composition of the two
+    planar poses, to round-off, for slips and turns of either sign."""
+    robot = HumanoidModel()
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        controller, sensed = robot.make_data(), robot.make_data()
+        for data in (controller, sensed):
+            yaw = rng.uniform(-3.0, 3.0)
+            data.qpos[:2] += rng.uniform(-1.0, 1.0, 2)
+            data.qpos[3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+            mujoco.mj_forward(robot.model, data)
+        foot = loaded_foot(robot, sensed)
+        site = robot.feet[foot].sole_site_id
+
+        composed = _planar_pose(controller, site) @ _planar_pose(sensed, site).inverse()
+        anchor = sensed_to_controller(robot, sensed, controller, foot)
+        assert anchor.isclose(composed, atol_m=1e-12, atol_rad=1e-12)
+        np.testing.assert_allclose(anchor.rotation, composed.rotation, rtol=0.0, atol=1e-14)

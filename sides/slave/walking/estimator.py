@@ -30,6 +30,8 @@ back walk's smallest ZMP margin 0.01 cm in the simulator's world, 0.20 cm mapped
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
@@ -56,11 +58,11 @@ def loaded_foot(
     return max(loads, key=loads.__getitem__)  # type: ignore[return-value]
 
 
-def _planar(data: mujoco.MjData, site_id: int) -> Pose:
-    """The site's pose on the floor: its (x, y) and the heading of its x axis."""
-    rotation = data.site_xmat[site_id].reshape(3, 3)
-    x, y = data.site_xpos[site_id][:2]
-    return Pose.from_planar(float(x), float(y), float(np.arctan2(rotation[1, 0], rotation[0, 0])))
+def _planar(data: mujoco.MjData, site_id: int) -> tuple[float, float, float]:
+    """The site's pose on the floor: its (x, y) m and the heading ψ rad of its x axis."""
+    rotation = data.site_xmat[site_id]  # row-major 3×3: R₀₀ = [0], R₁₀ = [3]
+    x, y = data.site_xpos[site_id][:2].tolist()
+    return x, y, math.atan2(float(rotation[3]), float(rotation[0]))
 
 
 def sensed_to_controller(
@@ -69,9 +71,17 @@ def sensed_to_controller(
     """The planar rigid map A from the sensed world to the controller's (module docstring):
     A = X_c · X_s⁻¹, X_c and X_s the ``foot``'s sole on the floor (x, y, heading) in the
     ``controller``'s model and in ``sensed``; A · x puts a point x, measured relative to the
-    sole, relative to the sole where the controller has it."""
+    sole, relative to the sole where the controller has it.
+
+    In closed form, with X = (p, ψ) (p = (x, y, 0)): A turns by Δψ = ψ_c − ψ_s about z and
+    translates by t = p_c − R(Δψ) p_s, so that A p_s = p_c (one pose instead of two, an
+    inverse and a product: the same map to round-off, tested)."""
     site = robot.feet[foot].sole_site_id
-    return _planar(controller, site) @ _planar(sensed, site).inverse()
+    xc, yc, yaw_c = _planar(controller, site)
+    xs, ys, yaw_s = _planar(sensed, site)
+    turn = yaw_c - yaw_s
+    c, s = math.cos(turn), math.sin(turn)
+    return Pose.from_planar(xc - (c * xs - s * ys), yc - (s * xs + c * ys), turn)
 
 
 class ComEstimatorConfig(BaseModel):
