@@ -30,7 +30,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sides.master.poses import quat_conjugate, quat_multiply, quat_normalize, so3_exp, so3_log
+from sides.master.poses import (
+    quat_conjugate,
+    quat_multiply,
+    quat_normalize,
+    so3_exp,
+    so3_log,
+    vector_norm,
+)
 from sides.slave.tasks.frame import Pose
 
 FloatArray = np.ndarray
@@ -86,7 +93,7 @@ class HandReference:
         corrected = False
         self.blocked_direction = None
         gap = position - hand.position
-        distance = float(np.linalg.norm(gap))
+        distance = vector_norm(gap)
         if distance > self.max_position_error_m:
             unit = gap / distance
             self.blocked_direction = unit
@@ -97,7 +104,7 @@ class HandReference:
             feedforward[:POSITION_DIM] = velocity - max(0.0, float(unit @ velocity)) * unit
             corrected = True
         turn = so3_log(quat_multiply(quat, quat_conjugate(hand.quat)))
-        angle = float(np.linalg.norm(turn))
+        angle = vector_norm(turn)
         if angle > self.max_rotation_error_rad:
             axis = turn / angle
             edge_quat = quat_multiply(so3_exp(self.max_rotation_error_rad * axis), hand.quat)
