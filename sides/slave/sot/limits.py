@@ -42,6 +42,7 @@ hold in every case.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -165,10 +166,10 @@ def first_too_fast(parts: FloatArray, qdot_max: FloatArray) -> tuple[int, float]
     i = int(np.argmin(ok))  # the first level that leaves the speeds
     qdot = partial[:, i]
     step = parts[:, i + 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(step > 0.0, qdot_max - qdot, -qdot_max - qdot)
-        ratio = np.where(step != 0.0, room / step, np.inf)
-    return i, float(np.clip(np.min(ratio), 0.0, 1.0))
+    moving = step != 0.0  # the ratio of a joint the level does not move is +∞: left out
+    room = np.where(step > 0.0, qdot_max - qdot, -qdot_max - qdot)
+    ratio = float((room[moving] / step[moving]).min()) if moving.any() else math.inf
+    return i, min(max(ratio, 0.0), 1.0)
 
 
 SolveClamped = Callable[[FloatArray, FloatArray, FloatArray, bool], FloatArray]

@@ -848,22 +848,29 @@ class PlannerPatternGenerator:
         return delta
 
     def _foot(self, side: Side, t_s: float | None = None) -> FootTarget:
-        """Where the ``side`` foot is at ``t_s`` (default: now): on its footprint, or swinging
-        to the next."""
-        prints = [f for f in self._steps if f.side == side]
+        """Where the ``side`` foot is at ``t_s`` (default: now): on its footprint (the last of
+        its side planted by t, or where it stands), or swinging to the next one of its side,
+        from lift-off (touchdown − single support) on. One pass over the steps, which are in
+        time order."""
         t = self.t_s if t_s is None else t_s
-        landed = [f for f in prints if f.t_s <= t]
-        current = landed[-1] if landed else self._standing[side]
-        upcoming = [f for f in prints if f.t_s > t]
-        if upcoming:
-            target = upcoming[0]
+        current = self._standing[side]
+        target = None
+        for f in self._steps:
+            if f.side != side:
+                continue
+            if f.t_s <= t:
+                current = f
+            else:
+                target = f
+                break
+        if target is not None:
             single = self.config.step_period_s - self.double_support_s
             lift = target.t_s - single
             if t >= lift:
                 p, yaw, v, yaw_rate = swing_pose(
                     current, target, t, lift, single, self.config.swing_height_m, self.sole_height_m
                 )
-                twist = np.concatenate([v, [0.0, 0.0, yaw_rate]])
+                twist = np.array([v[0], v[1], v[2], 0.0, 0.0, yaw_rate])
                 return FootTarget(p, self._quat(side, yaw), twist, False)
         p = np.array([current.x_m, current.y_m, self.sole_height_m])
         return FootTarget(p, self._quat(side, current.yaw_rad), np.zeros(6), True)
