@@ -342,3 +342,88 @@ def test_head_camera_renders_an_image():
             return
         errors.append(f"{backend}: {proc.stderr.strip().splitlines()[-1:]}")
     pytest.skip(f"no OpenGL backend for offscreen rendering ({'; '.join(errors)})")
+
+
+# ----------------------------------------------------------------------------- holding hands
+
+#: The hold_hands keyframe's grasp height and the fore-and-aft reach it must have there, m:
+#: the planner mode's body lags the hands by about 0.23 m at the operator's pace in
+#: walk-together (docs/walk-together.md), and the hand heights are held while walking.
+HOLD_HANDS_HEIGHT_M = 0.68
+HOLD_HANDS_REACH_M = 0.28
+#: half_sitting's hanging arms reach less than this at their own height, m (why hold_hands).
+HANGING_REACH_MAX_M = 0.23
+REACH_TOL_M = 1e-3
+POSE_TOL_M = 5e-3
+
+
+def _reach_error_m(robot: HumanoidModel, keyframe: str, dx_m: float) -> float:
+    """How far the right grasp point misses the keyframe's, moved ``dx_m`` forward at the same
+    height and side with the same orientation, by the best right-arm joints within their
+    ranges (the elbow kept the stack's margin from straight: SlaveSiteConfig), m."""
+    from scipy.optimize import least_squares
+
+    from sides.slave.config import CONFIG
+
+    m = robot.model
+    d = robot.make_data(keyframe)
+    site = robot.hands["right"].grasp_site_id
+    goal = d.site_xpos[site] + np.array([dx_m, 0.0, 0.0])
+    goal_rot = d.site_xmat[site].reshape(3, 3).copy()
+    joints = [m.joint(name).id for name in LIMB_JOINTS["RARM"]]
+    adr = m.jnt_qposadr[joints]
+    margins = CONFIG.joint_range_margins_rad
+    lo = np.array([m.jnt_range[j][0] + margins.get(m.joint(j).name, 0.0) for j in joints])
+    hi = np.array([m.jnt_range[j][1] - margins.get(m.joint(j).name, 0.0) for j in joints])
+
+    def residual(q: np.ndarray) -> np.ndarray:
+        d.qpos[adr] = q
+        mujoco.mj_kinematics(m, d)
+        turn = goal_rot.T @ d.site_xmat[site].reshape(3, 3)  # the skew part: ≈ the angle
+        rot = 0.5 * np.array(
+            [turn[2, 1] - turn[1, 2], turn[0, 2] - turn[2, 0], turn[1, 0] - turn[0, 1]]
+        )
+        return np.concatenate([d.site_xpos[site] - goal, 0.1 * rot])
+
+    q0 = np.clip(d.qpos[adr].copy(), lo, hi)
+    best = least_squares(residual, q0, bounds=(lo, hi))
+    residual(best.x)
+    return float(np.linalg.norm(d.site_xpos[site] - goal))
+
+
+def test_hold_hands_keyframe_holds_the_hands_at_shoulder_width_upright(robot):
+    """Legs, chest and head as in half_sitting; the grasp points at the operator's hand
+    spacing (sides.master.operator: the two worlds are aligned at the hands' midpoints, so a
+    different spacing is a constant squeeze), HOLD_HANDS_HEIGHT_M high, upright."""
+    from sides.master.operator import OperatorConfig
+    from sides.slave.robot import HOLD_HANDS
+
+    m = robot.model
+    hold = m.key_qpos[m.key(HOLD_HANDS).id]
+    for limb in ("RLEG", "LLEG", "CHEST", "HEAD"):
+        adr = [m.jnt_qposadr[m.joint(n).id] for n in LIMB_JOINTS[limb]]
+        np.testing.assert_array_equal(hold[adr], robot.qpos_half_sitting[adr])
+    np.testing.assert_array_equal(hold[:7], robot.qpos_half_sitting[:7])
+    np.testing.assert_array_equal(m.key_ctrl[m.key(HOLD_HANDS).id], hold[7:])
+    d = robot.make_data(HOLD_HANDS)
+    right, left = (d.site_xpos[robot.hands[h].grasp_site_id] for h in HANDS)
+    operator = OperatorConfig()
+    spacing = operator.left_hand_offset_m[1] - operator.right_hand_offset_m[1]
+    assert abs((left[1] - right[1]) - spacing) < POSE_TOL_M
+    assert abs(right[2] - HOLD_HANDS_HEIGHT_M) < POSE_TOL_M
+    assert abs(right[2] - left[2]) < 1e-9 and abs(right[0] - left[0]) < 1e-9
+    for h in HANDS:
+        upright = d.site_xmat[robot.hands[h].grasp_site_id].reshape(3, 3)
+        np.testing.assert_allclose(upright, np.eye(3), atol=1e-3)
+
+
+@pytest.mark.parametrize("dx_m", [-HOLD_HANDS_REACH_M, HOLD_HANDS_REACH_M])
+def test_hold_hands_reaches_fore_and_aft_at_its_height(robot, dx_m: float):
+    """From hold_hands the hand moves HOLD_HANDS_REACH_M forward or back at its height with
+    its orientation; from half_sitting's hanging arms it cannot go HANGING_REACH_MAX_M."""
+    from sides.slave.robot import HALF_SITTING, HOLD_HANDS
+
+    assert _reach_error_m(robot, HOLD_HANDS, dx_m) < REACH_TOL_M
+    assert _reach_error_m(robot, HALF_SITTING, np.sign(dx_m) * HANGING_REACH_MAX_M) > 10 * (
+        REACH_TOL_M
+    )

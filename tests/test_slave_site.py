@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from orchestrator.scenario import Scenario
-from sides.slave.robot import foot_tilt_rad
+from sides.slave.config import SlaveSiteConfig
+from sides.slave.robot import HALF_SITTING, foot_tilt_rad
 from sides.slave.site import SlaveHrp2
 from tests.conftest import ROOT, site_context, telewalk
 
@@ -66,6 +67,15 @@ PUSH_PULL_RAMP_S = 2.0
 PUSH_PULL_STIFFNESS_N_PER_M = 300.0
 PATH_SAMPLE_S = 0.05
 PUSH_PULL_FORCE_N = 30.0
+
+
+def _from_half_sitting() -> SlaveSiteConfig:
+    """The robot site starting with half-sitting's hanging arms (not ``hold_hands``): for the
+    tests of the stack and of eq. (7) measured from there, which push a hand straight up. From
+    ``hold_hands`` an upright hand rises about 0.15 m before the elbow's flexion limit stops
+    it (sides/slave/model/hrp2.xml), so a 20 N push-up for 0.7 s ends at the arm's edge and
+    the left hand pulled up at 100 N stays within 2.5 cm of its reference."""
+    return SlaveSiteConfig(start_keyframe=HALF_SITTING)
 
 
 def _push_pull_site(duration_s: float) -> SlaveHrp2:
@@ -151,7 +161,7 @@ def test_an_infeasible_stack_degrades_the_lower_tasks_never_the_feet_or_the_bala
     from sides.bus.messages import ArmReference, MasterOut
     from sides.runtime import Inbound
 
-    site = SlaveHrp2(site_context("slave", _scenario()))
+    site = SlaveHrp2(site_context("slave", _scenario()), _from_half_sitting())
     cap = site.config.max_reference_force_N
     right = ArmReference(wrench=(cap, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=1.0)
     left = ArmReference(wrench=(0.0, 0.0, cap, 0.0, 0.0, 0.0), gripper=1.0)
@@ -200,7 +210,7 @@ def _steps(site: SlaveHrp2, first: int, count: int) -> None:
 
 def test_eq7_compliance_a_20_n_push_moves_the_hand_at_b_inverse_f() -> None:
     """Eq. (4) with M = Λ (eq. 7): the steady hand velocity is B⁻¹f, the balance unchanged."""
-    site = PushedRobot(site_context("slave", _scenario()))
+    site = PushedRobot(site_context("slave", _scenario()), _from_half_sitting())
     hand = site.robot.hands["right"].grasp_site_id
     b = site.ctx.scenario.slave.hand_admittance.damping_Ns_per_m
     _steps(site, 0, 25)

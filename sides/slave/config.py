@@ -11,6 +11,7 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.slave.collaborator import CollaboratorConfig
+from sides.slave.robot import HOLD_HANDS
 from sides.slave.walking.ankle_compliance import AnkleComplianceConfig
 from sides.slave.walking.estimator import ComEstimatorConfig
 from sides.slave.walking.planner import WalkingConfig
@@ -58,6 +59,15 @@ class SlaveSiteConfig(BaseModel):
 
     control_period_s: float = Field(
         0.005, gt=0, description="The robot's control loop, as on HRP-2 (DESIGN.md §2)."
+    )
+    start_keyframe: str = Field(
+        HOLD_HANDS,
+        description="The model's keyframe the robot starts in (and the posture task holds). "
+        "hold_hands: the collaborator holds the hands at shoulder width, 0.68 m high, where "
+        "the arms reach ±0.30 m fore and aft at the hand height the walk holds; from "
+        "half_sitting's hanging arms they reach ±0.19 m, less than the body's lag behind the "
+        "hands at the operator's pace (about 0.23 m), and walk-together's walk back dragged the "
+        "blocked hands (docs/walk-together.md).",
     )
     gains: TaskGains = Field(default_factory=TaskGains)
     max_reference_force_N: float = Field(

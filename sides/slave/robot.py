@@ -43,6 +43,7 @@ __all__ = [
     "FEET",
     "HALF_SITTING",
     "HANDS",
+    "HOLD_HANDS",
     "HRP2_XML",
     "LIMB_JOINTS",
     "MIN_FOOT_LOAD_N",
@@ -76,6 +77,11 @@ HRP2_XML: Final[Path] = Path(__file__).resolve().parent / "model" / "hrp2.xml"
 
 HALF_SITTING: Final[str] = "half_sitting"
 """The keyframe of HRP-2's half-sitting pose (knees bent, soles flat on the floor)."""
+
+HOLD_HANDS: Final[str] = "hold_hands"
+"""The keyframe of half-sitting with the arms holding a person's hands: the grasp points at
+shoulder width, 0.68 m high, where the arm's reach fore and aft at a held hand height is the
+widest (about ±0.30 m; ``model/hrp2.xml`` has the derivation)."""
 
 FEET: Final[tuple[Side, Side]] = ("right", "left")
 HANDS: Final[tuple[Side, Side]] = ("right", "left")

@@ -20,7 +20,8 @@ Every 5 ms control step (the robot's loop; physics at 1 ms, DESIGN.md §2):
    and chest orientations (upright; the paper's pattern generator gives the waist's
    attitude: without them the hands bent the chest into its 5° backward stop and drove
    the knees straight); right hand, left hand (tasks 5, damped least squares near the
-   arm's singularity); head, grippers (tasks 6, 7); posture toward half-sitting. The hand
+   arm's singularity); head, grippers (tasks 6, 7); posture toward the start posture
+   (``config.start_keyframe``: half-sitting, the arms holding the collaborator's hands). The hand
    heights z_r, z_l (tasks 3–4) join while walking (the walking issue);
 5. the collaborator (:mod:`sides.slave.collaborator`) pulls on the hands in the physics,
    so the wrist sensors measure what the person does.
@@ -112,7 +113,7 @@ from sides.slave.walking.servo_feedforward import (
 from sides.slave.walking.step_decision import (
     hands_in_waist_frame,
     pace_step,
-    worth_starting,
+    worth_taking,
 )
 from sides.slave.walking.window import SlidingWindow
 
@@ -179,7 +180,7 @@ class SlaveHrp2(Participant):
         self.config = config
         self.robot = HumanoidModel()
         self.model = self.robot.model
-        self.sim = self.robot.make_data()  # the physics
+        self.sim = self.robot.make_data(config.start_keyframe)  # the physics
         self.dt_s = float(self.model.opt.timestep)
         self.dt_ns = round(self.dt_s * NS_PER_S)
         self.ticker = Ticker(self.dt_ns)
@@ -386,7 +387,9 @@ class SlaveHrp2(Participant):
         self.waist = HeadOrientationFeature(m, self._site_pose("waist").quat, site="waist")
         self.chest = HeadOrientationFeature(m, self._site_pose("chest").quat, site="chest")
         self.gripper = GripperFeature(m, 1.0)
-        self.posture = PostureFeature(m, joints=BODY_JOINTS)  # the gripper task has the grippers
+        # Toward the posture the robot starts in (config.start_keyframe); the gripper task
+        # has the grippers.
+        self.posture = PostureFeature(m, self.sim.qpos, joints=BODY_JOINTS)
         # The paper's z_r, z_l (tasks 3–4): in the stack from the start, switched off
         # (activation 0: exactly absent) until the walking turns them on, smoothly, with
         # no new solver structure (sides.slave.sot.task).
@@ -698,7 +701,7 @@ class SlaveHrp2(Participant):
             pace = np.zeros(2)
         lead = self.step_decision.blocked_lead_m if self._hands_blocked(pace) else 0.0
         wish = decide_step(right, left, centre, yaw, self.step_decision, pace, lead)
-        if self.walker.idle and not worth_starting(wish, self.step_decision):
+        if not worth_taking(wish, way, self.walker.idle, self.step_decision):
             wish = (0.0, 0.0, 0.0)
         was_walking = self.walker.walking
         decided = len(self.walker.decisions)

@@ -392,5 +392,25 @@
                0 0 0 0
                0.261799 -0.17453 0 -0.523599 0 0 0
                0.261799 0.17453 0 -0.523599 0 0 0"/>
+    <!-- hold_hands: half_sitting with the arms as the robot holds a person's hands (the
+         collaborator's, paper Fig. 5): the grasp points at shoulder width (y = -+0.25, the
+         shoulders' spacing) and 0.68 m high, 0.02 ahead of the shoulders, the hands upright
+         (wrist pitch = -(shoulder pitch + elbow)). At that height the arm reaches about
+         +-0.30 m fore and aft with the hand upright (elbow 0.15 rad from straight, shoulder
+         pitch at its 60 deg backward limit): the widest span of any height, and more than
+         the planner mode's lag of the body behind the hands at walking pace (about 0.23 m:
+         sides/slave/walking/step_decision.py). The hanging arms of half_sitting (grasp at
+         0.60 m, 0.70 m apart) reach +-0.19 m. Solved by least squares on this model
+         (tests/test_hrp2_model.py checks the pose and the reach). -->
+    <key name="hold_hands"
+         qpos="-0.00949 0 0.648202 1 0 0 0
+               0 0 -0.453786 0.872665 -0.418879 0 0 0 -0.453786 0.872665 -0.418879 0
+               0 0 0 0
+               0.6236 0 0 -1.3496 0 0.7261 0
+               0.6236 0 0 -1.3496 0 0.7261 0"
+         ctrl="0 0 -0.453786 0.872665 -0.418879 0 0 0 -0.453786 0.872665 -0.418879 0
+               0 0 0 0
+               0.6236 0 0 -1.3496 0 0.7261 0
+               0.6236 0 0 -1.3496 0 0.7261 0"/>
   </keyframe>
 </mujoco>
