@@ -7,8 +7,9 @@ coordinate system. Steps are planned to regulate this error to zero."
 
 With the hands' midpoint h (world) expressed in the waist's horizontal frame (position w,
 yaw ψ_w), h_w = R(ψ_w)ᵀ (h − w), and its reference h*_w (where the hands are held
-comfortably, in half-sitting: about 0.3 m ahead of the waist), the error e = h_w − h*_w
-(x forward, y left) asks the body to move by e. The hands' heading — the direction normal to
+comfortably: where they are at the start, in the robot's ``hold_hands`` posture 0.05 m ahead
+of the feet's centre, amid the arms' reach of about ±0.3 m at that height), the error
+e = h_w − h*_w (x forward, y left) asks the body to move by e. The hands' heading — the direction normal to
 the right-to-left hand axis, in the waist frame — gives the turn error e_ψ. Each of them has
 a dead band: below it the robot does not step for it (it stands still when the person and
 the operator are still); above it the step covers ``gain`` × (the error minus the dead band),
