@@ -8,15 +8,16 @@ coordinate system. Steps are planned to regulate this error to zero."
 With the hands' midpoint h (world) expressed in the waist's horizontal frame (position w,
 yaw ψ_w), h_w = R(ψ_w)ᵀ (h − w), and its reference h*_w (where the hands are held
 comfortably: where they are at the start, in the robot's ``hold_hands`` posture 0.05 m ahead
-of the feet's centre, amid the arms' reach of about ±0.3 m at that height), the error
-e = h_w − h*_w (x forward, y left) asks the body to move by e. The hands' heading — the direction normal to
-the right-to-left hand axis, in the waist frame — gives the turn error e_ψ. Each of them has
-a dead band: below it the robot does not step for it (it stands still when the person and
-the operator are still); above it the step covers ``gain`` × (the error minus the dead band),
-so that a step never overshoots, clipped by the step limits afterwards
+of the feet's centre, amid the arms' reach of about ±0.3 m at that height), the error e =
+h_w − h*_w (x forward, y left) asks the body to move by e. The hands' heading — the
+direction normal to the right-to-left hand axis, in the waist frame — gives the turn error
+e_ψ. Each of them has a dead band: below it the robot does not step for it (it stands still
+when the person and the operator are still); above it the step covers ``gain`` × (the error
+minus the dead band), so that a step never overshoots, clipped by the step limits afterwards
 (:func:`sides.slave.walking.footsteps.clip_step`). The turning rule: the robot turns only
-when the hands' heading is off by more than ``turn_dead_band_rad``, at most by the turn limit
-per step, and the lateral correction of a step is expressed in the frame the turn leads to.
+when the hands' heading is off by more than ``turn_dead_band_rad``, at most by the turn
+limit per step, and the lateral correction of a step is expressed in the frame the turn
+leads to.
 
 The frame is the planned feet's (the last two footprints planned: where the body will be
 when the queue has been walked), so that the steps already planned count (a Smith predictor:
