@@ -377,11 +377,6 @@ class BalanceStabilizer:
         """e_f (2,) [m]: the low-passed ZMP error the integral acts on (a copy)."""
         return self._zmp_error_f.copy()
 
-    def _feedforward_accel_m_s2(self) -> FloatArray:
-        """Δc̈_f = (u − 2 y₁ + y₂) / T² of the cascade, at its current state and input."""
-        time_s = self.config.wrench_filter_time_s
-        return (self._target - 2.0 * self._stage1 + self._stage2) / (time_s * time_s)
-
     def update(
         self,
         zmp_ref_xy_m: ArrayLike,
@@ -410,37 +405,55 @@ class BalanceStabilizer:
         if not self.config.enabled:
             return np.zeros(XY_DIM), np.zeros(XY_DIM)
         cfg = self.config
-        previous_offset = self._offset.copy()
-
-        if np.isfinite(p_measured).all():
-            # ZMP the model predicts from the wrenches now and the CoM commanded last call.
-            predicted = (
-                self._stage2 - target - self._feedforward_accel_m_s2() / self.omega_squared_per_s2
-            )
-            error = p_measured - p_ref - predicted
-            self._zmp_error_f += self._zmp_beta * (error - self._zmp_error_f)
-            increment = -cfg.zmp_integral_gain_per_s * self.dt_s * self._zmp_error_f
-        else:
-            increment = np.zeros(XY_DIM)
-
-        self._target[:] = target
-        self._stage1 += self._wrench_beta * (target - self._stage1)
-        self._stage2 += self._wrench_beta * (self._stage1 - self._stage2)
-
-        # Anti-windup: the integral does not grow past the value that puts the sum at the limit.
+        measured = bool(np.isfinite(p_measured).all())
+        # Per axis on Python floats (the vector expressions' operations in their order: the
+        # same bits, a third of the cost of ~40 numpy operations on 2-vectors).
+        time_sq_s2 = cfg.wrench_filter_time_s * cfg.wrench_filter_time_s
+        gain_dt = -cfg.zmp_integral_gain_per_s * self.dt_s
         limit = cfg.max_offset_m
-        grown = self._integral + increment
-        upper = np.maximum(self._integral, limit - self._stage2)
-        lower = np.minimum(self._integral, -limit - self._stage2)
-        self._integral[:] = np.where(
-            increment > 0.0, np.minimum(grown, upper), np.maximum(grown, lower)
+        wrench_beta, zmp_beta, omega_sq = (
+            self._wrench_beta,
+            self._zmp_beta,
+            self.omega_squared_per_s2,
         )
-
-        self._offset[:] = np.clip(self._stage2 + self._integral, -limit, limit)
-        if self.plan_feedforward:
-            self._offset -= self.plan_lean_m
-        rate = (self._offset - previous_offset) / self.dt_s
-        return self._offset.copy(), rate
+        p_meas, p_reference, goal = p_measured.tolist(), p_ref.tolist(), target.tolist()
+        stage1, stage2 = self._stage1.tolist(), self._stage2.tolist()
+        last_goal, error_f = self._target.tolist(), self._zmp_error_f.tolist()
+        integral, previous = self._integral.tolist(), self._offset.tolist()
+        offset, rate = [0.0, 0.0], [0.0, 0.0]
+        for a in range(XY_DIM):
+            u, s1, s2, i_old = goal[a], stage1[a], stage2[a], integral[a]
+            increment = 0.0
+            if measured:
+                # ZMP the model predicts from the wrenches now and the CoM commanded last call,
+                # with the cascade's Δc̈_f = (u_last − 2 y₁ + y₂) / T² at its state and input.
+                accel = (last_goal[a] - 2.0 * s1 + s2) / time_sq_s2
+                predicted = s2 - u - accel / omega_sq
+                error = p_meas[a] - p_reference[a] - predicted
+                error_f[a] = error_f[a] + zmp_beta * (error - error_f[a])
+                increment = gain_dt * error_f[a]
+            s1 = s1 + wrench_beta * (u - s1)
+            s2 = s2 + wrench_beta * (s1 - s2)
+            stage1[a], stage2[a] = s1, s2
+            # Anti-windup: the integral does not grow past the value that puts the sum at the
+            # limit.
+            grown = i_old + increment
+            if increment > 0.0:
+                integral[a] = min(grown, max(i_old, limit - s2))
+            else:
+                integral[a] = max(grown, min(i_old, -limit - s2))
+            value = min(max(s2 + integral[a], -limit), limit)
+            if self.plan_feedforward:
+                value = value - min(max(s2, -limit), limit)  # plan_lean_m
+            offset[a] = value
+            rate[a] = (value - previous[a]) / self.dt_s
+        self._target[:] = goal
+        self._stage1[:] = stage1
+        self._stage2[:] = stage2
+        self._zmp_error_f[:] = error_f
+        self._integral[:] = integral
+        self._offset[:] = offset
+        return self._offset.copy(), np.array(rate)
 
     @staticmethod
     def _measured_zmp(value: ArrayLike | None) -> FloatArray:

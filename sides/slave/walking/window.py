@@ -35,7 +35,10 @@ class SlidingWindow:
         self._count = min(self._count + 1, self._samples.shape[0])
 
     def mean(self) -> np.ndarray:
-        """The mean of the samples held (axis 0); ValueError if empty."""
+        """The mean of the samples held (axis 0); ValueError if empty. The sum over axis 0
+        divided by the count: ``np.mean``'s own two operations (the same bits), without its
+        wrapper's dispatch."""
         if self._count == 0:
             raise ValueError("SlidingWindow: the mean of no sample")
-        return np.mean(self._samples[self._samples.shape[0] - self._count :], axis=0)
+        held = self._samples[self._samples.shape[0] - self._count :]
+        return np.add.reduce(held, axis=0) / self._count
