@@ -51,12 +51,14 @@ TARGET_P50_MS = 0.5
 TARGET_P99_MS = 1.0
 WARMUP_CYCLES = 200
 WALK_WISH = (0.1, 0.0, 0.0)  # forward (m), left (m), turn (rad) per step
-#: (row label, method of the site) of the controller's parts, in the cycle's order.
+#: (row label, method) of the controller's parts, in the cycle's order: a method of the site,
+#: or ``attribute.method`` of one of its members.
 PARTS: tuple[tuple[str, str], ...] = (
     ("  measurements (kinematics, sensors, A)", "_sense"),
     ("  hand admittances (wrenches, Λ, FMUs)", "_admittances"),
     ("  stabilizer + pattern generator", "_stabilize"),
     ("    of which the pattern generator", "_walk"),
+    ("      of which the planner (ZMP reference, preview, feet)", "walker.step"),
     ("  stack: features, solve, limits loop", "_solve"),
     ("    of which the solver's factorizations", "factorize"),
     ("    of which the solver's re-applications", "apply"),
@@ -122,12 +124,17 @@ def main() -> None:
         site.ctx.outbox.take()
     calls: dict[str, list[float]] = defaultdict(list)
     counts: dict[str, list[int]] = defaultdict(list)
-    targets = {name: site for _, name in PARTS if hasattr(site, name)}
+    targets: dict[str, tuple[Any, str]] = {}  # row name: (owner, its method's name)
+    for _, name in PARTS:
+        member, _, method = name.rpartition(".")
+        owner = getattr(site, member, None) if member else site
+        if owner is not None and hasattr(owner, method):
+            targets[name] = (owner, method)
     solver = site.stack.generated_solver()
-    targets["factorize"] = solver  # type: ignore[assignment]
-    targets["apply"] = solver  # type: ignore[assignment]
-    for name, owner in targets.items():
-        setattr(owner, name, _timed(getattr(owner, name), calls[name], clock))
+    targets["factorize"] = (solver, "factorize")
+    targets["apply"] = (solver, "apply")
+    for name, (owner, method) in targets.items():
+        setattr(owner, method, _timed(getattr(owner, method), calls[name], clock))
     site.ctx.samples.clear()
     for k in range(WARMUP_CYCLES, WARMUP_CYCLES + args.cycles):
         before = {name: len(calls[name]) for name in targets}
