@@ -746,11 +746,12 @@ class SlaveHrp2(Participant):
                 z = self._controller_hand_pose(hand).position[2]
                 self.height_tasks[hand].feature.set_target(float(z))  # type: ignore[attr-defined]
         rate = self.control_dt_s / self.config.hand_height_switch_s
+        goal = 1.0 if ref.walking else 0.0
         for task in self.height_tasks.values():
-            goal = 1.0 if ref.walking else 0.0
-            task.activation = float(
-                np.clip(task.activation + np.sign(goal - task.activation) * rate, 0.0, 1.0)
-            )
+            # a ← clip(a + sign(goal − a) · rate, 0, 1), on floats
+            a = task.activation
+            step = rate if goal > a else (-rate if goal < a else 0.0)
+            task.activation = min(max(a + step, 0.0), 1.0)
         return ref.com_m, ref.com_velocity_m_s
 
     def _walk_way(self, centre_xy_m: np.ndarray, yaw_rad: float) -> np.ndarray:

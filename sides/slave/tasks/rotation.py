@@ -40,7 +40,7 @@ def normalized_quat(quat: ArrayLike) -> FloatArray:
     of non-zero norm."""
     q = np.array(quat, dtype=np.float64).reshape(-1)
     norm = math.sqrt(float(q.dot(q))) if q.shape == (QUAT_DIM,) else 0.0  # np.linalg.norm
-    if not np.isfinite(norm) or norm == 0.0:
+    if not math.isfinite(norm) or norm == 0.0:
         raise ValueError(f"a quaternion needs 4 finite numbers, not all zero; got {quat!r}")
     return q / norm
 
