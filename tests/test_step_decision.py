@@ -13,7 +13,6 @@ from sides.slave.walking.step_decision import (
     decide_step,
     hands_in_waist_frame,
     pace_step,
-    reverses,
     wants_to_walk,
     worth_taking,
 )
@@ -85,22 +84,19 @@ def test_moving_hands_ask_for_steps_that_keep_pace_never_past_them() -> None:
     assert decide_step(RIGHT, LEFT, (0.0, 0.0), 0.0, CONFIG, back) == (0.0, 0.0, 0.0)
 
 
-def test_a_walk_started_stalled_or_turned_back_needs_a_step_worth_starting() -> None:
-    """worth_taking: along a walk under way any step goes; from standing, on a stalled walk
-    (no way) or against the way only a step of at least min_start_step_m (or a turn)."""
+def test_a_walk_started_or_stalled_needs_a_step_worth_starting() -> None:
+    """worth_taking: a walk under way takes any step, back or sideways too; from standing or on
+    a stalled walk (no way) only a step of at least min_start_step_m (or a turn)."""
     way = np.array([0.09, 0.0])  # walking forward
     small = CONFIG.min_start_step_m / 2.0
     big = 2.0 * CONFIG.min_start_step_m
     assert worth_taking((small, 0.0, 0.0), way, False, CONFIG)  # along the walk
-    assert not reverses((small, 0.0, 0.0), way) and reverses((-small, 0.0, 0.0), way)
-    assert not worth_taking((-small, 0.0, 0.0), way, False, CONFIG)  # a small step back
-    assert worth_taking((-big, 0.0, 0.0), way, False, CONFIG)  # a real reversal
+    assert worth_taking((-small, 0.0, 0.0), way, False, CONFIG)  # a turning step
+    assert worth_taking((0.0, -small, 0.0), way, False, CONFIG)  # sideways
     assert not worth_taking((0.0, small, 0.0), np.zeros(2), False, CONFIG)  # stalled
     assert worth_taking((0.0, big, 0.0), np.zeros(2), False, CONFIG)
     assert not worth_taking((small, 0.0, 0.0), way, True, CONFIG)  # idle: a start
     assert worth_taking((0.0, 0.0, 0.2), np.zeros(2), True, CONFIG)  # a turn starts one
-    # sideways to a forward walk is no reversal
-    assert worth_taking((0.0, -small, 0.0), way, False, CONFIG)
 
 
 def test_the_sliding_window_mean_is_the_deques_bit_for_bit():

@@ -203,31 +203,25 @@ def worth_starting(step: tuple[float, float, float], config: StepDecisionConfig)
     return math.hypot(forward, lateral) >= config.min_start_step_m or turn != 0.0
 
 
-def reverses(step: tuple[float, float, float], way_m: ArrayLike) -> bool:
-    """True if ``step`` moves the body against the walk's way ``way_m`` (forward, left; m in
-    the feet's frame, zeros while standing): s · w < 0 for s = (forward, left) of the step."""
-    forward, lateral, _ = step
-    way = np.asarray(way_m, dtype=float)
-    return forward * float(way[0]) + lateral * float(way[1]) < 0.0
-
-
 def worth_taking(
     step: tuple[float, float, float],
     way_m: ArrayLike,
     idle: bool,
     config: StepDecisionConfig,
 ) -> bool:
-    """True if ``step`` should be requested: a step that starts a walk (``idle``), goes on
-    with a walk that has stalled (its way ``way_m`` is zero: the planned feet moved less than
-    a step over the last two periods) or turns it back (:func:`reverses`) must be
-    :func:`worth_starting`; a step along a walk under way is always taken.
+    """True if ``step`` should be requested: a step that starts a walk (``idle``) or goes on
+    with a walk that has stalled (its way ``way_m``, forward and left m, is zero: the planned
+    feet moved less than a step over the last two periods) must be :func:`worth_starting`; a
+    step of a walk under way is always taken.
 
-    Stalled or reversed, the walk starts anew as far as the hands are concerned, and a step
-    below the start threshold freezes the same tiny steps: when a pull on hands held at the
-    end of their reach ends, the arms relax by a few centimetres and the hands' midpoint
-    swings sideways, which asked for 1.2 cm side steps and a 1.7 cm step back for 2.4 s after
-    the pull (measured: 40 N on both hands for 5 s, the arms of ``hold_hands``)."""
-    way = np.asarray(way_m, dtype=float)
-    if idle or not way.any() or reverses(step, way):
+    Stalled, the walk starts anew as far as the hands are concerned, and a step below the start
+    threshold freezes the same tiny steps: when a pull on hands held at the end of their reach
+    ends, the arms relax and the hands' midpoint swings sideways, which asked for 1.2 cm side
+    steps and then a 1.7 cm step back for 2.4 s after the pull (measured: 40 N on both hands
+    for 5 s, the arms of ``hold_hands``). (The same threshold on every step against the walk's
+    way was tried and dropped: it refused the scripted forward-back pattern's 3.7 cm turning
+    step, the walk stopped and restarted with a 0.15 m step back, and the ZMP reached the
+    support polygon's edge.)"""
+    if idle or not np.asarray(way_m, dtype=float).any():
         return worth_starting(step, config)
     return True
