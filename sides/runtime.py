@@ -786,6 +786,7 @@ class Runtime:
         epoch_ns: int | None = None
         pending: list[Inbound] = []
         clock = RealtimeClock(h_ns, scenario.realtime.max_late_ms, self.role)
+        realtime_niceness()
         k = 0
         while True:
             timeout = POLL_S  # before the start, and after the last tick until the end event
@@ -871,6 +872,25 @@ class Runtime:
                 items.append(self._queue.get_nowait())
             except queue.Empty:
                 return items
+
+
+#: Realtime mode: the niceness of every thread of a site process (its main loop and Zenoh's).
+#: Under Linux's fair scheduler a woken thread preempts a running one of equal niceness
+#: only after the wake-up granularity (milliseconds): the 1 ms sites' ticks then wait
+#: behind the orchestrator's recording. A lower niceness weighs the sites above it.
+REALTIME_NICENESS = -10
+
+
+def realtime_niceness() -> None:
+    """Give every thread of this process ``REALTIME_NICENESS``, where the system allows it."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+        for tid in tids:
+            os.setpriority(os.PRIO_PROCESS, tid, REALTIME_NICENESS)
+    except (OSError, AttributeError) as exc:
+        log.warning("the site keeps its ordinary priority (%s)", exc)
+        return
+    log.info("niceness %d on %d threads", REALTIME_NICENESS, len(tids))
 
 
 class RealtimeClock:
