@@ -1,4 +1,5 @@
 """The FMUs of telewalk (DESIGN.md §5): admittance, link and person models for FMI tools.
 
-Built by the FMU capability (issue 3); until then this package holds no model.
+The models live in ``fmus.models`` (one ModelSpec per FMU), their C in ``fmus/c``; ``fmus.build``
+builds them from source and ``fmus.stepper`` steps them for the sites.
 """

@@ -6,7 +6,7 @@ and publishes them as the robot's hand poses on ``slave/out``; the network
 carries them back with the link's delay and losses. The master then displays
 its own motion, one round trip late: eq. (9) closes through the master's own
 position (x_d(t) = x(t − T) + xΔ), the test of the device, the base and the
-delayed coupling without a robot (issue: master site). It reads the master's
+delayed coupling without a robot. It reads the master's
 telemetry directly, as an observer would: what it *sends* still goes through
 the network like any robot's output.
 

@@ -22,7 +22,7 @@ Every 5 ms control step (the robot's loop; physics at 1 ms, DESIGN.md §2):
    the knees straight); right hand, left hand (tasks 5, damped least squares near the
    arm's singularity); head, grippers (tasks 6, 7); posture toward the start posture
    (``config.start_keyframe``: half-sitting, the arms holding the collaborator's hands). The hand
-   heights z_r, z_l (tasks 3–4) join while walking (the walking issue);
+   heights z_r, z_l (tasks 3–4) join while the robot walks (switched on smoothly by activation);
 5. the collaborator (:mod:`sides.slave.collaborator`) pulls on the hands in the physics,
    so the wrist sensors measure what the person does.
 

@@ -331,7 +331,7 @@ def blend_activations(
     plain hierarchy (a task at a = 0 is exactly absent). Affine, hence continuous, in every a;
     the higher, fully active tasks are exact in every q̇(S), hence in the blend; joint limits
     hold in every q̇(S), hence in their convex combination. p ≤ ``MAX_BLENDED_TASKS``: no more
-    tasks switch at once (the walking issue switches one at a time).
+    tasks switch at once (the walking hand heights switch one at a time).
     """
     acts = np.asarray(activations, dtype=np.float64)
     moving = np.flatnonzero((acts > 0.0) & (acts < 1.0))

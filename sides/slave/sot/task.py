@@ -11,7 +11,8 @@ Optional row weights ω (one per row, > 0) scale the rows of the task, J → dia
 ė* → diag(√ω) ė*: this changes nothing while the task can be met exactly (the equations are
 the same), and weights the least-squares compromise when it cannot.
 
-Activation a ∈ [0, 1] (smooth switching, e.g. the hand-height task of the walking issue).
+Activation a ∈ [0, 1] (smooth switching, e.g. the hand-height tasks that join while the
+robot walks).
 The stack's q̇ is the blend of the solutions with and without the task
 (:func:`~.stack.blend_activations`)::
 
