@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import copy
 import difflib
-import functools
 import json
 import math
 import re
@@ -609,6 +608,9 @@ class Scenario(_Model):
     )
 
     _source_text: str | None = PrivateAttr(default=None)
+    #: d_min of the whole run, carried from the scenario as loaded into every state its
+    #: events make (a later state alone no longer knows the delays before its events).
+    _run_smallest_delay_ms: float | None = PrivateAttr(default=None)
 
     @field_validator("step_ms", mode="before")
     @classmethod
@@ -719,25 +721,29 @@ class Scenario(_Model):
         the last step)."""
         return [event for event in self.events if self.step_of(event.t) == k]
 
-    @functools.cached_property
+    @property
     def smallest_delay_ms(self) -> float:
         """d_min: the smallest one-way delay any message of the run can have, ms.
 
         The jitter is a normal truncated at ±3σ, so a message is never due sooner than
         ``delay_ms - 3*jitter_ms`` after it is sent; the minimum runs over both directions
         and over the link as loaded and after each event (in time order), since an event
-        may shorten the delay mid-run.
+        may shorten the delay mid-run. A state made by :meth:`apply_set` keeps the value of
+        the scenario it came from: the whole run's, not the rest of it.
         """
+        if self._run_smallest_delay_ms is not None:
+            return self._run_smallest_delay_ms
         states = [self]
         state = self
         for event in sorted(self.events, key=lambda e: e.t):
-            state = state.apply_set(event.set)
+            state = state._with_changes(event.set)
             states.append(state)
-        return min(
+        self._run_smallest_delay_ms = min(
             getattr(sc.network, direction).delay_ms - 3 * getattr(sc.network, direction).jitter_ms
             for sc in states
             for direction in ("master_to_slave", "slave_to_master")
         )
+        return self._run_smallest_delay_ms
 
     @property
     def lookahead_steps(self) -> int:
@@ -774,6 +780,12 @@ class Scenario(_Model):
         """
         if not isinstance(changes, dict) or not changes:
             raise ScenarioError([f"set: got {_show(changes)}; expected a non-empty mapping"])
+        changed = self._with_changes(changes)
+        changed._run_smallest_delay_ms = self.smallest_delay_ms  # the whole run's, as loaded
+        return changed
+
+    def _with_changes(self, changes: dict[str, Any]) -> Scenario:
+        """:meth:`apply_set` without carrying the run's d_min (which is computed from it)."""
         state, errors = _apply_changes(self.to_data(), changes, revalidate=True)
         if errors:
             raise ScenarioError([f"{loc[0] if loc else 'set'}: {msg}" for loc, msg, _ in errors])

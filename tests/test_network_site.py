@@ -498,3 +498,16 @@ def test_lookahead_builds_the_same_batches_and_statistics_as_plain_lockstep() ->
         assert sum(len(b.items) for b in plain.batches[recipient]) > n / 2
     assert [s for _, s in plain.stats] == [s for _, s in ahead.stats]
     assert ahead.stats[-1][1].late_deliveries == 0
+
+
+def test_an_event_that_lengthens_the_delay_keeps_the_runs_lookahead() -> None:
+    """d_min is the whole run's: after an event that raises the delay, the state it makes
+    still has the lookahead of the run as loaded (else the network would skip batches)."""
+    sc = make_scenario(
+        {"network.master_to_slave": link(), "network.slave_to_master": link()},
+        events=[{"t": 1.0, "set": {"network.master_to_slave.delay_ms": 300.0}}],
+        duration_s=3,
+    )
+    later = sc.apply_set(sc.events[0].set)
+    assert sc.smallest_delay_ms == later.smallest_delay_ms == 134.0
+    assert later.lookahead_steps == sc.lookahead_steps == 6
