@@ -115,6 +115,8 @@ class NetworkSite(Participant):
         #: built: the statistics of step k report them as of batch k + 1, as plain lockstep
         #: does, however far ahead the batches are built.
         self._accepted_by_batch: dict[int, dict[tuple[str, str], tuple[int, int]]] = {}
+        #: Each link's (delivered, stale) counts so far: the order policy's verdicts.
+        self._accepted: dict[tuple[str, str], tuple[int, int]] = {}
 
     # -- links ----------------------------------------------------------------------------------
 
@@ -196,13 +198,14 @@ class NetworkSite(Participant):
                         p.due_ns,
                         start_ns,
                     )
+                delivered, stale = self._accepted.get(p.link, (0, 0))
                 if self.links[p.link].accept(p.tx):
                     items.append(Delivery(key=p.key, due_ns=p.due_ns, payload=p.payload))
+                    self._accepted[p.link] = (delivered + 1, stale)
+                else:
+                    self._accepted[p.link] = (delivered, stale + 1)
             self._publish_batch(recipient, step_next, start_ns, items)
-        self._accepted_by_batch[step_next] = {
-            link_id: (stats.delivered, stats.stale)
-            for link_id, stats in ((i, link.stats()) for i, link in self.links.items())
-        }
+        self._accepted_by_batch[step_next] = dict(self._accepted)
 
     def _deliver_now(self, end_ns: int) -> None:
         """Realtime: each message due by now goes out at once, one message a batch."""
