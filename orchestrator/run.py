@@ -733,12 +733,11 @@ class Orchestrator:
         when one makes no progress for ``step_timeout_s``. The run's simulated time is
         the least any site reached."""
         sc = self.scenario
-        roles = ROLES
         last_progress = time.monotonic()
         reached = dict(self._site_sim_ns)
         while True:
             self._ingest()
-            self._sim_ns = min(self._site_sim_ns.get(r, 0) for r in roles)
+            self._sim_ns = min(self._site_sim_ns.get(r, 0) for r in ROLES)
             if self._sim_ns >= sc.duration_ns:
                 return
             if self._site_sim_ns != reached:
@@ -747,7 +746,7 @@ class Orchestrator:
             elif time.monotonic() - last_progress > self.opts.step_timeout_s:
                 behind = {
                     r: self._site_sim_ns.get(r, 0) / NS_PER_S
-                    for r in roles
+                    for r in ROLES
                     if self._site_sim_ns.get(r, 0) < sc.duration_ns
                 }
                 raise RunFailedError(
