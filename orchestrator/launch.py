@@ -10,12 +10,14 @@ watched: their liveliness tokens say they are there.
 from __future__ import annotations
 
 import logging
+import os
 import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from sides.bus.session import LOCAL_LISTEN
+from sides.realtime import CPUS_VARIABLE, format_cpus
 
 log = logging.getLogger(__name__)
 
@@ -89,8 +91,10 @@ def launch_local(
     listen: list[str],
     log_dir: Path,
     log_level: str,
+    cpus: set[int] | None = None,
 ) -> SiteProcess:
-    """Start ``role`` as a child process that joins run ``run_id`` through ``connect``."""
+    """Start ``role`` as a child process that joins run ``run_id`` through ``connect``
+    (in realtime mode on ``cpus``, when given: :func:`sides.realtime.cpu_partition`)."""
     log_dir.mkdir(parents=True, exist_ok=True)
     log_path = log_dir / f"{role}.log"
     cmd = [sys.executable, "-m", "orchestrator.cli", "--log-level", log_level]
@@ -102,8 +106,12 @@ def launch_local(
     with log_path.open("wb") as out:
         # A session of its own: a Ctrl-C in the terminal reaches the orchestrator only,
         # which stops the sites through the bus in a safe state.
+        env = dict(os.environ)
+        if cpus:
+            env[CPUS_VARIABLE] = format_cpus(cpus)
         process = subprocess.Popen(
             cmd,
+            env=env,
             stdout=out,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 import queue
 import signal
 import sys
@@ -39,6 +40,7 @@ from sides.bus import keys
 from sides.bus.messages import Decoder, Done, Event, EventBody, Grant, Message, Timing
 from sides.bus.session import BusConfig, BusError, free_tcp_port, open_session
 from sides.logs import set_sim_time
+from sides.realtime import cpu_partition, format_cpus
 from sides.registry import ROLES
 from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE, direct_callback
 
@@ -346,6 +348,19 @@ class Orchestrator:
 
     def _start_sites(self, bus: BusConfig) -> None:
         connect = [e.replace("0.0.0.0", "127.0.0.1") for e in bus.listen]
+        local = [
+            role
+            for role in ROLES
+            if role not in self.opts.attach and getattr(self.scenario.launch, role) == "local"
+        ]
+        cpus: dict[str, set[int]] = {}
+        if self.scenario.mode == "realtime" and hasattr(os, "sched_getaffinity"):
+            cpus = cpu_partition(local, os.sched_getaffinity(0))
+            if cpus:
+                log.info(
+                    "realtime CPUs: %s",
+                    ", ".join(f"{r} {format_cpus(c)}" for r, c in cpus.items()),
+                )
         for role in ROLES:
             if role in self.opts.attach or getattr(self.scenario.launch, role) == "attach":
                 self.sites[role] = SiteProcess(role, None, None)
@@ -358,6 +373,7 @@ class Orchestrator:
                     site_listen_endpoints(bus.listen),
                     self.opts.out_dir / "logs",
                     self.opts.log_level,
+                    cpus.get(role),
                 )
 
     def _wait_for_sites(self) -> None:

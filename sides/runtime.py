@@ -54,6 +54,7 @@ from sides.bus.messages import (
 )
 from sides.bus.session import BusConfig, BusError, open_session
 from sides.logs import set_sim_time
+from sides.realtime import RealtimeClock, apply_plan
 
 log = logging.getLogger(__name__)
 
@@ -786,7 +787,7 @@ class Runtime:
         epoch_ns: int | None = None
         pending: list[Inbound] = []
         clock = RealtimeClock(h_ns, scenario.realtime.max_late_ms, self.role)
-        realtime_niceness()
+        log.info("realtime scheduling: %s", apply_plan(self.role, h_ns))
         k = 0
         while True:
             timeout = POLL_S  # before the start, and after the last tick until the end event
@@ -872,79 +873,3 @@ class Runtime:
                 items.append(self._queue.get_nowait())
             except queue.Empty:
                 return items
-
-
-#: Realtime mode: the niceness of every thread of a site process (its main loop and Zenoh's).
-#: Under Linux's fair scheduler a woken thread preempts a running one of equal niceness
-#: only after the wake-up granularity (milliseconds): the 1 ms sites' ticks then wait
-#: behind the orchestrator's recording. A lower niceness weighs the sites above it.
-REALTIME_NICENESS = -10
-
-
-def realtime_niceness() -> None:
-    """Give every thread of this process ``REALTIME_NICENESS``, where the system allows it."""
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-        for tid in tids:
-            os.setpriority(os.PRIO_PROCESS, tid, REALTIME_NICENESS)
-    except (OSError, AttributeError) as exc:
-        log.warning("the site keeps its ordinary priority (%s)", exc)
-        return
-    log.info("niceness %d on %d threads", REALTIME_NICENESS, len(tids))
-
-
-class RealtimeClock:
-    """A realtime site's lateness: each tick's start against the wall clock, each message's
-    application against its due time; reported once per communication step.
-
-    A tick that starts more than one tick period late misses its deadline. A site more
-    than ``max_late_ms`` behind the wall clock logs a warning (once, and again when it
-    falls further behind by as much again).
-    """
-
-    def __init__(self, tick_ns: int, max_late_ms: float, role: str) -> None:
-        self.tick_ns = tick_ns
-        self.max_late_ms = max_late_ms
-        self.role = role
-        self.missed_total = 0
-        self._warned_ms = 0.0
-        self._reset()
-
-    def _reset(self) -> None:
-        self._late_ms: list[float] = []
-        self._missed = 0
-        self._delivery_late_ms = 0.0
-
-    def tick(self, late_ns: int) -> None:
-        """A tick starts ``late_ns`` after its wall-clock time."""
-        late_ms = late_ns / NS_PER_MS
-        self._late_ms.append(late_ms)
-        if late_ns > self.tick_ns:
-            self._missed += 1
-            self.missed_total += 1
-        if late_ms > self.max_late_ms and late_ms > 2 * self._warned_ms:
-            self._warned_ms = late_ms
-            log.warning(
-                "the %s site is %.1f ms behind the wall clock (max_late_ms %g; %d ticks "
-                "missed so far)",
-                self.role,
-                late_ms,
-                self.max_late_ms,
-                self.missed_total,
-            )
-
-    def delivered(self, late_ns: int) -> None:
-        """A message took effect ``late_ns`` after its due time (<= 0: on time)."""
-        self._delivery_late_ms = max(self._delivery_late_ms, late_ns / NS_PER_MS)
-
-    def take(self, samples: dict[str, list[float]]) -> dict[str, float]:
-        """The step's lateness as timing values; each tick's lateness goes into
-        ``samples["late_ms"]``."""
-        samples.setdefault("late_ms", []).extend(self._late_ms)
-        out = {
-            "late_ms_max": max(self._late_ms, default=0.0),
-            "deadlines_missed": float(self._missed),
-            "delivery_late_ms_max": self._delivery_late_ms,
-        }
-        self._reset()
-        return out

@@ -511,3 +511,36 @@ def test_an_event_that_lengthens_the_delay_keeps_the_runs_lookahead() -> None:
     later = sc.apply_set(sc.events[0].set)
     assert sc.smallest_delay_ms == later.smallest_delay_ms == 134.0
     assert later.lookahead_steps == sc.lookahead_steps == 6
+
+
+# -- realtime ------------------------------------------------------------------------------------
+
+
+def test_realtime_sends_each_message_the_lead_ahead_of_its_due_time() -> None:
+    """Realtime, 1 ms ticks: a message leaves in the tick that ends ``realtime_lead_ns``
+    (or d_min, when shorter) before it is due, not earlier, stamped with its due time."""
+    scenario = lossless(mode="realtime")
+    ctx = SiteContext(
+        role="network", scenario=scenario, outbox=Outbox(), log=logging.getLogger("test.rt")
+    )
+    site = NetworkSite(ctx)
+    lead_ns = min(site.config.realtime_lead_ns, int(scenario.smallest_delay_ms * MS))
+    assert lead_ns > 0
+    tick = site.config.realtime_step_ns
+    sent_at: dict[int, tuple[int, int]] = {}  # seq -> (end of the sending tick, due)
+    for k in range(400):
+        t = k * tick
+        inbox = []
+        if k % 20 == 0:
+            msg = master_out(k // 20, t)
+            inbox.append(Inbound(keys.MASTER_OUT, msg.t_ns, msg, msg.encode()))
+        site.step(t, tick, inbox)
+        for _suffix, out in ctx.outbox.take():
+            if isinstance(out, Batch):
+                for item in out.items:
+                    sent_at[decode(item).seq] = (t + tick, item.due_ns)
+    assert len(sent_at) >= 10
+    for end_ns, due_ns in sent_at.values():
+        assert due_ns - end_ns <= lead_ns  # not earlier than the lead
+        assert due_ns - (end_ns - tick) > lead_ns  # and not a tick later than it
+    assert all(due_ns - end_ns >= lead_ns - tick for end_ns, due_ns in sent_at.values())

@@ -5,11 +5,11 @@ from __future__ import annotations
 import pytest
 
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Telemetry
+from sides.realtime import RealtimeClock
 from sides.runtime import (
     BlockingWaits,
     Inbound,
     Outbox,
-    RealtimeClock,
     Runtime,
     SiteError,
     Ticker,

@@ -59,6 +59,11 @@ class NetworkSiteConfig:
     stats_period_ns: int = 1_000 * NS_PER_MS
     #: Step of realtime mode: the resolution of delivery times.
     realtime_step_ns: int = 1 * NS_PER_MS
+    #: Realtime: a message leaves this long before it is due, so that the bus's own latency
+    #: (a few ms at worst on a loaded machine) does not make it late; the recipient holds it
+    #: until its due tick. At most the smallest delay (``Scenario.smallest_delay_ms``), so
+    #: messages still leave in the order they are due.
+    realtime_lead_ns: int = 5 * NS_PER_MS
 
 
 def route_of(suffix: str) -> Route | None:
@@ -208,12 +213,15 @@ class NetworkSite(Participant):
         self._accepted_by_batch[step_next] = dict(self._accepted)
 
     def _deliver_now(self, end_ns: int) -> None:
-        """Realtime: each message due by now goes out at once, one message a batch."""
+        """Realtime: each message due by ``end_ns`` plus the lead goes out at once, one
+        message a batch."""
+        smallest_delay_ns = int(self.ctx.scenario.smallest_delay_ms * NS_PER_MS)
+        by_ns = end_ns + min(self.config.realtime_lead_ns, smallest_delay_ns)
         for recipient in RECIPIENTS:
-            due = sorted(p for p in self._pending[recipient] if p.due_ns <= end_ns)
+            due = sorted(p for p in self._pending[recipient] if p.due_ns <= by_ns)
             if not due:
                 continue
-            self._pending[recipient] = [p for p in self._pending[recipient] if p.due_ns > end_ns]
+            self._pending[recipient] = [p for p in self._pending[recipient] if p.due_ns > by_ns]
             for p in due:
                 if self.links[p.link].accept(p.tx):
                     item = Delivery(key=p.key, due_ns=p.due_ns, payload=p.payload)
