@@ -21,9 +21,7 @@ from mcap.reader import make_reader
 
 from sides.bus import keys
 from sides.bus.messages import Batch, Decoder, LinkStats, SlaveOut, Telemetry, Timing
-
-NS_PER_S = 1_000_000_000
-NS_PER_MS = 1_000_000
+from sides.geometry import NS_PER_MS, NS_PER_S
 
 #: The keys of metrics.json (DESIGN.md §4), in the order they are written.
 METRIC_KEYS: tuple[str, ...] = (

@@ -39,6 +39,7 @@ from orchestrator.scenario import Scenario
 from sides.bus import keys
 from sides.bus.messages import Decoder, Done, Event, EventBody, Grant, Message, Timing
 from sides.bus.session import BusConfig, BusError, free_tcp_port, open_session
+from sides.geometry import NS_PER_S
 from sides.logs import set_sim_time
 from sides.realtime import cpu_partition, format_cpus
 from sides.registry import ROLES
@@ -74,7 +75,6 @@ DONE_PREFIX = "clock/done/"
 BUILD_PROGRESS_PERIOD_S = 10.0
 #: The sites whose step runs first, in parallel; the network's step follows theirs.
 SITES_BEFORE_NETWORK = ("master", "slave")
-NS_PER_S = 1_000_000_000
 
 
 @dataclass

@@ -29,9 +29,10 @@ import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from sides.geometry import NS_PER_MS
+
 log = logging.getLogger(__name__)
 
-NS_PER_MS = 1_000_000
 #: The environment variable through which the orchestrator gives a site it launches its
 #: CPUs (comma-separated numbers), applied to every thread in realtime mode.
 CPUS_VARIABLE = "TELEWALK_CPUS"

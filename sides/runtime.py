@@ -53,6 +53,7 @@ from sides.bus.messages import (
     Timing,
 )
 from sides.bus.session import BusConfig, BusError, open_session
+from sides.geometry import NS_PER_S
 from sides.logs import set_sim_time
 from sides.realtime import RealtimeClock, apply_plan
 
@@ -66,8 +67,6 @@ DEFAULT_CONFIG_TIMEOUT_S = 60.0
 POLL_S = 0.05
 #: Phase-event reason that starts a realtime run; ``set.wall_epoch_ns`` carries the epoch.
 START_PHASE = "start"
-NS_PER_S = 1_000_000_000
-NS_PER_MS = 1_000_000
 #: Exit code of a site whose command line or bus configuration is wrong (DESIGN.md §4).
 EXIT_BAD_INPUT = 2
 #: The GIL switch interval of site processes: a Zenoh callback that arrives while the

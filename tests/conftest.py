@@ -93,3 +93,11 @@ def telewalk(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess[
         timeout=timeout,
         check=False,
     )
+
+
+@pytest.fixture
+def rng() -> Any:
+    """A seeded numpy generator: the same random cases in every run."""
+    import numpy as np
+
+    return np.random.default_rng(20240601)

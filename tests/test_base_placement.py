@@ -11,13 +11,13 @@ import math
 import numpy as np
 import pytest
 
+from sides.geometry import wrap_angle
 from sides.master.base_placement import (
     BaseController,
     BaseGains,
     BaseLimits,
     PlacementGeometry,
     optimal_base_pose,
-    wrap_angle,
 )
 
 GEOMETRY = PlacementGeometry(d_p_m=0.6, n_p_m=0.1, r_opt_m=0.45)

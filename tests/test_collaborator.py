@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from orchestrator.scenario import Collaborator as ScenarioCollaborator
-from sides.master.poses import Pose
+from sides.geometry import Pose
 from sides.slave.collaborator import Collaborator, CollaboratorConfig
 
 CONFIG = CollaboratorConfig()

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from sides.master.poses import Pose
+from sides.geometry import Pose
 from sides.slave.robot import HumanoidModel
 from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
 

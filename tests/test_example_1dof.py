@@ -14,12 +14,12 @@ from orchestrator.scenario import Scenario, parse_scenario
 from sides.bus import keys
 from sides.bus.messages import ArmReference, MasterOut, Message, SlaveOut, Telemetry
 from sides.examples.bilateral_1dof import MasterMass1Dof, PathTarget, SlaveMass1Dof
+from sides.geometry import NS_PER_S
 from sides.runtime import Inbound
 
 from .conftest import EXAMPLE, example_scenario, site_context
 
 MS = 1_000_000
-NS_PER_S = 1_000_000_000
 
 
 def make_scenario(changes: dict[str, Any] | None = None) -> Scenario:

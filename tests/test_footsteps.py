@@ -12,7 +12,6 @@ from sides.slave.walking.footsteps import (
     StepLimits,
     clip_step,
     footprint_after,
-    wrap_angle,
 )
 
 LIMITS = StepLimits()
@@ -42,12 +41,6 @@ def test_footprint_after_is_expressed_in_the_support_foot_frame() -> None:
     assert nxt.side == "left" and nxt.t_s == 0.8
     assert nxt.x_m == pytest.approx(1.0 - 0.19) and nxt.y_m == pytest.approx(2.2)
     assert nxt.relative_to(support) == pytest.approx((0.2, 0.19, 0.1))
-
-
-def test_wrap_angle() -> None:
-    assert wrap_angle(3 * math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(0.5 - 4 * math.pi) == pytest.approx(0.5)
 
 
 def test_the_queue_alternates_feet_one_period_apart_and_freezes_its_window() -> None:

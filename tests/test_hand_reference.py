@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sides.master.poses import quat_angle_between, so3_exp
+from sides.geometry import quat_angle_between, so3_exp
 from sides.slave.hand_reference import HandReference
 from sides.slave.tasks.frame import Pose
 

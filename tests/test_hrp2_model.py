@@ -393,9 +393,9 @@ def _reach_error_m(robot: HumanoidModel, keyframe: str, dx_m: float) -> float:
 
 def test_hold_hands_keyframe_holds_the_hands_at_shoulder_width_upright(robot):
     """Legs, chest and head as in half_sitting; the grasp points at the operator's hand
-    spacing (sides.master.operator: the two worlds are aligned at the hands' midpoints, so a
+    spacing (sides.human.operator: the two worlds are aligned at the hands' midpoints, so a
     different spacing is a constant squeeze), HOLD_HANDS_HEIGHT_M high, upright."""
-    from sides.master.operator import OperatorConfig
+    from sides.human.operator import OperatorConfig
     from sides.slave.robot import HOLD_HANDS
 
     m = robot.model

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from sides.geometry import NS_PER_MS
 from sides.network.link import (
     LinkParams,
     LinkStats,
@@ -17,7 +18,6 @@ from sides.network.link import (
     link_seed,
 )
 
-NS_PER_MS = 1_000_000
 N_SAMPLES = 10_000
 N_SIGMA = 4.0
 TRUNC = 3.0

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from sides.bus import messages
+from sides.geometry import Pose, quat_angle_between, quat_from_yaw, so3_exp
 from sides.master.link_guard import (
     COUNTER_NAMES,
     REJECTION_NAMES,
@@ -17,7 +18,6 @@ from sides.master.link_guard import (
     make_guards,
     rejected_counts,
 )
-from sides.master.poses import Pose, quat_angle_between, quat_from_yaw, so3_exp
 
 CONFIG = HandPoseGuardConfig()
 PERIOD = CONFIG.link_period_s

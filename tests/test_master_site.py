@@ -33,15 +33,14 @@ from PIL import Image
 
 from orchestrator.scenario import Scenario
 from sides.bus.messages import CameraFrame, Pose, SlaveOut
+from sides.geometry import NS_PER_S, quat_yaw
 from sides.master.kinematics import ARMS, workspace_contains
-from sides.master.poses import quat_yaw
 from sides.master.site import MasterMhi
 from sides.runtime import Inbound
 from tests.conftest import ROOT, SHARED_CHECKS, site_context, telewalk
 
 LOOPBACK_EXAMPLE = ROOT / "scenarios" / "examples" / "mhi-loopback.yaml"
 STEP_NS = 20_000_000
-NS_PER_S = 1_000_000_000
 ROUND_TRIP_NS = 280_000_000
 #: Tolerance of the admittance checks in the running site (the issue's 2 %).
 ADMITTANCE_RTOL = 0.02

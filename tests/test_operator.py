@@ -1,4 +1,4 @@
-"""Tests of the simulated operator at the master site (sides/master/operator.py; paper
+"""Tests of the simulated operator at the master site (sides/human/operator.py; paper
 Sec. V, Fig. 6 leader / Fig. 7 follower)."""
 
 from __future__ import annotations
@@ -11,8 +11,7 @@ import pytest
 from orchestrator.scenario import Gripper, Head, PathPoint
 from orchestrator.scenario import Operator as ScenarioOperator
 from sides.bus.messages import Decoder, MasterOut
-from sides.master.operator import ARMS, Operator, OperatorConfig, PlanarPath, cap_norm
-from sides.master.poses import (
+from sides.geometry import (
     Pose,
     quat_angle_between,
     quat_from_yaw,
@@ -20,6 +19,7 @@ from sides.master.poses import (
     quat_rotate,
     so3_exp,
 )
+from sides.human.operator import ARMS, Operator, OperatorConfig, PlanarPath, cap_norm
 
 CONFIG = OperatorConfig()
 K, D = 300.0, 30.0
@@ -102,7 +102,7 @@ def test_path_yaw_goes_the_short_way_round_pi():
     assert path.velocity(0.5)[2] == pytest.approx(turn)
     for t in (0.0, 0.25, 0.5, 0.75, 1.0, 2.0):
         yaw = path.planar(t)[2]
-        assert -math.pi <= yaw < math.pi
+        assert -math.pi < yaw <= math.pi  # sides.geometry.wrap_angle
         expected = 3.0 + turn * min(t, 1.0)
         assert quat_angle_between(quat_from_yaw(yaw), quat_from_yaw(expected)) < 1e-12
     assert path.planar(0.75)[2] == pytest.approx(3.0 + 0.75 * turn - 2.0 * math.pi)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from orchestrator.scenario import Scenario
+from sides.geometry import NS_PER_S
 from sides.slave.config import SlaveSiteConfig
 from sides.slave.robot import HALF_SITTING, foot_tilt_rad
 from sides.slave.site import SlaveHrp2
@@ -17,7 +18,6 @@ from tests.conftest import ROOT, site_context, telewalk
 
 BOTH_SITES = ROOT / "scenarios" / "examples" / "mhi-hrp2-standing.yaml"
 STEP_NS = 20_000_000
-NS_PER_S = 1_000_000_000
 #: The issue's balance bounds: ZMP at least 1 cm inside the support polygon, feet under 1°.
 ZMP_MARGIN_MIN_M = 0.01
 FOOT_TILT_MAX_RAD = np.radians(1.0)

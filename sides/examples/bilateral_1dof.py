@@ -39,9 +39,8 @@ from fmus.stepper import FmuStepper
 from sides.admittances import master_admittance_parameters, slave_admittance_parameters
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Pose, SlaveOut
+from sides.geometry import NS_PER_S
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
-
-NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)

@@ -26,12 +26,12 @@ import numpy as np
 
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, CameraFrame, Pose, SlaveOut, Telemetry
+from sides.geometry import NS_PER_S
 from sides.runtime import Inbound, Participant, SiteContext
 
 MASTER_TELEMETRY = "master/telemetry"
 ARMS = ("right", "left")
 EYES = ("left", "right")
-NS_PER_S = 1_000_000_000
 #: JPEG quality of the synthetic frames.
 JPEG_QUALITY = 80
 

@@ -48,6 +48,7 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
+from sides.geometry import wrap_angle
 from sides.master.kinematics import MhiModel, r_opt
 
 PlacementCase = Literal["nominal", "coincident", "too_far", "too_close"]
@@ -135,12 +136,6 @@ def optimal_base_pose(
         yaw_rad=math.atan2(n_y, n_x),
         case=case,
     )
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """The angle in (−π, π]."""
-    wrapped = math.remainder(angle_rad, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 @dataclass(frozen=True)

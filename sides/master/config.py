@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from sides.human.operator import OperatorConfig
 from sides.master.link_guard import HandPoseGuardConfig
-from sides.master.operator import OperatorConfig
 
 
 class JointServoConfig(BaseModel):

@@ -41,8 +41,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import minimize_scalar
 
+from sides.geometry import FloatArray, quat_conjugate, quat_multiply, so3_log
 from sides.master import native
-from sides.master.poses import quat_conjugate, quat_multiply, so3_log
 
 __all__ = [
     "ARMS",
@@ -75,7 +75,6 @@ __all__ = [
     "workspace_contains",
 ]
 
-FloatArray = npt.NDArray[np.float64]
 Arm = Literal["right", "left"]
 
 MHI_XML: Final[Path] = Path(__file__).resolve().parent / "model" / "mhi.xml"

@@ -47,9 +47,16 @@ import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.bus.messages import QUATERNION_NORM_TOLERANCE
-from sides.master.operator import ARMS, Arm
-from sides.master.poses import FloatArray, Pose, quat_angle_between, vector_norm
-from sides.master.scalar import quat_error, quat_exp, quat_mul
+from sides.geometry import (
+    FloatArray,
+    Pose,
+    quat_angle_between,
+    quat_error,
+    quat_exp,
+    quat_mul,
+    vector_norm,
+)
+from sides.human.operator import ARMS, Arm
 
 __all__ = [
     "COUNTER_NAMES",

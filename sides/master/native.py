@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fmus.cbuild import compile_shared
-from sides.master.poses import SMALL_ANGLE_RAD
+from sides.geometry import SMALL_ANGLE_RAD
 
 __all__ = [
     "C_DIR",

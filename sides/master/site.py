@@ -13,7 +13,7 @@ and the controller reads them (:mod:`sides.master.inner_loop` has the numerics):
 3. ``mj_step1``: the kinematics, velocities and bias forces of the state now; the
    handles' poses, twists and Jacobians are read from them
    (:class:`~sides.master.inner_loop.HandleFrames`);
-4. the simulated operator (:mod:`sides.master.operator`) applies its grip wrench
+4. the simulated operator (:mod:`sides.human.operator`) applies its grip wrench
    at each handle, in the physics;
 5. the ``MasterAdmittance`` FMU (:mod:`fmus`) steps eq. (8) from f_M to the offset xΔ;
 6. eq. (9) as pose arithmetic: x_d = xΔ ⊕ (T_B⁻¹ · T_S), in the base frame, then in the
@@ -59,6 +59,8 @@ from fmus.stepper import FmuStepper
 from sides.admittances import master_admittance_parameters
 from sides.bus import keys
 from sides.bus.messages import ArmReference, CameraFrame, MasterOut, SlaveOut
+from sides.geometry import NS_PER_S, Pose, Quat, Vec3, quat_canonical
+from sides.human.operator import Grip, Operator
 from sides.master.base_placement import (
     BaseController,
     BaseGains,
@@ -86,12 +88,9 @@ from sides.master.kinematics import (
     translational_manipulability,
 )
 from sides.master.link_guard import make_guards, rejected_counts
-from sides.master.operator import Grip, Operator
-from sides.master.poses import Pose, quat_canonical
-from sides.master.scalar import Quat, Vec3, desired_handle_world
+from sides.master.scalar import desired_handle_world
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 
-NS_PER_S = 1_000_000_000
 #: The link key of what the master sends (its rate: network.rates_hz or network.rate_hz).
 OUT_KEY = "master/out"
 MS_PER_S = 1e3

@@ -33,12 +33,6 @@ import numpy as np
 from fmus.exceptions import ParameterError
 from fmus.link_model import ModelParams, ModelStats, PacketModel, check_params
 
-NS_PER_S: int = 1_000_000_000
-"""Nanoseconds per second (simulated time is an integer count of ns)."""
-
-NS_PER_MS: int = 1_000_000
-"""Nanoseconds per millisecond."""
-
 TRUNCATION_SIGMAS: float = 3.0
 """The jitter's normal distribution is truncated at ±this many standard deviations
 (TW_LINK_TRUNCATION_SIGMAS of the C model)."""

@@ -27,10 +27,9 @@ from typing import ClassVar
 
 from sides.bus import keys
 from sides.bus.messages import Batch, Delivery, LinkStats, LinkStatsEntry
+from sides.geometry import NS_PER_MS
 from sides.network.link import LinkParams, PacketLink, Transmission, link_seed
 from sides.runtime import Inbound, Participant, SiteContext
-
-NS_PER_MS = 1_000_000
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 A person stands in front of the robot and holds both of its hands (or the shared
 object the hands hold). The model is the same person as the operator
-(:class:`sides.master.operator.Operator`): the body walks the scenario path
+(:class:`sides.human.operator.Operator`): the body walks the scenario path
 (``slave.collaborator.path``, world frame of the robot site), each hand is a
 spring–damper toward where the person wants it,
 
@@ -31,8 +31,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from orchestrator.scenario import Collaborator as ScenarioCollaborator
 from orchestrator.scenario import Gripper, Head
 from sides.bus.messages import IDENTITY, Quaternion
-from sides.master.operator import Arm, Operator, OperatorConfig, OperatorOutput
-from sides.master.poses import Pose
+from sides.geometry import Pose
+from sides.human.operator import Arm, Operator, OperatorConfig, OperatorOutput
 
 Vec3 = tuple[float, float, float]
 

@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sides.master.poses import (
+from sides.geometry import (
+    FloatArray,
     quat_conjugate,
     quat_multiply,
     quat_normalize,
@@ -40,7 +41,6 @@ from sides.master.poses import (
 )
 from sides.slave.tasks.frame import Pose
 
-FloatArray = np.ndarray
 POSITION_DIM = 3
 
 

@@ -37,6 +37,8 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from sides.geometry import FloatArray
+
 __all__ = [
     "ACTUATED_DOF",
     "CAMERAS",
@@ -68,7 +70,6 @@ __all__ = [
     "zmp_from_ankle_sensors",
 ]
 
-FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 Side = Literal["right", "left"]
 

@@ -60,9 +60,9 @@ from fmus.models.slave_admittance import lambda_inputs
 from fmus.stepper import FmuStepper
 from sides.bus import keys
 from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
-from sides.master.operator import cap_norm
-from sides.master.poses import Pose as RigidPose
-from sides.master.poses import quat_from_yaw, quat_multiply, quat_yaw
+from sides.geometry import NS_PER_S, quat_from_yaw, quat_multiply, quat_yaw, wrap_angle
+from sides.geometry import Pose as RigidPose
+from sides.human.operator import cap_norm
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
@@ -103,7 +103,7 @@ from sides.slave.walking import (
 )
 from sides.slave.walking.ankle_compliance import PITCH, ROLL, AnkleCompliance
 from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
-from sides.slave.walking.footsteps import Side, in_heading_frame, wrap_angle
+from sides.slave.walking.footsteps import Side, in_heading_frame
 from sides.slave.walking.second_stage import leg_masses
 from sides.slave.walking.servo_feedforward import (
     leg_joint_velocity,
@@ -117,7 +117,6 @@ from sides.slave.walking.step_decision import (
 )
 from sides.slave.walking.window import SlidingWindow
 
-NS_PER_S = 1_000_000_000
 HANDS = ("right", "left")
 HAND_SITES = {"right": "rhand", "left": "lhand"}
 FREE_DOFS = 6

@@ -55,6 +55,7 @@ sys.path.insert(0, str(ROOT))
 
 import sides.slave.site as site_module  # noqa: E402
 from orchestrator.scenario import Scenario  # noqa: E402
+from sides.geometry import NS_PER_S  # noqa: E402
 from sides.slave.config import CONFIG, SlaveSiteConfig  # noqa: E402
 from sides.slave.robot import foot_tilt_rad  # noqa: E402
 from sides.slave.site import SlaveHrp2  # noqa: E402
@@ -73,7 +74,6 @@ AXIS: dict[Direction, int] = {"x": 0, "y": 1}
 
 STEP_NS = 20_000_000
 """The site's communication step in these runs (as the tests), ns."""
-NS_PER_S = 1_000_000_000
 STEP_S = STEP_NS / NS_PER_S
 PUSH_BODY = "WAIST"
 """The pushed body: the pelvis, the free-floating root."""

@@ -24,10 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sides.geometry import FloatArray
 from sides.slave.sot.exceptions import DimensionError
-
-FloatArray = NDArray[np.float64]
-"""A float64 numpy array."""
 
 
 class Feature(ABC):

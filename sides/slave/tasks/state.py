@@ -26,10 +26,9 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
-"""A float64 numpy array."""
+from sides.geometry import FloatArray
 
 FREE_JOINT_DOF: int = 6
 """Velocity entries of the free joint: linear (world), then angular (body frame)."""

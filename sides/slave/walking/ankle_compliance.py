@@ -58,9 +58,8 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field
 
+from sides.geometry import FloatArray
 from sides.slave.walking.footsteps import Side
-
-FloatArray = npt.NDArray[np.float64]
 
 SIDES: tuple[Side, Side] = ("right", "left")
 ROLL, PITCH = 0, 1

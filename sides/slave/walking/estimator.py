@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
-from sides.master.poses import Pose
+from sides.geometry import Pose
 from sides.slave.robot import FEET, HumanoidModel, Wrench, foot_ground_wrench
 from sides.slave.walking.footsteps import Side
 

@@ -23,18 +23,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
+from sides.geometry import wrap_angle
+
 Side = Literal["right", "left"]
 
 
 def other(side: Side) -> Side:
     """The other foot."""
     return "left" if side == "right" else "right"
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """``angle_rad`` in (−π, π]."""
-    wrapped = math.remainder(angle_rad, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 def in_heading_frame(xy: ArrayLike, heading_rad: float) -> np.ndarray:

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
-from sides.master.poses import quat_from_yaw, quat_multiply
+from sides.geometry import quat_from_yaw, quat_multiply
 from sides.slave.walking.capture import (
     CaptureStepConfig,
     capture_step_offset,

@@ -68,12 +68,10 @@ from typing import NamedTuple
 
 import control
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from sides.geometry import FloatArray
 from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2, check_positive
-
-FloatArray = NDArray[np.float64]
-"""A float64 numpy array."""
 
 DEFAULT_COM_HEIGHT_M: float = 0.81
 """CoM height z_c of an HRP-2 class robot [m]; pass the robot model's value."""

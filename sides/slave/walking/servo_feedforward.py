@@ -34,10 +34,10 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
-FloatArray = NDArray[np.float64]
+from sides.geometry import FloatArray
 
 POSITION_GAIN = 0
 """``actuator_gainprm`` index of a position servo's k_p."""

@@ -128,13 +128,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
+from sides.geometry import FloatArray
 from sides.slave.robot import cross3
-
-FloatArray = NDArray[np.float64]
-"""A float64 numpy array."""
 
 XY_DIM: int = 2
 """The stabilizer works on the horizontal axes x, y."""

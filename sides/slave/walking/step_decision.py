@@ -52,7 +52,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
-from sides.slave.walking.footsteps import in_heading_frame, wrap_angle
+from sides.geometry import wrap_angle
+from sides.slave.walking.footsteps import in_heading_frame
 
 
 class StepDecisionConfig(BaseModel):

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sides.slave.walking.footsteps import Footprint, wrap_angle
+from sides.geometry import wrap_angle
+from sides.slave.walking.footsteps import Footprint
 
 HEIGHT_PEAK_FACTOR: float = 64.0
 """1 / (½³ · ½³): makes s³(1 − s)³ peak at 1 for s = ½."""

@@ -1,7 +1,10 @@
-"""The simulated operator at the master site (paper Sec. V; Fig. 6 leader, Fig. 7 follower).
+"""A simulated person with two spring–damper arms: the operator at the master site (paper
+Sec. V; Fig. 6 leader, Fig. 7 follower), and the collaborator at the robot site.
 
 The paper's operator walks in Munich holding the two handles of the mobile haptic
-interface (Sec. IV). Here that person is a pure, deterministic model (no MuJoCo):
+interface (Sec. IV); the collaborator in Tsukuba holds the robot's hands
+(:mod:`sides.slave.collaborator` builds one from its scenario block). Here that person
+is a pure, deterministic model (no MuJoCo):
 
 - **Body.** A planar body ``(x, y, yaw)`` on the floor (z = 0) that walks the scenario
   path (``master.operator.path``, DESIGN.md §3): piecewise linear in position and in yaw
@@ -56,15 +59,18 @@ import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Quaternion
-from sides.master.poses import (
+from sides.geometry import (
     FloatArray,
     Pose,
+    Quat,
+    Vec3,
     quat_canonical,
+    quat_error,
     quat_from_yaw_pitch,
+    quat_mul,
     vector_norm,
     wrap_angle,
 )
-from sides.master.scalar import Quat, Vec3, quat_error, quat_mul
 
 if TYPE_CHECKING:
     from orchestrator.scenario import Operator as ScenarioOperator
@@ -163,7 +169,7 @@ class PlanarPath:
 
     Between waypoints i and i+1 position and yaw are linear in t; before the first waypoint
     and after the last the pose is held (velocity 0). Yaw goes the short way round: each
-    segment turns by ``wrap(yaw₁ − yaw₀) ∈ [−π, π)``, so 3.0 → −3.0 rad turns +0.28 rad
+    segment turns by ``wrap(yaw₁ − yaw₀) ∈ (−π, π]``, so 3.0 → −3.0 rad turns +0.28 rad
     through ±π (a larger turn needs intermediate waypoints). At a waypoint's time the
     segment that starts there applies.
     """
@@ -189,7 +195,7 @@ class PlanarPath:
         return i - 1
 
     def planar(self, t_s: float) -> tuple[float, float, float]:
-        """``(x m, y m, yaw rad)`` at ``t_s``; yaw wrapped into [−π, π)."""
+        """``(x m, y m, yaw rad)`` at ``t_s``; yaw wrapped into (−π, π]."""
         i = self._segment(t_s)
         if i is None:
             j = 0 if t_s < self.t_s[0] else -1
