@@ -134,9 +134,8 @@ def test_standing_in_double_support_stays_at_rest():
     assert gen.infeasible_count == 0
 
 
-@pytest.mark.parametrize("constrain", [True, False])
-def test_walk_keeps_zmp_in_supports_and_ends_over_feet(constrain):
-    gen, prints, outputs, worst, feasible = run_walk(MpcConfig(constrain_control_sample=constrain))
+def test_walk_keeps_zmp_in_supports_and_ends_over_feet():
+    gen, prints, outputs, worst, feasible = run_walk(MpcConfig())
     assert all(feasible) and gen.infeasible_count == 0
     assert worst < 1e-3, f"ZMP left its polygon by {worst} m"
     assert np.linalg.norm(outputs[-1].com_m - final_centre(prints)) < 0.02
@@ -145,10 +144,7 @@ def test_walk_keeps_zmp_in_supports_and_ends_over_feet(constrain):
     assert np.max(coms[:, 0]) < final_centre(prints)[0] + 0.05  # no overshoot / divergence
     times = np.array(gen.solve_times_s) * 1e6
     p50, p99 = np.percentile(times, [50, 99])
-    print(
-        f"\nMPC QP solve (constrain_control_sample={constrain}): p50 {p50:.0f} µs, "
-        f"p99 {p99:.0f} µs over {times.size} solves"
-    )
+    print(f"\nMPC QP solve: p50 {p50:.0f} µs, p99 {p99:.0f} µs over {times.size} solves")
     assert gen.last_solve_s > 0.0
 
 
@@ -380,20 +376,16 @@ def test_bad_step_and_schedule_inputs():
 PLANNER_MARGIN = 0.045  # the planner's MPC_SAFETY_MARGIN_M
 
 
-@pytest.mark.parametrize("align", [True, False])
-def test_phase_aligned_samples_keep_every_lift_off_feasible(align):
+def test_phase_aligned_samples_keep_every_lift_off_feasible():
     """With the planner's 4.5 cm margin the sole left in single support is ±2.4 cm wide: on
-    the regular 0.1 s grid the ZMP at a lift-off between two samples is free, and the next
-    cycles' QPs cannot bring it in from there (infeasible); with the first interval
-    shortened so that the next phase change is a sample, none is."""
-    config = MpcConfig(safety_margin_m=PLANNER_MARGIN, align_to_phases=align)
+    a regular 0.1 s grid the ZMP at a lift-off between two samples would be free, and the
+    next cycles' QPs could not bring it in from there; with the first interval shortened so
+    that the next phase change is a sample, every QP is feasible."""
+    config = MpcConfig(safety_margin_m=PLANNER_MARGIN)
     gen, prints, outputs, worst, feasible = run_walk(config)
-    if align:
-        assert gen.infeasible_count == 0 and all(feasible)
-        assert worst < 1e-3
-        assert np.linalg.norm(outputs[-1].com_m - final_centre(prints)) < 0.02
-    else:
-        assert gen.infeasible_count > 0
+    assert gen.infeasible_count == 0 and all(feasible)
+    assert worst < 1e-3
+    assert np.linalg.norm(outputs[-1].com_m - final_centre(prints)) < 0.02
 
 
 def test_the_first_interval_ends_at_the_next_phase_change():
@@ -408,10 +400,6 @@ def test_the_first_interval_ends_at_the_next_phase_change():
         expected = (lift_off - t) % period
         expected = period if min(expected, period - expected) < DT / 2 else expected
         assert gen.last_first_interval_s == pytest.approx(expected, abs=1e-9)
-    regular = MpcWalkingGenerator([0.0, 0.0], ZC, G, MpcConfig(align_to_phases=False))
-    regular.set_supports(schedule)
-    regular.step(lift_off - 0.23)
-    assert regular.last_first_interval_s == pytest.approx(regular.config.mpc_period_s)
 
 
 def test_an_infeasible_qp_is_solved_again_with_the_fallback_margin():
@@ -457,11 +445,6 @@ def test_double_support_reference_ramps_from_foot_to_foot():
         (before.centre_y_m + after.centre_y_m) / 2,
     ]
     assert refs[1] == pytest.approx(middle)
-    flat = MpcWalkingGenerator([0.0, 0.0], ZC, G, MpcConfig(ramp_double_support=False))
-    flat.set_supports(schedule)
-    assert flat._references(times, np.array([2, 2]))[0] == pytest.approx(
-        [double.centre_x_m, double.centre_y_m]
-    )
 
 
 def test_polygon_area_of_a_turned_sole_and_of_a_hull():

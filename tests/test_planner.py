@@ -170,54 +170,6 @@ def test_the_online_generator_is_built_with_the_step_periods_sampling() -> None:
     assert pg.mpc.n_jerks == 32
 
 
-#: A three-mass model like HRP-2's (leg_masses of the MuJoCo model: a ~10 kg shank and foot
-#: per side, its CoM ~0.2 m above the sole), for tests without MuJoCo.
-LEGS = LegMasses(
-    9.5,
-    {"right": np.array([0.0, 0.0, 0.2]), "left": np.array([0.0, 0.0, 0.2])},
-    58.0,
-)
-
-
-def _multibody_margin(config: WalkingConfig) -> tuple[float, float]:
-    """0.15 m strides every 0.5 s with the MPC: the worst margin (m) of the three-mass ZMP of
-    the executed plan (the MPC's state, the planned feet) inside the support polygon in
-    force, over the walk; and that of the cart-table ZMP."""
-    pg = _generator(config, LEGS)
-    assert pg.mpc is not None
-    worst_mb, worst_cart = np.inf, np.inf
-    for k in range(round(6.0 / DT_S)):
-        pg.request(*((0.15, 0.0, 0.0) if k * DT_S < 3.0 else (0.0, 0.0, 0.0)))
-        pg.step()
-        state = pg.mpc.state
-        t = np.array([pg.t_s])
-        delta = pg._multibody_offsets(t, state[0][None], state[2][None])[0]
-        region = pg.mpc.region_at(pg.t_s)
-        worst_mb = min(worst_mb, region.margin_m(pg.mpc.zmp_m + delta))
-        worst_cart = min(worst_cart, region.margin_m(pg.mpc.zmp_m))
-    return worst_mb, worst_cart
-
-
-def test_the_online_generator_keeps_the_multibody_zmp_in_the_soles_with_its_offsets() -> None:
-    """With mpc_multibody_zmp the QP keeps the three-mass ZMP of its plan inside the soles
-    by its margin (up to the offsets' evaluation on the previous plan); without it, the
-    swinging legs carry that ZMP centimetres closer to the edges."""
-    base = CONFIG.model_copy(update={"generator": "mpc", "step_period_s": 0.5})
-    on = base.model_copy(update={"mpc_multibody_zmp": True})
-    margin = base.mpc.safety_margin_m
-    with_mb, _ = _multibody_margin(on)
-    without_mb, cart = _multibody_margin(base)
-    assert with_mb >= margin - 0.005
-    assert cart >= margin - 1e-3  # the plain QP keeps its own (cart-table) ZMP inside
-    assert without_mb < with_mb - 0.01
-
-
-def test_the_multibody_zmp_needs_the_leg_masses() -> None:
-    config = CONFIG.model_copy(update={"generator": "mpc", "mpc_multibody_zmp": True})
-    with pytest.raises(ValueError, match="leg_masses"):
-        _generator(config)
-
-
 @pytest.mark.parametrize("generator", ["preview", "mpc"])
 def test_a_lean_moves_the_planned_com_and_not_the_zmp_reference(generator: str) -> None:
     """A lean Δc (the stabilizer's against the hands' wrenches) held while standing: the

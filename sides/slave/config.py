@@ -12,10 +12,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from sides.slave.collaborator import CollaboratorConfig
 from sides.slave.robot import HOLD_HANDS
-from sides.slave.walking.ankle_compliance import AnkleComplianceConfig
 from sides.slave.walking.estimator import ComEstimatorConfig
 from sides.slave.walking.planner import WalkingConfig
-from sides.slave.walking.servo_feedforward import SwingFeedforwardConfig
 from sides.slave.walking.stabilizer import StabilizerConfig
 from sides.slave.walking.step_decision import StepDecisionConfig
 
@@ -133,16 +131,6 @@ class SlaveSiteConfig(BaseModel):
         ),
         description="The balance stabilizer on the CoM reference (sides.slave.walking), slow "
         "on purpose: see STABILIZER_WRENCH_FILTER_S.",
-    )
-    ankle_compliance: AnkleComplianceConfig = Field(
-        default_factory=AnkleComplianceConfig,
-        description="Walking on: the foot damping control on the ankle servo references "
-        "(sides.slave.walking.ankle_compliance).",
-    )
-    swing_feedforward: SwingFeedforwardConfig = Field(
-        default_factory=SwingFeedforwardConfig,
-        description="Walking on: the swing leg's servo references lead by the servos' lag "
-        "(sides.slave.walking.servo_feedforward).",
     )
     walking: WalkingConfig = Field(
         default_factory=WalkingConfig, description="The planner mode (slave.walking: true)."

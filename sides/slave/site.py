@@ -68,12 +68,10 @@ from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
 from sides.slave.hand_reference import HandReference
 from sides.slave.robot import (
-    FEET,
     HumanoidModel,
     Wrench,
     ankle_wrenches,
     cross3,
-    foot_cop,
     hand_wrench,
     support_margin_m,
     support_polygon,
@@ -101,15 +99,9 @@ from sides.slave.walking import (
     WalkingReference,
     decide_step,
 )
-from sides.slave.walking.ankle_compliance import PITCH, ROLL, AnkleCompliance
 from sides.slave.walking.estimator import ComEstimator, loaded_foot, sensed_to_controller
 from sides.slave.walking.footsteps import Side, in_heading_frame
 from sides.slave.walking.second_stage import leg_masses
-from sides.slave.walking.servo_feedforward import (
-    leg_joint_velocity,
-    servo_lag_s,
-    sole_jacobian,
-)
 from sides.slave.walking.step_decision import (
     hands_in_waist_frame,
     pace_step,
@@ -277,86 +269,9 @@ class SlaveHrp2(Participant):
         self._reference_qpos = np.concatenate([limb.qpos_adr for limb in self.robot.limbs.values()])
         self._ref_from: np.ndarray | None = None
         self._ref_to: np.ndarray | None = None
-        self.ankle_compliance = AnkleCompliance(config.ankle_compliance, self.control_dt_s)
-        self._ankle_refs = self._ankle_reference_indices()
-        self._swing_leg_refs = self._swing_legs()
         self._configure_rates()
 
     # -- set-up ---------------------------------------------------------------------------------
-
-    def _ankle_reference_indices(self) -> dict[Side, tuple[int, int]]:
-        """Each ankle's (roll, pitch) joints' indices in the servo reference vector (the
-        limbs' actuators in order: :meth:`_control`), from HRP-2's names: LEG_JOINT5 rolls,
-        LEG_JOINT4 pitches (``sides/slave/model/hrp2.xml``)."""
-        names = [n for limb in self.robot.limbs.values() for n in limb.joint_names]
-        return {
-            side: (
-                names.index(f"{side[0].upper()}LEG_JOINT5"),
-                names.index(f"{side[0].upper()}LEG_JOINT4"),
-            )
-            for side in FEET
-        }
-
-    def _swing_legs(self) -> dict[Side, tuple[np.ndarray, slice, np.ndarray]]:
-        """Each leg's dofs, its servos' slice of the reference vector (:meth:`_control`) and
-        their lag k_v / k_p (s), from HRP-2's limb names (``RLEG``, ``LLEG``); empty when
-        ``slave.swing_feedforward`` is off (the model's servos are then not read)."""
-        if not self.config.swing_feedforward.enabled:
-            return {}
-        legs = {}
-        for side in FEET:
-            name = f"{side[0].upper()}LEG"
-            limb = self.robot.limbs[name]
-            lag = servo_lag_s(self.model, limb.actuator_ids)
-            legs[side] = (limb.dof_adr, self.robot.reference_slices[name], lag)
-        return legs
-
-    def _swing_feedforward(self, target: np.ndarray) -> None:
-        """The swing leg's servo references in ``target`` lead by τ_s J_leg⁻¹ ν_foot
-        (sides.slave.walking.servo_feedforward; walking, ``slave.swing_feedforward``)."""
-        ref = self.walk_ref
-        if ref is None:
-            return
-        for side, (dofs, refs, lag_s) in self._swing_leg_refs.items():
-            if ref.feet[side].in_contact:
-                continue
-            sole = self.robot.feet[side].sole_site_id
-            jacobian = sole_jacobian(self.state.model, self.state.data, sole, dofs)
-            twist = ref.feet[side].twist
-            target[refs] += lag_s * leg_joint_velocity(
-                jacobian, twist, self.config.swing_feedforward.damping
-            )
-
-    def _update_compliance(self, ref: WalkingReference) -> None:
-        """The foot damping and force difference controls' period (walking on,
-        ``slave.ankle_compliance.enabled``): from the ankle sensors and the pattern
-        generator's ZMP (in the sensed world); their offsets go to the ankles' servo
-        references (:meth:`_ankle_offsets`) and to the feet's heights (the feet task)."""
-        zmp = self.sensed_to_controller.inverse().transform_point([ref.zmp_m[0], ref.zmp_m[1], 0.0])
-        feet = {}
-        for side in FEET:
-            foot = self.robot.feet[side]
-            cop, fz = foot_cop(self.robot, self.sim, side, self._ankles[side])
-            feet[side] = (
-                self.sim.site_xpos[foot.sole_site_id],
-                self.sim.site_xmat[foot.sole_site_id].reshape(3, 3),
-                foot.sole_half_size_m,
-                cop,
-                fz,
-            )
-        double = all(ref.feet[side].in_contact for side in FEET) and ref.walking
-        self.ankle_compliance.update(zmp[:2], feet, double_support=double)
-
-    def _ankle_offsets(self, target: np.ndarray) -> None:
-        """The foot damping control's offsets added to the ankles' servo references in
-        ``target`` (the controller's model keeps the posture's:
-        sides.slave.walking.ankle_compliance)."""
-        if not self.config.ankle_compliance.enabled or self.walker is None:
-            return
-        for side, offset in self.ankle_compliance.offsets_rad.items():
-            roll, pitch = self._ankle_refs[side]
-            target[roll] += offset[ROLL]
-            target[pitch] += offset[PITCH]
 
     def _configure_rates(self) -> None:
         net = self.ctx.scenario.network
@@ -591,13 +506,10 @@ class SlaveHrp2(Participant):
     def _servo_references(self) -> None:
         """The servos get the new references as a ramp over the control period (as a
         robot's servo layer interpolates): a 200 Hz staircase would shake the stiff servos,
-        and the wrist sensors would measure the shaking. Walking, the ankles' compliance
-        offsets and the swing leg's feed-forward are added."""
+        and the wrist sensors would measure the shaking."""
         self._ref_from = self.sim.ctrl[self.robot.actuator_ids].copy()
         target = np.empty_like(self._ref_from)
         target[self._reference_order] = self.state.q[self._reference_qpos]
-        self._ankle_offsets(target)
-        self._swing_feedforward(target)
         self._ref_to = target
 
     def _hand_rows(self, hand: str) -> slice:
@@ -642,15 +554,9 @@ class SlaveHrp2(Participant):
             config.walking.model_copy(
                 update={"generator": self.ctx.scenario.slave.pattern_generator}
             ),
-            leg_masses=leg_masses(self.robot) if self._needs_leg_masses(config) else None,
+            # The preview's second stage needs the three-mass model.
+            leg_masses=leg_masses(self.robot) if config.walking.second_stage else None,
         )
-
-    def _needs_leg_masses(self, config: SlaveSiteConfig) -> bool:
-        """The walker needs the three-mass model: the preview's second stage, or the MPC's
-        multibody ZMP."""
-        walking = config.walking
-        mpc = self.ctx.scenario.slave.pattern_generator == "mpc"
-        return walking.second_stage or (mpc and walking.mpc_multibody_zmp)
 
     def _grasp_positions(self) -> list[np.ndarray]:
         """The right and left grasp points in the physics (views, world).
@@ -728,15 +634,8 @@ class SlaveHrp2(Participant):
         heading = quat_from_yaw(turns[0] + wrap_angle(turns[1] - turns[0]) / 2.0)
         self.waist.set_target(quat_multiply(heading, self._upright0["waist"]))
         self.chest.set_target(quat_multiply(heading, self._upright0["chest"]))
-        heights = {side: 0.0 for side in FEET}
-        if self.config.ankle_compliance.enabled:
-            self._update_compliance(ref)
-            heights = self.ankle_compliance.height_offsets_m()
         self.feet.set_target(
-            *(
-                TaskPose(feet[side].position + np.array([0.0, 0.0, heights[side]]), feet[side].quat)
-                for side in ("right", "left")
-            )
+            *(TaskPose(feet[side].position, feet[side].quat) for side in ("right", "left"))
         )
         self.feet_task.feedforward = np.concatenate([feet["right"].twist, feet["left"].twist])
         self.zmp_ref = ref.zmp_m.copy()

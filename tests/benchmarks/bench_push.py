@@ -141,21 +141,12 @@ class Variant:
     dead_zone_m: float | None = None
     dead_zone_m_s: float | None = None
     safety_margin_m: float | None = None
-    constrain_control_sample: bool | None = None
     wish_per_stride: float | None = None
     recovery_margin_m: float | None = None
     recovery_s: float | None = None
     bias_s: float | None = None
     fallback_margin_m: float | None = None
-    align_to_phases: bool | None = None
-    lateral_gain: float | None = None
     capture_lateral_gain: float | None = None
-    ankle_compliance: bool | None = None
-    """The robot site's foot damping and force difference controls on or off
-    (``slave.ankle_compliance.enabled``; both generators)."""
-    swing_feedforward: bool | None = None
-    """The swing leg's servo feed-forward on or off (``slave.swing_feedforward.enabled``;
-    both generators)."""
 
     def wish(self, generator: Generator, stride_m: float) -> float:
         """The scripted forward wish that makes strides of ``stride_m`` with ``generator``."""
@@ -170,9 +161,7 @@ class Variant:
             key: value
             for key, value in (
                 ("safety_margin_m", self.safety_margin_m),
-                ("constrain_control_sample", self.constrain_control_sample),
                 ("fallback_margin_m", self.fallback_margin_m),
-                ("align_to_phases", self.align_to_phases),
             )
             if value is not None
         }
@@ -183,7 +172,6 @@ class Variant:
             ("mpc_recovery_margin_m", self.recovery_margin_m),
             ("mpc_recovery_s", self.recovery_s),
             ("mpc_feedback_bias_s", self.bias_s),
-            ("mpc_feedback_lateral_gain", self.lateral_gain),
         ):
             if value is not None:
                 update[key] = value
@@ -215,12 +203,9 @@ DIAGNOSIS_MARGIN_M = 0.02
 VARIANTS: dict[str, Variant] = {
     "product": PRODUCT,
     "open-loop": Variant(dead_zone_m=OPEN_LOOP_DEAD_ZONE, dead_zone_m_s=OPEN_LOOP_DEAD_ZONE),
-    "no-control-sample": Variant(constrain_control_sample=False),
     "margin-2cm": Variant(safety_margin_m=DIAGNOSIS_MARGIN_M),
     "raw-wish": Variant(wish_per_stride=1.0),
-    "ankle-compliance": Variant(ankle_compliance=True),
     "fixed-footprints": Variant(capture_lateral_gain=0.0),
-    "swing-feedforward": Variant(swing_feedforward=True),
 }
 """The online generator's settings the benchmark can run with (``--variant``)."""
 
@@ -233,16 +218,7 @@ def make_site(
     """A walking robot site with ``generator``, the step period ``step_period_s`` and the
     online generator's settings of ``variant``."""
     walking = variant.walking(step_period_s)
-    update: dict[str, object] = {"walking": walking}
-    if variant.ankle_compliance is not None:
-        update["ankle_compliance"] = CONFIG.ankle_compliance.model_copy(
-            update={"enabled": variant.ankle_compliance}
-        )
-    if variant.swing_feedforward is not None:
-        update["swing_feedforward"] = CONFIG.swing_feedforward.model_copy(
-            update={"enabled": variant.swing_feedforward}
-        )
-    config: SlaveSiteConfig = CONFIG.model_copy(update=update)
+    config: SlaveSiteConfig = CONFIG.model_copy(update={"walking": walking})
     ctx = site_context("slave", walking_scenario(generator))
     ctx.log.setLevel(logging.CRITICAL)  # a fall is an expected outcome here
     logging.getLogger(MPC_LOGGER).setLevel(logging.ERROR)  # counted: infeasible_qps()
@@ -575,8 +551,7 @@ def main() -> int:
         "--variant",
         choices=sorted(VARIANTS),
         default="product",
-        help="the online generator's settings (diagnosis; the preview ignores them but "
-        "ankle-compliance)",
+        help="the online generator's settings (diagnosis; the preview ignores them)",
     )
     parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS)
     parser.add_argument("--lengths", nargs="+", type=float, default=list(STEP_LENGTHS_M))

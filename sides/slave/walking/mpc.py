@@ -25,15 +25,15 @@ C B_k = T_k³/6 − (z_c/g) T_k ≠ 0, so P_zu is invertible: any ZMP sequence i
 
 Sampling. The MPC samples are N = 16 intervals of T_mpc = 0.1 s (a 1.6 s horizon), so
 m = N jerks per axis. Only u_0 is applied, over the control period dt = 5 ms, before the next
-re-solve. With ``MpcConfig.constrain_control_sample`` (the default) the ZMP at the next
-control instant t + dt — reached by holding u_0 over dt, exactly what is executed — is one
-more constrained sample (p(t + dt) = C A_dt x̂ + C B_dt u_0, the cart-table of period dt);
-without it (Wieber's original) the ZMP at the 5 ms instants between the 0.1 s samples is not
-constrained. Without that sample the QP is always feasible in exact arithmetic (P_zu
-invertible, one polygon per sample); with it, p(t + dt) and p(t + T) both depend on u_0
-alone and a strong perturbation can make the two polygons incompatible: DAQP then reports
-infeasibility. (Prepending a free dt-long jerk instead diverges: the optimizer defers all
-effort to the later, 20× more effective jerks and the applied one stays about 0.)
+re-solve. The ZMP at the next control instant t + dt — reached by holding u_0 over dt,
+exactly what is executed — is one more constrained sample (p(t + dt) = C A_dt x̂ + C B_dt u_0,
+the cart-table of period dt); in Wieber's original the ZMP at the 5 ms instants between the
+0.1 s samples is not constrained (docs/walking-experiments.md). Without that sample the QP
+would always be feasible in exact arithmetic (P_zu invertible, one polygon per sample); with
+it, p(t + dt) and p(t + T) both depend on u_0 alone and a strong perturbation can make the
+two polygons incompatible: DAQP then reports infeasibility. (Prepending a free dt-long
+jerk instead diverges: the optimizer defers all effort to the later, 20× more effective
+jerks and the applied one stays about 0.)
 
 Support polygons as half-planes
 ===============================
@@ -190,9 +190,6 @@ class MpcConfig(BaseModel):
     mpc_period_s: float = Field(DEFAULT_MPC_PERIOD_S, gt=0, description="T_mpc, s.")
     n_samples: int = Field(DEFAULT_N_SAMPLES, ge=1, description="N samples of T_mpc.")
     control_period_s: float = Field(DEFAULT_DT_S, gt=0, description="dt between re-solves, s.")
-    constrain_control_sample: bool = Field(
-        True, description="Also constrain the ZMP at the next control instant t + dt."
-    )
     jerk_weight: float = Field(DEFAULT_JERK_WEIGHT, gt=0, description="α.")
     zmp_weight: float = Field(DEFAULT_ZMP_WEIGHT, ge=0, description="γ.")
     sole_length_m: float = Field(HRP2_SOLE_LENGTH_M, gt=0, description="Sole length, m.")
@@ -203,17 +200,6 @@ class MpcConfig(BaseModel):
         ge=0,
         description="If the QP is infeasible with the cycle's margin, it is solved again with "
         "this smaller one before the previous plan is applied (None: no second solve), m.",
-    )
-    ramp_double_support: bool = Field(
-        True,
-        description="In a double support between two single supports, the ZMP reference "
-        "moves linearly from the one support foot to the other (as the preview's) instead of "
-        "resting at the middle of the feet.",
-    )
-    align_to_phases: bool = Field(
-        True,
-        description="Shorten the first sample interval so that the next support phase change "
-        "is a sample instant (module docstring).",
     )
 
     @model_validator(mode="after")
@@ -785,11 +771,11 @@ class MpcWalkingGenerator:
         self._starts_s = times[:, 0]
         self._areas = np.array([_cached_area(p.normals, p.offsets_m) for p in polygons])
         # The ZMP reference: the area's centre, except in a double support between two
-        # single supports (an area larger than both neighbours) with ramp_double_support:
-        # from the previous area's centre to the next one's, linearly over the area's time.
+        # single supports (an area larger than both neighbours): from the previous area's
+        # centre to the next one's, linearly over the area's time (as the preview's).
         self._ramp_from, self._ramp_to = centres.copy(), centres.copy()
         self._ends_s = times[:, 1]
-        if self.config.ramp_double_support and n > MIN_POLYGON_EDGES - 1:
+        if n > MIN_POLYGON_EDGES - 1:
             inner = np.arange(1, n - 1)
             between = (self._areas[inner] > self._areas[inner - 1]) & (
                 self._areas[inner] > self._areas[inner + 1]
@@ -845,19 +831,14 @@ class MpcWalkingGenerator:
         block = jerk_cost + np.diag(zmp_weights)
         zeros = np.zeros((m, m))
         offsets = np.cumsum(intervals)
-        # The constrained instants s: p_s = D_s x̂ + r_s Z[σ(s)] — (the ZMP at t + dt, from
-        # u_0 = (Z_0 − f_0) / P_zu[0, 0], then) the N samples' ZMPs themselves.
-        sample_of_row = np.arange(m)
-        row_scale = np.ones(m)
-        row_state = np.zeros((m, STATE_DIM))
-        constraint_offsets = offsets
-        if cfg.constrain_control_sample:
-            scale = float(self._c @ self._b_dt) / mats.pzu[0, 0]
-            sample_of_row = np.concatenate([[0], sample_of_row])
-            row_scale = np.concatenate([[scale], row_scale])
-            control_row = self._c @ self._a_dt - scale * mats.pzx[0]
-            row_state = np.vstack([control_row, row_state])
-            constraint_offsets = np.concatenate([[cfg.control_period_s], offsets])
+        # The constrained instants s: p_s = D_s x̂ + r_s Z[σ(s)] — the ZMP at t + dt, from
+        # u_0 = (Z_0 − f_0) / P_zu[0, 0], then the N samples' ZMPs themselves.
+        scale = float(self._c @ self._b_dt) / mats.pzu[0, 0]
+        sample_of_row = np.concatenate([[0], np.arange(m)])
+        row_scale = np.concatenate([[scale], np.ones(m)])
+        control_row = self._c @ self._a_dt - scale * mats.pzx[0]
+        row_state = np.vstack([control_row, np.zeros((m, STATE_DIM))])
+        constraint_offsets = np.concatenate([[cfg.control_period_s], offsets])
         sampling = _Sampling(
             offsets,
             constraint_offsets,
@@ -875,10 +856,8 @@ class MpcWalkingGenerator:
 
     def _first_steps_at(self, t_s: float) -> int:
         """j of T_0 = j · dt at ``t_s``: the next phase change (the next area's start after
-        t + dt / 2) on a sample instant, t + T_0 + k T_mpc; J (T_0 = T_mpc) without
-        alignment or without a change ahead."""
-        if not self.config.align_to_phases:
-            return self._first_steps
+        t + dt / 2) on a sample instant, t + T_0 + k T_mpc; J (T_0 = T_mpc) without a
+        change ahead."""
         dt = self.config.control_period_s
         later = self._starts_s[self._starts_s > t_s + BOUNDARY_FRACTION * dt]
         if later.size == 0:
@@ -893,8 +872,6 @@ class MpcWalkingGenerator:
         """The area of each sample instant: at a phase change (within dt/2), the smaller of
         the areas just before and just after it — for the nested areas of a walk (a sole
         inside the hull of both), their intersection."""
-        if not self.config.align_to_phases:
-            return self._indices(times_s)
         half = BOUNDARY_FRACTION * self.config.control_period_s
         before = self._indices(times_s - half)
         after = self._indices(times_s + half)
@@ -918,10 +895,8 @@ class MpcWalkingGenerator:
         centres = self._references(sample_times, sample_idx) - sample_delta
         free = sampling.pzx @ self._state  # (N, 2) f: the samples' ZMPs with zero jerk
         gradient = -(sampling.jerk_cost @ free + sampling.zmp_weights[:, None] * centres)
-        area_idx = sample_idx
-        if cfg.constrain_control_sample:
-            control_idx = self._indices(t_s + cfg.control_period_s)
-            area_idx = np.concatenate([control_idx, sample_idx])
+        control_idx = self._indices(t_s + cfg.control_period_s)
+        area_idx = np.concatenate([control_idx, sample_idx])
         normals = self._normals[area_idx]  # (S, K, 2)
         # n · (p + Δ) ≤ b − μ (+∞ stays +∞: the void rows' normals are 0)
         offsets = (
@@ -929,9 +904,7 @@ class MpcWalkingGenerator:
             - margin_m
             - np.einsum("skj,sj->sk", self._normals[area_idx], self._row_offsets)
         )
-        if cfg.constrain_control_sample and sampling.sample_offsets_s[0] <= (
-            cfg.control_period_s + TIME_TOL_S
-        ):
+        if sampling.sample_offsets_s[0] <= cfg.control_period_s + TIME_TOL_S:
             offsets[0] = np.inf  # t + dt is the sample 0 itself: its rows are void
         state_part = sampling.row_state @ self._state  # (S, 2): D_s x̂
         upper = offsets - np.einsum("skj,sj->sk", normals, state_part)

@@ -71,7 +71,7 @@ from sides.slave.walking.preview import (
     ZmpReferenceWindow,
     preview_gains,
 )
-from sides.slave.walking.second_stage import LegMasses, SecondStage, multibody_zmp
+from sides.slave.walking.second_stage import LegMasses, SecondStage
 from sides.slave.walking.swing import swing_pose
 
 LOGGER = logging.getLogger(__name__)
@@ -80,10 +80,15 @@ XY = slice(0, 2)
 MPC_SAFETY_MARGIN_M = 0.045
 """How far inside the soles the online generator keeps its (cart-table) ZMP, m. In MuJoCo the
 robot's measured ZMP is 5–7 cm RMS off the cart-table's while walking (mostly the servos'
-lag behind the plan, not the swing legs' mass: the three-mass offsets of
-``mpc_multibody_zmp`` and the preview's second stage did not enlarge the measured margin);
+lag behind the plan, not the swing legs' mass: docs/walking-experiments.md);
 with the MPC's default 1 cm the measured margin fell to 1–2 mm, with 4.5 cm it stays above
 1 cm for 0.1–0.2 m steps."""
+MPC_FEEDBACK_GAINS: tuple[float, float] = (1.0, 0.0)
+"""The shares (along the feet's heading, across it) of the measured CoM's excess beyond the
+dead zones that reset the online generator's state: all along, none across. Laterally open
+loop, because with the footprints fixed a sideways-pushed state cannot be captured on the
+planned feet within the model's soles; a sideways push moves the footprints instead (the
+capture step). Measured: docs/walking-experiments.md."""
 MPC_RECOVERY_MARGIN_M = 0.015
 """The online generator's margin while its state is reset by a measured CoM off the plan (a
 push), and its QP's fallback margin when the 4.5 cm one is infeasible, m: the whole sole less
@@ -168,19 +173,6 @@ class WalkingConfig(BaseModel):
         "QP's median solve 80 µs with 16 samples, 250 µs with 27 (0.5 s), 310 µs with 32 "
         "(0.4 s).",
     )
-    mpc_multibody_zmp: bool = Field(
-        False,
-        description="With the MPC, the ZMP it keeps in the soles is the three-mass model's "
-        "(:func:`.second_stage.multibody_zmp`: the shanks and feet on their planned "
-        "trajectories) — the cart-table's plus a known offset Δ_k at each sample, evaluated "
-        "on the previous plan's CoM (:meth:`.mpc.MpcWalkingGenerator.step`); needs the "
-        "robot's leg masses. Off by default: it keeps the plan's three-mass ZMP 4.5 cm inside "
-        "the soles (0.15 m strides every 0.5 s: 5.0 cm, −6.4 cm without), but in MuJoCo the "
-        "measured margin is not larger with it (0.15 m @ 0.5 s: −0.01 cm and 2.4° of foot "
-        "tilt with, 1.1 cm and 0.7° without; 0.2 m @ 0.8 s: 2.1 and 2.0 cm): the servos "
-        "(kv / kp = 50 ms) make the physical legs lag their plan — the swing foot by up to "
-        "7 cm at 0.5 s steps — so the predicted offsets come too early.",
-    )
     mpc_feedback_dead_zone_m: float = Field(
         0.02,
         ge=0,
@@ -192,20 +184,6 @@ class WalkingConfig(BaseModel):
         0.1,
         ge=0,
         description="The same for the CoM velocity, m/s.",
-    )
-    mpc_feedback_lateral_gain: float = Field(
-        0.0,
-        ge=0,
-        le=1,
-        description="With the MPC, the share of the measured CoM's excess (beyond the dead "
-        "zones) across the feet's heading that resets the generator's state (along it: all). "
-        "0: laterally open loop — with the footprints fixed, a sideways-pushed state is not "
-        "capturable on the planned feet within the model's soles, and the stiff whole-body "
-        "tracking of the unchanged plan recovers more (measured, 0.1 s push on the waist at "
-        "mid single support: 291 N open loop, 187 N with the state reset). A sideways push "
-        "is met by moving the footprints instead (mpc_capture_step); with it, κ = 1 here "
-        "absorbed the error the capture step reads (300 N: the next footprint moved 1 cm, "
-        "not 11 cm, and the robot fell).",
     )
     mpc_feedback_bias_s: float = Field(
         1.0,
@@ -358,12 +336,10 @@ class PlannerPatternGenerator:
         self.mpc: MpcWalkingGenerator | None = None
         self.gravity_m_s2 = float(gravity_m_s2)
         self.leg_masses = leg_masses
-        if config.generator == "mpc" and config.mpc_multibody_zmp and leg_masses is None:
-            raise ValueError("PlannerPatternGenerator: mpc_multibody_zmp needs leg_masses")
         if config.generator == "mpc":
             mpc_config = config.mpc_sampling(self.dt_s)
             self.mpc = MpcWalkingGenerator(com[XY], self.com_height_m, gravity_m_s2, mpc_config)
-        gains_fl = (1.0, config.mpc_feedback_lateral_gain)
+        gains_fl = MPC_FEEDBACK_GAINS
         self._feedback = _MpcFeedback(
             StateFeedback(
                 config.mpc_feedback_dead_zone_m, config.mpc_feedback_bias_s, dt_s, gains_fl
@@ -725,8 +701,8 @@ class PlannerPatternGenerator:
         self, measured: ArrayLike | None, model: np.ndarray, feedback: StateFeedback
     ) -> np.ndarray | None:
         """The model's value moved toward ``measured`` by its excess over the dead zone about
-        the slow bias estimate — along the feet's heading wholly, across it by
-        ``mpc_feedback_lateral_gain`` — (:class:`~.mpc.StateFeedback`; None: no measurement,
+        the slow bias estimate, by :data:`MPC_FEEDBACK_GAINS` along and across the feet's
+        heading (:class:`~.mpc.StateFeedback`; None: no measurement,
         or none beyond the dead zone). The bias is held while recovering."""
         recovering = self.t_s < self._feedback.recovery_until_s
         _, heading = self.feet_frame()
@@ -810,42 +786,14 @@ class PlannerPatternGenerator:
         return capture_step_offset(measured - model - bias, heading, cap)
 
     def _zmp_offsets(self, lean: np.ndarray) -> ZmpOffsets | None:
-        """The MPC's known ZMP offsets: −``lean`` (the hands' wrenches), plus the three-mass
-        model's when ``mpc_multibody_zmp``; None if there are none."""
-        multibody = self.config.mpc_multibody_zmp
-        if not multibody and not np.any(lean):
+        """The MPC's known ZMP offsets: −``lean`` (the hands' wrenches); None without."""
+        if not np.any(lean):
             return None
 
         def offsets(times_s: np.ndarray, com_m: np.ndarray, acc_m_s2: np.ndarray) -> np.ndarray:
-            delta = np.broadcast_to(-lean, (len(times_s), 2)).copy()
-            if multibody:
-                delta += self._multibody_offsets(times_s, com_m, acc_m_s2)
-            return delta
+            return np.broadcast_to(-lean, (len(times_s), 2)).copy()
 
         return offsets
-
-    def _multibody_offsets(
-        self, times_s: np.ndarray, com_m: np.ndarray, acc_m_s2: np.ndarray
-    ) -> np.ndarray:
-        """Δ (n, 2) m at ``times_s``: the three-mass ZMP p_mb of the CoM ``com_m`` (n, 2) at
-        the constant height with ``acc_m_s2`` and the soles on their planned trajectories
-        (their accelerations by central differences over dt), less the cart-table's
-        p = c − (z_c/g) c̈ (:func:`.second_stage.multibody_zmp`)."""
-        assert self.leg_masses is not None
-        h = self.dt_s
-        height = self.com_height_m
-        delta = np.empty((len(times_s), 2))
-        for j, t in enumerate(times_s):
-            soles, soles_acc = {}, {}
-            for side in ("right", "left"):
-                before, now, after = (self._foot(side, t + k * h).position for k in (-1, 0, 1))
-                soles[side] = now
-                soles_acc[side] = (after - 2.0 * now + before) / (h * h)
-            c = np.array([com_m[j, 0], com_m[j, 1], height])
-            a = np.array([acc_m_s2[j, 0], acc_m_s2[j, 1], 0.0])
-            p = multibody_zmp(c, a, soles, soles_acc, self.leg_masses, self.gravity_m_s2)
-            delta[j] = p - (com_m[j] - height / self.gravity_m_s2 * acc_m_s2[j])
-        return delta
 
     def _foot(self, side: Side, t_s: float | None = None) -> FootTarget:
         """Where the ``side`` foot is at ``t_s`` (default: now): on its footprint (the last of
