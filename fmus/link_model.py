@@ -25,6 +25,7 @@ import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -556,7 +557,8 @@ class Channel:
         values = np.asarray(u, dtype=np.float64).reshape(-1)
         if values.size != self.width:
             raise ValueError(f"step: u must have {self.width} values, got {values.size}")
-        self._u[:] = values.tolist()
+        # mypy's ctypes plugin asks for exactly a list of c_double | float (lists are invariant)
+        self._u[:] = cast("list[ctypes.c_double | float]", values.tolist())
         status = self._lib.tw_channel_step(
             self._handle,
             t_ns,

@@ -8,8 +8,13 @@ import logging
 import sys
 import uuid
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 from sides.registry import ROLES
+
+if TYPE_CHECKING:
+    from fmus.build import FmiVersion
+    from sides.bus.session import BusConfig
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -71,7 +76,7 @@ def _add_bus_flags(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _bus(args: argparse.Namespace) -> object:
+def _bus(args: argparse.Namespace) -> BusConfig:
     from sides.bus.session import BusConfig
 
     return BusConfig(
@@ -245,7 +250,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario_text=text,
         out_dir=out,
         attach=attach,
-        bus=_bus(args),  # type: ignore[arg-type]
+        bus=_bus(args),
         run_id=run_id,
         progress=not args.no_progress,
         log_level=args.log_level,
@@ -270,7 +275,7 @@ def _cmd_site(args: argparse.Namespace) -> int:
     setup_logging(args.role, args.log_level)
     return Runtime(
         args.role,
-        _bus(args),  # type: ignore[arg-type]
+        _bus(args),
         args.run_id,
         config_timeout_s=args.config_timeout_s,
     ).run()
@@ -338,9 +343,12 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     if unknown:
         print(f"unknown model(s) {unknown}; known: {sorted(MODELS)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    versions = (2, 3) if args.fmi == "both" else (int(args.fmi),)
+    # 2 or 3: the choices of --fmi
+    versions: tuple[FmiVersion, ...] = (
+        (2, 3) if args.fmi == "both" else (cast("FmiVersion", int(args.fmi)),)
+    )
     try:
-        built = build_all(args.out, [MODELS[n] for n in names], versions)  # type: ignore[arg-type]
+        built = build_all(args.out, [MODELS[n] for n in names], versions)
     except FmuError as exc:
         print(f"building the FMUs failed: {exc}", file=sys.stderr)
         return EXIT_FAILED

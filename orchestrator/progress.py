@@ -6,7 +6,7 @@ import sys
 import time
 from types import TracebackType
 
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 
 #: Smallest wall time between two redraws.
 REDRAW_PERIOD_S = 0.1
@@ -19,7 +19,7 @@ class RunProgress:
         self.duration_s = duration_s
         self.enabled = enabled and sys.stderr.isatty()
         self._progress: Progress | None = None
-        self._task = None
+        self._task: TaskID | None = None
         self._wall0 = time.perf_counter()
         self._last_draw = 0.0
 

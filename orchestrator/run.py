@@ -26,7 +26,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import zenoh
 
@@ -43,7 +43,7 @@ from sides.geometry import NS_PER_S
 from sides.logs import set_sim_time
 from sides.realtime import cpu_partition, format_cpus
 from sides.registry import ROLES
-from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE, direct_callback
+from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE, SignalHandler, direct_callback
 
 log = logging.getLogger(__name__)
 
@@ -129,7 +129,8 @@ class Orchestrator:
         self._step_wall_s: dict[int, float] = {}
         self._recorded = 0  # the next lockstep step to write
         self._publishers: dict[str, zenoh.Publisher] = {}
-        self._data: zenoh.Subscriber[zenoh.Sample] | None = None  # every key, for recording
+        #: Every key, for recording.
+        self._data: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]] | None = None
         self._cpu_mark = time.thread_time()
         self._waits = 0  # blocking waits since the last timing record
         self._wait_s = 0.0
@@ -326,10 +327,10 @@ class Orchestrator:
 
     # -- signals ----------------------------------------------------------------------------------
 
-    def _install_signal_handlers(self) -> dict[int, Any]:
+    def _install_signal_handlers(self) -> dict[int, SignalHandler]:
         if threading.current_thread() is not threading.main_thread():
             return {}
-        previous = {}
+        previous: dict[int, SignalHandler] = {}
 
         def handler(signum: int, _frame: object) -> None:
             self._interrupted = f"interrupted by {signal.Signals(signum).name}"
@@ -340,7 +341,7 @@ class Orchestrator:
         return previous
 
     @staticmethod
-    def _restore_signal_handlers(previous: dict[int, Any]) -> None:
+    def _restore_signal_handlers(previous: dict[int, SignalHandler]) -> None:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
@@ -520,11 +521,11 @@ class Orchestrator:
         for site in self.sites.values():
             site.stop(self.opts.stop_timeout_s)
 
-    def _finish(self, kind: str, reason: str) -> None:
+    def _finish(self, kind: Literal["end", "abort"], reason: str) -> None:
         """Tell every site that the run ended (``end``) or must stop safely (``abort``)."""
         if self.session is None:
             return
-        ev = self._event(self._sim_ns, EventBody(kind=kind, reason=reason))  # type: ignore[arg-type]
+        ev = self._event(self._sim_ns, EventBody(kind=kind, reason=reason))
         self._publish(keys.EVENTS, ev)
         assert self.recorder is not None
         self.recorder.write(*self._record_own(keys.EVENTS, ev))
@@ -562,18 +563,23 @@ class Orchestrator:
                 while granted < sc.n_steps and granted <= k - 1 + window:
                     self._own[granted] = self._grant(granted, granted * h, h)
                     granted += 1
+
                 # Record while only the network works (its step follows the sites'): on a
-                # small machine the recorder then takes no core from a site.
-                self._wait(
-                    lambda last=last: self.collector.sites_done(last, SITES_BEFORE_NETWORK),
-                    k,
-                    last=last,
-                )
+                # small machine the recorder then takes no core from a site. (Functions, not
+                # lambdas with default arguments: mypy cannot infer those as Callable[[], bool].)
+                def sites_before_network_done(last: int = last) -> bool:
+                    return self.collector.sites_done(last, SITES_BEFORE_NETWORK)
+
+                self._wait(sites_before_network_done, k, last=last)
                 self._record_complete_steps(upto=k - 1)
                 while k - self._recorded > RECORD_LAG_STEPS:
                     self._wait(self._oldest_step_complete, self._recorded, DRAIN_POLL_S)
                     self._record_complete_steps(upto=k - 1)
-                self._wait(lambda k=k, last=last: self._all_done_through(k, last), k, last=last)
+
+                def window_done(k: int = k, last: int = last) -> bool:
+                    return self._all_done_through(k, last)
+
+                self._wait(window_done, k, last=last)
                 now = time.perf_counter()
                 for j in range(k, last + 1):  # from the window before complete to this one
                     self._step_wall_s[j] = (now - done_at) / (last + 1 - k)

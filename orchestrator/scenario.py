@@ -278,7 +278,7 @@ class Admittance(_Model):
     def _not_free(self) -> Admittance:
         # Eq. (8) with neither damping nor stiffness lets the handle drift under any force:
         # the MasterAdmittance FMU refuses it, so the scenario does too, naming the field.
-        problems = []
+        problems: list[tuple[tuple[str | int, ...], str, Any]] = []
         if self.damping_Ns_per_m == 0 and self.stiffness_N_per_m == 0:
             problems.append(
                 (

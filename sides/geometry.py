@@ -109,8 +109,8 @@ def _floats(value: npt.ArrayLike, size: int, name: str) -> list[float]:
     scalars (IEEE double, the same operations in the same order) at a fraction of the cost.
     A float64 array of the right shape, the per-cycle case, skips the conversion."""
     if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == (size,):
-        return value.tolist()  # type: ignore[no-any-return]
-    return as_vector(value, size, name).tolist()  # type: ignore[no-any-return]
+        return value.tolist()
+    return as_vector(value, size, name).tolist()
 
 
 def vector_norm(v: npt.ArrayLike) -> float:

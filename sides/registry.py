@@ -16,6 +16,7 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from orchestrator.scenario import Scenario
     from sides.runtime import Participant
 
 ROLES: tuple[str, ...] = ("master", "slave", "network")
@@ -58,12 +59,12 @@ def site_class(role: str, variant: str) -> type[Participant]:
     return getattr(importlib.import_module(module_name), class_name)
 
 
-def variant_for(role: str, scenario: object) -> str:
+def variant_for(role: str, scenario: Scenario) -> str:
     """The variant that plays ``role`` in ``scenario`` (``master.device``, ``slave.robot``)."""
     if role == "master":
-        return str(scenario.master.device)  # type: ignore[attr-defined]
+        return str(scenario.master.device)
     if role == "slave":
-        return str(scenario.slave.robot)  # type: ignore[attr-defined]
+        return str(scenario.slave.robot)
     if role == "network":
         return "link"
     raise KeyError(f"unknown site role {role!r}; roles are {', '.join(ROLES)}")

@@ -36,7 +36,8 @@ from abc import ABC, abstractmethod
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, TypeVar
+from types import FrameType
+from typing import Any, ClassVar, TypeAlias, TypeVar, cast
 
 import zenoh
 
@@ -73,6 +74,8 @@ EXIT_BAD_INPUT = 2
 #: main thread computes waits at most this long for the interpreter (Python's default, 5 ms,
 #: would add up to 5 ms to a lockstep step).
 GIL_SWITCH_INTERVAL_S = 0.0005
+#: What ``signal.signal`` installs and returns: a handler, SIG_DFL/SIG_IGN, or None.
+SignalHandler: TypeAlias = Callable[[int, FrameType | None], Any] | int | None
 
 
 #: Thread-pool sizes of the native libraries (OpenBLAS, OpenMP, MKL) in a site process.
@@ -122,6 +125,7 @@ class Inbound:
 
 
 _Queued = TypeVar("_Queued", tuple[str, Message], tuple[str, Message, int | None])
+_M = TypeVar("_M", bound=Message)
 
 
 class Outbox:
@@ -138,8 +142,8 @@ class Outbox:
         self._pending: list[tuple[str, Message, int | None]] = []
 
     def publish(
-        self, suffix: str, cls: type[Message], count_in_step: int | None = None, **fields: Any
-    ) -> Message:
+        self, suffix: str, cls: type[_M], count_in_step: int | None = None, **fields: Any
+    ) -> _M:
         """Build a ``cls`` message with the next sequence number of ``suffix`` and queue it."""
         msg = cls(seq=self._seq[suffix], **fields)
         self._seq[suffix] += 1
@@ -176,8 +180,8 @@ class SiteContext:
         self.samples.setdefault(name, []).append(value_ms)
 
     def publish(
-        self, suffix: str, cls: type[Message], count_in_step: int | None = None, **fields: Any
-    ) -> Message:
+        self, suffix: str, cls: type[_M], count_in_step: int | None = None, **fields: Any
+    ) -> _M:
         """Publish a message at the end of the current step (see :meth:`Outbox.publish`)."""
         return self.outbox.publish(suffix, cls, count_in_step, **fields)
 
@@ -555,10 +559,10 @@ class Runtime:
         finally:
             session.close()
 
-    def _install_signal_handlers(self) -> dict[int, Any]:
+    def _install_signal_handlers(self) -> dict[int, SignalHandler]:
         if threading.current_thread() is not threading.main_thread():
             return {}
-        previous = {}
+        previous: dict[int, SignalHandler] = {}
         for sig in (signal.SIGINT, signal.SIGTERM):
             previous[sig] = signal.signal(
                 sig, lambda s, _f: self.request_stop(f"signal {signal.Signals(s).name}")
@@ -566,7 +570,7 @@ class Runtime:
         return previous
 
     @staticmethod
-    def _restore_signal_handlers(previous: dict[int, Any]) -> None:
+    def _restore_signal_handlers(previous: dict[int, SignalHandler]) -> None:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
@@ -606,7 +610,8 @@ class Runtime:
             elif tag == "done" and isinstance(msg, Done):
                 dones.setdefault((msg.site, msg.step), msg)
             elif tag == "data":
-                gathered[suffix].setdefault(msg.seq, Inbound(suffix, msg.t_ns, msg, payload))
+                data = cast(Message, msg)  # not None: a non-tick without a message was skipped
+                gathered[suffix].setdefault(data.seq, Inbound(suffix, data.t_ns, data, payload))
             elif tag == "event" and isinstance(msg, Event):
                 if msg.event.kind == "end":
                     p.close()

@@ -1,9 +1,12 @@
-"""The code checks CI runs with the tests: ruff's lint and format, and the import layers
+"""The code checks CI runs with the tests: ruff's lint and format, the import layers
 (``[tool.importlinter]`` in pyproject.toml: sites never import each other; what they share
-imports no site and not the orchestrator)."""
+imports no site and not the orchestrator), and the type checker (``[tool.mypy]``: mypy on
+sides, orchestrator and fmus, clean, with at most a few ``# type: ignore`` comments left in
+them, each saying why)."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +16,12 @@ import pytest
 from .conftest import ROOT
 
 BIN = Path(sys.executable).parent
+#: The packages mypy checks (``[tool.mypy] files``) and the most type: ignores left in them.
+PRODUCT_PACKAGES = ("sides", "orchestrator", "fmus")
+MAX_TYPE_IGNORES = 5
+_TYPE_IGNORE = re.compile(r"type:\s*ignore")
+#: An ignore that names its error codes and says why after them: ``[codes]  # reason``.
+_REASONED_IGNORE = re.compile(r"type:\s*ignore\[[\w\-, ]+\]\s*#\s*\S")
 
 
 def _run(*cmd: str) -> subprocess.CompletedProcess[str]:
@@ -31,3 +40,25 @@ def test_the_import_layers_hold() -> None:
     out = _run(str(BIN / "lint-imports"))
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr
     assert "0 broken" in out.stdout
+
+
+def test_the_type_checker_is_clean() -> None:
+    out = _run(str(BIN / "mypy"))  # files, plugins and options: [tool.mypy]
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr
+
+
+def test_few_type_ignores_are_left() -> None:
+    found: list[tuple[str, str]] = []
+    for package in PRODUCT_PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+                for _ in _TYPE_IGNORE.finditer(line):
+                    found.append((f"{path.relative_to(ROOT)}:{number}", line.strip()))
+    listing = "\n".join(f"{where}: {line}" for where, line in found)
+    assert len(found) <= MAX_TYPE_IGNORES, (
+        f"{len(found)} type: ignore comments, at most {MAX_TYPE_IGNORES}:\n{listing}"
+    )
+    unexplained = [(where, line) for where, line in found if not _REASONED_IGNORE.search(line)]
+    assert not unexplained, "type: ignore without [codes]  # reason:\n" + "\n".join(
+        f"{where}: {line}" for where, line in unexplained
+    )

@@ -42,7 +42,7 @@ CASADI_REAL = "double"
 #: C type of CasADi's integers in the generated code (CasADi's default).
 CASADI_INT = "long long int"
 #: Options of the CasADi code generator.
-CODEGEN_OPTIONS: dict[str, object] = {
+CODEGEN_OPTIONS: dict[str, bool | str] = {
     "with_header": True,
     "casadi_real": CASADI_REAL,
     "casadi_int": CASADI_INT,

@@ -313,15 +313,18 @@ class Decoder:
             cls = message_type(suffix)
             self._types[suffix] = cls
         if cls is None:
-            return self._reject(suffix, "no message is defined for this key")
+            self._reject(suffix, "no message is defined for this key")
+            return None
         try:
             return cls.model_validate_json(payload)
         except ValidationError as exc:
             first = exc.errors()[0]
             where = ".".join(str(p) for p in first.get("loc", ())) or "message"
-            return self._reject(suffix, f"{where}: {first.get('msg', 'invalid')}")
+            self._reject(suffix, f"{where}: {first.get('msg', 'invalid')}")
+            return None
         except (ValueError, TypeError) as exc:
-            return self._reject(suffix, str(exc))
+            self._reject(suffix, str(exc))
+            return None
 
     def _reject(self, suffix: str, why: str) -> None:
         self.rejected[suffix] += 1

@@ -31,7 +31,7 @@ from __future__ import annotations
 from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from fmus.models.master_admittance import SPEC as MASTER_ADMITTANCE
 from fmus.models.slave_admittance import SPEC as SLAVE_ADMITTANCE
@@ -41,6 +41,9 @@ from sides.bus import keys
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Pose, SlaveOut
 from sides.geometry import NS_PER_S
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
+
+if TYPE_CHECKING:
+    from orchestrator.scenario import PathPoint
 
 
 @dataclass(frozen=True)
@@ -58,9 +61,9 @@ _ZERO_WRENCH = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 class PathTarget:
     """Piecewise-linear target x_h(t) through the points of a scenario path, held after the last."""
 
-    def __init__(self, points: Sequence[object]) -> None:
-        self.t = [float(p.t) for p in points]  # type: ignore[attr-defined]
-        self.x = [float(p.x) for p in points]  # type: ignore[attr-defined]
+    def __init__(self, points: Sequence[PathPoint]) -> None:
+        self.t = [float(p.t) for p in points]
+        self.x = [float(p.x) for p in points]
 
     def __call__(self, t_s: float) -> tuple[float, float]:
         """Position (m) and velocity (m/s) of the target at ``t_s``."""

@@ -20,13 +20,13 @@ from __future__ import annotations
 import base64
 import io
 from collections.abc import Sequence
-from typing import ClassVar
+from typing import ClassVar, cast
 
 import numpy as np
 
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, CameraFrame, Pose, SlaveOut, Telemetry
-from sides.geometry import NS_PER_S
+from sides.geometry import NS_PER_S, Quat, Vec3
 from sides.runtime import Inbound, Participant, SiteContext
 
 MASTER_TELEMETRY = "master/telemetry"
@@ -85,10 +85,12 @@ class SlaveLoopback(Participant):
         for item in inbox:
             msg = item.message
             if item.key == MASTER_TELEMETRY and isinstance(msg, Telemetry):
+                # the master's telemetry has the hands as lists of 3 and 4 floats
+                values = cast("dict[str, list[float]]", msg.values)
                 hands = {
                     arm: Pose(
-                        position=tuple(msg.values[f"hand_{arm}_position"]),  # type: ignore[arg-type]
-                        orientation=tuple(msg.values[f"hand_{arm}_orientation"]),  # type: ignore[arg-type]
+                        position=cast(Vec3, tuple(values[f"hand_{arm}_position"])),
+                        orientation=cast(Quat, tuple(values[f"hand_{arm}_orientation"])),
                     )
                     for arm in ARMS
                 }

@@ -52,7 +52,7 @@ import math
 from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, Protocol, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -73,8 +73,7 @@ from sides.geometry import (
 )
 
 if TYPE_CHECKING:
-    from orchestrator.scenario import Operator as ScenarioOperator
-    from orchestrator.scenario import PathPoint
+    from orchestrator.scenario import Gripper, Head, PathPoint
 
 __all__ = [
     "ARMS",
@@ -83,6 +82,7 @@ __all__ = [
     "Operator",
     "OperatorConfig",
     "OperatorOutput",
+    "OperatorParameters",
     "PlanarPath",
     "cap_norm",
 ]
@@ -92,6 +92,19 @@ Arm = Literal["right", "left"]
 
 ARMS: tuple[Arm, ...] = ("right", "left")
 """The arms, in the order ``master/out`` lists them."""
+
+
+class OperatorParameters(Protocol):
+    """What :class:`Operator` reads of its scenario block: ``master.operator``
+    (:class:`orchestrator.scenario.Operator`), or the collaborator's seen as one."""
+
+    role: Literal["leader", "follower"]
+    stiffness_N_per_m: float
+    damping_Ns_per_m: float
+    path: list[PathPoint]
+    gripper: Gripper
+    head: Head
+
 
 _TWIST_SIZE = 6
 #: Spectral radius of the explicit body–grip iteration at or above which it diverges.
@@ -343,17 +356,18 @@ class Operator:
     first step's time), with no drift.
     """
 
-    def __init__(self, config: OperatorConfig, scenario_operator: ScenarioOperator) -> None:
+    def __init__(self, config: OperatorConfig, scenario_operator: OperatorParameters) -> None:
         self.config = config
         self._drift: Vec3 = (0.0, 0.0, 0.0)  # (x m, y m, yaw rad) on top of the path, world
         self._compliance: Vec3 = (0.0, 0.0, 0.0)  # last compliance velocity (ẋ, ẏ, ψ̇)
-        self._offsets: tuple[Vec3, ...] = tuple(
-            tuple(float(v) for v in config.hand_offset_m(arm))  # type: ignore[misc]
-            for arm in ARMS
+        # 3 and 4 floats: the lengths of the config's Vec3 and Quaternion fields
+        self._offsets = cast(
+            "tuple[Vec3, ...]",
+            tuple(tuple(float(v) for v in config.hand_offset_m(arm)) for arm in ARMS),
         )
-        self._hand_quats: tuple[Quat, ...] = tuple(
-            tuple(float(v) for v in config.hand_quat_in_body(arm))  # type: ignore[misc]
-            for arm in ARMS
+        self._hand_quats = cast(
+            "tuple[Quat, ...]",
+            tuple(tuple(float(v) for v in config.hand_quat_in_body(arm)) for arm in ARMS),
         )
         self.gripper: dict[Arm, float] = {"right": 1.0, "left": 1.0}
         self.head_yaw_rad = 0.0
@@ -362,7 +376,7 @@ class Operator:
 
     # -- run-time parameters -------------------------------------------------------------------
 
-    def configure(self, scenario_operator: ScenarioOperator) -> None:
+    def configure(self, scenario_operator: OperatorParameters) -> None:
         """Take (new) scenario parameters: role, K, D, path, gripper and head references.
 
         Called at start and after every scenario event that touches ``master.operator``; the

@@ -30,9 +30,11 @@ import ctypes
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import mujoco
 import numpy as np
+import numpy.typing as npt
 
 from sides.master import native
 from sides.master.kinematics import (
@@ -43,6 +45,9 @@ from sides.master.kinematics import (
     IkSettings,
     MhiModel,
 )
+
+if TYPE_CHECKING:
+    from sides.bus.messages import Wrench
 
 __all__ = [
     "ArmJoints",
@@ -58,7 +63,7 @@ _TWIST_DIM = 6
 _POSE_SIZE = 7  # position (3) and quaternion (4)
 
 
-def consecutive_slice(addresses: Sequence[int], what: str) -> slice:
+def consecutive_slice(addresses: Sequence[int] | npt.NDArray[np.integer], what: str) -> slice:
     """The slice of consecutive ``addresses`` (ValueError if they are not consecutive)."""
     first = int(addresses[0])
     if [int(a) for a in addresses] != list(range(first, first + len(addresses))):
@@ -151,11 +156,15 @@ class HandleWrenches:
         self._kept = rows  # the views whose addresses the kernel reads
         self._kernel = functools.partial(native.library().tw_wrenches, ctypes.byref(self._arrays))
 
-    def measure(self) -> list[tuple[float, ...]]:
+    def measure(self) -> list[Wrench]:
         """Per arm (:data:`ARMS` order), the wrench (f N, τ N·m; 6 floats, world axes)."""
         self._kernel()
         w = self._out.tolist()
-        return [tuple(w[i * _TWIST_DIM : (i + 1) * _TWIST_DIM]) for i in range(len(ARMS))]
+        # 6-tuples: _TWIST_DIM floats each, a length the type checker cannot follow
+        return cast(
+            "list[Wrench]",
+            [tuple(w[i * _TWIST_DIM : (i + 1) * _TWIST_DIM]) for i in range(len(ARMS))],
+        )
 
 
 class HandleFrames:

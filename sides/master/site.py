@@ -194,7 +194,7 @@ class MasterMhi(Participant):
         settles under the servo for ``settle_s`` with the base standing.
         """
         self.frames.update()
-        self._last_grip = self.operator.grip(
+        self._last_grip: Grip = self.operator.grip(
             0.0, 0.0, self.frames.position, self.frames.quat, self.frames.twist
         )
         left, right = ARMS.index("left"), ARMS.index("right")
@@ -231,7 +231,7 @@ class MasterMhi(Participant):
 
     @staticmethod
     def _floats(pose: Pose) -> tuple[Vec3, Quat]:
-        return tuple(pose.position.tolist()), tuple(pose.quat.tolist())  # type: ignore[return-value]
+        return tuple(pose.position.tolist()), tuple(pose.quat.tolist())
 
     # -- inputs from the link -------------------------------------------------------------------
 
@@ -244,9 +244,10 @@ class MasterMhi(Participant):
                         self._start_handles["right"].position + self._start_handles["left"].position
                     ) / 2
                     self._world_offset = ours - robot_mid
+                arm: Arm
                 for arm, pose in (("right", msg.right), ("left", msg.left)):
                     p = np.asarray(pose.position) + self._world_offset
-                    self.guards[arm].offer(msg.t_ns / NS_PER_S, p, pose.orientation)  # type: ignore[index]
+                    self.guards[arm].offer(msg.t_ns / NS_PER_S, p, pose.orientation)
             elif isinstance(msg, CameraFrame):
                 self._show(msg)
 
@@ -274,7 +275,7 @@ class MasterMhi(Participant):
         """What the operator applies at the handles this tick, per arm in :data:`ARMS` order
         (6: force N, torque N·m, world axes; tests replace it by a prescribed wrench)."""
         f = self.frames
-        self._last_grip: Grip = self.operator.grip(t_s, self.dt_s, f.position, f.quat, f.twist)
+        self._last_grip = self.operator.grip(t_s, self.dt_s, f.position, f.quat, f.twist)
         return self._last_grip.wrenches
 
     def _control_tick(self, t_s: float) -> float:
@@ -395,12 +396,12 @@ class MasterMhi(Participant):
     def _publish_out(self, t_ns: int) -> None:
         arms = {}
         for arm, wrench in zip(ARMS, self.sensors.measure(), strict=True):
-            arms[arm] = ArmReference(wrench=wrench, gripper=self.operator.gripper[arm])  # type: ignore[arg-type]
+            arms[arm] = ArmReference(wrench=wrench, gripper=self.operator.gripper[arm])
         head_quat = self.operator.head_quat(self._last_grip.body[2])
         head = tuple(float(v) for v in quat_canonical(head_quat))
         self.last_out = self.ctx.publish(
             keys.MASTER_OUT, MasterOut, t_ns=t_ns, right=arms["right"], left=arms["left"], head=head
-        )  # type: ignore[assignment]
+        )
 
     def _telemetry(self, t_ns: int) -> None:
         """The communication step's telemetry, from the last tick's frames (``mj_step2``

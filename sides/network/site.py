@@ -23,7 +23,7 @@ import fnmatch
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 from sides.bus import keys
 from sides.bus.messages import Batch, Delivery, LinkStats, LinkStatsEntry
@@ -31,13 +31,21 @@ from sides.geometry import NS_PER_MS
 from sides.network.link import LinkParams, PacketLink, Transmission, link_seed
 from sides.runtime import Inbound, Participant, SiteContext
 
+if TYPE_CHECKING:
+    from orchestrator.scenario import Scenario
+
+#: The two directions of the link (``LinkStatsEntry.direction``, the scenario's fields).
+Direction = Literal["master_to_slave", "slave_to_master"]
+#: One direction of one key: a link.
+LinkId = tuple[Direction, str]
+
 
 @dataclass(frozen=True)
 class Route:
     """Keys matching ``pattern`` travel in ``direction`` to ``recipient``."""
 
     pattern: str
-    direction: str
+    direction: Direction
     recipient: str
 
 
@@ -73,9 +81,9 @@ def route_of(suffix: str) -> Route | None:
     return None
 
 
-def link_params(scenario: object, direction: str, suffix: str) -> LinkParams:
+def link_params(scenario: Scenario, direction: Direction, suffix: str) -> LinkParams:
     """The link parameters of one direction and key, from the scenario's ``network`` section."""
-    net = scenario.network  # type: ignore[attr-defined]
+    net = scenario.network
     d = getattr(net, direction)
     return LinkParams(
         rate_hz=float(net.rates_hz.get(suffix, net.rate_hz)),
@@ -93,7 +101,7 @@ class _Pending:
     seq: int
     payload: str
     tx: Transmission
-    link: tuple[str, str]
+    link: LinkId
 
 
 class NetworkSite(Participant):
@@ -109,22 +117,24 @@ class NetworkSite(Participant):
 
     def __init__(self, ctx: SiteContext) -> None:
         super().__init__(ctx)
-        self.links: dict[tuple[str, str], PacketLink] = {}
-        self._recipients: dict[tuple[str, str], str] = {}  # who receives each link's packets
-        self._payloads: dict[tuple[str, str], dict[int, str]] = defaultdict(dict)
+        self.links: dict[LinkId, PacketLink] = {}
+        self._recipients: dict[LinkId, str] = {}  # who receives each link's packets
+        self._payloads: dict[LinkId, dict[int, str]] = defaultdict(dict)
         self._pending: dict[str, list[_Pending]] = {r: [] for r in RECIPIENTS}
         self._batch_seq = 0
         self.late_deliveries = 0
         #: Per lockstep batch j, each link's (delivered, stale) counts once batch j was
         #: built: the statistics of step k report them as of batch k + 1, as plain lockstep
         #: does, however far ahead the batches are built.
-        self._accepted_by_batch: dict[int, dict[tuple[str, str], tuple[int, int]]] = {}
+        self._accepted_by_batch: dict[int, dict[LinkId, tuple[int, int]]] = {}
         #: Each link's (delivered, stale) counts so far: the order policy's verdicts.
-        self._accepted: dict[tuple[str, str], tuple[int, int]] = {}
+        self._accepted: dict[LinkId, tuple[int, int]] = {}
 
     # -- links ----------------------------------------------------------------------------------
 
-    def _link(self, direction: str, suffix: str) -> PacketLink:
+    def _link(self, route: Route, suffix: str) -> PacketLink:
+        """The link of ``suffix`` (``route`` is its :func:`route_of`), made on first use."""
+        direction = route.direction
         link = self.links.get((direction, suffix))
         if link is None:
             scenario = self.ctx.scenario
@@ -133,7 +143,7 @@ class NetworkSite(Participant):
                 link_seed(scenario.seed, direction, suffix),
             )
             self.links[(direction, suffix)] = link
-            self._recipients[(direction, suffix)] = route_of(suffix).recipient  # type: ignore[union-attr]
+            self._recipients[(direction, suffix)] = route.recipient
         return link
 
     def on_set(self, changes: dict[str, object]) -> None:
@@ -156,7 +166,7 @@ class NetworkSite(Participant):
             if route is None:
                 continue
             link_id = (route.direction, item.key)
-            self._link(*link_id).offer(item.message.seq, item.message.t_ns)
+            self._link(route, item.key).offer(item.message.seq, item.message.t_ns)
             self._payloads[link_id][item.message.seq] = item.payload.decode()
         for link_id, link in self.links.items():
             payloads = self._payloads[link_id]
@@ -187,7 +197,8 @@ class NetworkSite(Participant):
         start_ns = step_next * h_ns
         horizon = start_ns + h_ns
         for recipient in RECIPIENTS:
-            due, later = [], []
+            due: list[_Pending] = []
+            later: list[_Pending] = []
             for p in self._pending[recipient]:
                 (due if p.due_ns < horizon else later).append(p)
             self._pending[recipient] = later
@@ -235,7 +246,7 @@ class NetworkSite(Participant):
         )
 
     def _publish_stats(self, t_ns: int) -> None:
-        accepted: dict[tuple[str, str], tuple[int, int]] | None = None
+        accepted: dict[LinkId, tuple[int, int]] | None = None
         if self.ctx.scenario.mode == "lockstep":
             batch = t_ns // self.ctx.scenario.step_ns  # the batch plain lockstep built last
             accepted = self._accepted_by_batch.get(batch, {})
@@ -249,7 +260,7 @@ class NetworkSite(Participant):
             hist = fields.pop("delay_histogram")
             entries.append(
                 LinkStatsEntry(
-                    direction=direction,  # type: ignore[arg-type]
+                    direction=direction,
                     key=suffix,
                     histogram_lo_ms=hist["lo_ms"],
                     histogram_bin_ms=hist["bin_ms"],

@@ -109,11 +109,11 @@ class Collaborator:
 
     def __init__(self, config: CollaboratorConfig, scenario: ScenarioCollaborator) -> None:
         self.config = config
-        self._person = Operator(config.as_person(), _AsOperator(scenario))  # type: ignore[arg-type]
+        self._person = Operator(config.as_person(), _AsOperator(scenario))
 
     def configure(self, scenario: ScenarioCollaborator) -> None:
         """New scenario parameters (an event changed ``slave.collaborator``)."""
-        self._person.configure(_AsOperator(scenario))  # type: ignore[arg-type]
+        self._person.configure(_AsOperator(scenario))
 
     @property
     def role(self) -> str:

@@ -49,7 +49,7 @@ import time
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import mujoco
 import numpy as np
@@ -60,7 +60,7 @@ from fmus.models.slave_admittance import lambda_inputs
 from fmus.stepper import FmuStepper
 from sides.bus import keys
 from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
-from sides.geometry import NS_PER_S, quat_from_yaw, quat_multiply, quat_yaw, wrap_angle
+from sides.geometry import NS_PER_S, Quat, quat_from_yaw, quat_multiply, quat_yaw, wrap_angle
 from sides.geometry import Pose as RigidPose
 from sides.human.operator import cap_norm
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
@@ -68,6 +68,7 @@ from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
 from sides.slave.hand_reference import HandReference
 from sides.slave.robot import (
+    FEET,
     HumanoidModel,
     Wrench,
     ankle_wrenches,
@@ -109,7 +110,7 @@ from sides.slave.walking.step_decision import (
 )
 from sides.slave.walking.window import SlidingWindow
 
-HANDS = ("right", "left")
+HANDS: tuple[Side, Side] = ("right", "left")
 HAND_SITES = {"right": "rhand", "left": "lhand"}
 FREE_DOFS = 6
 JPEG_QUALITY = 80
@@ -397,6 +398,7 @@ class SlaveHrp2(Participant):
         for msg in messages:
             if not isinstance(msg, MasterOut):
                 continue
+            hand: Side
             for hand, arm in (("right", msg.right), ("left", msg.left)):
                 w = np.asarray(arm.wrench, dtype=float)
                 f = cap_norm(w[:3], cfg.max_reference_force_N)
@@ -419,14 +421,14 @@ class SlaveHrp2(Participant):
         mujoco.mj_fullM(self.model, data, self._inertia_matrix)
         return self._inertia_matrix
 
-    def _hand_inertia(self, hand: str) -> np.ndarray:
+    def _hand_inertia(self, hand: Side) -> np.ndarray:
         """Λ = (J A⁻¹ Jᵀ)⁻¹ of eq. (7), the hand's apparent inertia (6×6, world axes).
 
         A⁻¹ Jᵀ by back-substitution in the factorization of :meth:`_inertia`
         (``mj_solveM``, on the 6 rows of J: O(6 nv) on the tree's sparsity) instead of the
         dense inverse of A (O(nv³)); the 6×6 J A⁻¹ Jᵀ is then inverted and symmetrized."""
         j = self._hand_jacobian
-        sid = self.robot.hands[hand].grasp_site_id  # type: ignore[index]
+        sid = self.robot.hands[hand].grasp_site_id
         mujoco.mj_jacSite(self.model, self.state.data, j[:3], j[3:], sid)
         mujoco.mj_solveM(self.model, self.state.data, self._inv_inertia_jt, j)
         lam = np.linalg.inv(j @ self._inv_inertia_jt.T)
@@ -441,8 +443,8 @@ class SlaveHrp2(Participant):
         turn = self.sensed_to_controller.rotation
         io = self._admittance_io
         for hand in HANDS:
-            f_meas, tau_meas = hand_wrench(self.robot, self.sim, hand)  # type: ignore[arg-type]
-            grasp = self.sim.site_xpos[self.robot.hands[hand].grasp_site_id]  # type: ignore[index]
+            f_meas, tau_meas = hand_wrench(self.robot, self.sim, hand)
+            grasp = self.sim.site_xpos[self.robot.hands[hand].grasp_site_id]
             # For the stabilizer, in the controller's world (as its ZMP reference)
             self.hand_wrenches.append(
                 HandWrench(
@@ -512,7 +514,7 @@ class SlaveHrp2(Participant):
         target[self._reference_order] = self.state.q[self._reference_qpos]
         self._ref_to = target
 
-    def _hand_rows(self, hand: str) -> slice:
+    def _hand_rows(self, hand: Side) -> slice:
         """The rows of ``hand`` in the hands' level (error, Jacobian, feed-forward)."""
         return self.hands_feature.slices[HANDS.index(hand)]
 
@@ -529,16 +531,19 @@ class SlaveHrp2(Participant):
                 errors[task.name] = float(np.linalg.norm(error))
         return errors
 
-    def _controller_hand_pose(self, hand: str) -> TaskPose:
+    def _controller_hand_pose(self, hand: Side) -> TaskPose:
         """The hand's grasp pose in the controller's model (where the hand task has it)."""
-        sid = self.robot.hands[hand].grasp_site_id  # type: ignore[index]
+        sid = self.robot.hands[hand].grasp_site_id
         q = np.empty(4)
         mujoco.mju_mat2Quat(q, self.state.data.site_xmat[sid])
         return TaskPose(self.state.data.site_xpos[sid].copy(), q)
 
     def _walker(self, config: SlaveSiteConfig) -> PlannerPatternGenerator:
         """The planner mode's pattern generator, standing where the robot stands now."""
-        soles = {"right": self._site_pose("rsole"), "left": self._site_pose("lsole")}
+        soles: dict[Side, TaskPose] = {
+            "right": self._site_pose("rsole"),
+            "left": self._site_pose("lsole"),
+        }
         prints = {
             side: Footprint(float(p.position[0]), float(p.position[1]), quat_yaw(p.quat), side, 0.0)
             for side, p in soles.items()
@@ -565,7 +570,7 @@ class SlaveHrp2(Participant):
         stabilizer's ZMP is: it follows the hands where the operator and the person have
         moved them, so the next steps make up the feet's slip behind the plan. (Mapped, the
         slip stays, and walk-together's hand tracking went from 4.0 to 5.8 cm RMS.)"""
-        return [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]  # type: ignore[index]
+        return [self.sim.site_xpos[self.robot.hands[h].grasp_site_id] for h in HANDS]
 
     def _step_decision(self, config: SlaveSiteConfig) -> StepDecisionConfig:
         """The step decision's settings, its hands' reference where the hands are now."""
@@ -642,7 +647,9 @@ class SlaveHrp2(Participant):
         if ref.walking and not was_walking:  # hold the hands at their height while walking
             for hand in HANDS:
                 z = self._controller_hand_pose(hand).position[2]
-                self.height_tasks[hand].feature.set_target(float(z))  # type: ignore[attr-defined]
+                # the height tasks' features are the HandHeightFeatures they were made with
+                height = cast(HandHeightFeature, self.height_tasks[hand].feature)
+                height.set_target(float(z))
         rate = self.control_dt_s / self.config.hand_height_switch_s
         goal = 1.0 if ref.walking else 0.0
         for task in self.height_tasks.values():
@@ -677,8 +684,7 @@ class SlaveHrp2(Participant):
         the loaded foot on its footprint: sides.slave.walking.estimator), less the
         stabilizer's offset (its deliberate shift, not the pattern generator's to undo)."""
         planted = {
-            side: self.state.data.site_xpos[self.robot.feet[side].sole_site_id]
-            for side in ("right", "left")
+            side: self.state.data.site_xpos[self.robot.feet[side].sole_site_id] for side in FEET
         }
         com, velocity = self.com_estimator.update(self.sim, planted, self.stance_foot)
         return com[:2] - self.stabilizer.offset_m, velocity[:2]
@@ -732,12 +738,12 @@ class SlaveHrp2(Participant):
         )
         return Collaborator(person, scenario)
 
-    def _hand_states(self) -> dict[str, tuple[RigidPose, np.ndarray]]:
+    def _hand_states(self) -> dict[Side, tuple[RigidPose, np.ndarray]]:
         """The robot's hands (grasp poses and twists, world) as the person holds them."""
-        hands: dict[str, tuple[RigidPose, np.ndarray]] = {}
+        hands: dict[Side, tuple[RigidPose, np.ndarray]] = {}
         vel = np.zeros(6)
         for hand in HANDS:
-            idx = self.robot.hands[hand]  # type: ignore[index]
+            idx = self.robot.hands[hand]
             q = np.empty(4)
             mujoco.mju_mat2Quat(q, self.sim.site_xmat[idx.grasp_site_id])
             mujoco.mj_objectVelocity(
@@ -752,7 +758,7 @@ class SlaveHrp2(Participant):
         hands = self._hand_states()
         out = self.collaborator.step(self._ticks * self.dt_s, self.control_dt_s, hands)
         for hand in HANDS:
-            idx = self.robot.hands[hand]  # type: ignore[index]
+            idx = self.robot.hands[hand]
             w = out.wrenches[hand]
             lever = self.sim.site_xpos[idx.grasp_site_id] - self.sim.xipos[idx.body_id]
             self.sim.xfrc_applied[idx.body_id, :3] = w[:3]
@@ -843,11 +849,12 @@ class SlaveHrp2(Participant):
         mujoco.mju_mat2Quat(q, self.sim.site_xmat[site_id])
         q /= np.linalg.norm(q)
         return Pose(
-            position=tuple(self.sim.site_xpos[site_id].tolist()), orientation=tuple(q.tolist())
-        )  # type: ignore[arg-type]
+            position=tuple(self.sim.site_xpos[site_id].tolist()),
+            orientation=cast(Quat, tuple(q.tolist())),  # 4 floats
+        )
 
     def _publish_out(self, t_ns: int) -> None:
-        hands = {h: self._pose_msg(self.robot.hands[h].grasp_site_id) for h in HANDS}  # type: ignore[index]
+        hands = {h: self._pose_msg(self.robot.hands[h].grasp_site_id) for h in HANDS}
         self.ctx.publish(
             keys.SLAVE_OUT,
             SlaveOut,
@@ -887,7 +894,7 @@ class SlaveHrp2(Participant):
 
     def _telemetry(self, t_ns: int) -> None:
         values: dict[str, float | list[float]] = {}
-        rh = self.sim.site_xpos[self.robot.hands["right"].grasp_site_id]  # type: ignore[index]
+        rh = self.sim.site_xpos[self.robot.hands["right"].grasp_site_id]
         values["hand_right_position"] = rh.tolist()
         waist = self.sim.site_xpos[self.robot.waist_site_id]
         values["body_position"] = [float(waist[0]), float(waist[1]), 0.0]

@@ -70,6 +70,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol, cast
 
 import casadi as ca
 import numpy as np
@@ -93,7 +94,7 @@ levels into the speed limits with the ``scale`` input)."""
 SOURCE_SUBDIR: str = "sot"
 """Sub-directory of the build cache holding the generated C sources."""
 
-CODEGEN_OPTIONS: dict[str, object] = {
+CODEGEN_OPTIONS: dict[str, bool | str] = {
     "with_header": False,
     "casadi_real": "double",
     "casadi_int": "long long int",
@@ -667,6 +668,14 @@ class CompiledSolver(Solver):
         return self.output
 
 
+class _BoundBuffer(Protocol):
+    """``casadi.FunctionBuffer`` as its binding is called: the stub asks for a ``size`` that
+    the binding takes from the buffer it is given."""
+
+    def set_arg(self, i: int, a: memoryview, /) -> None: ...
+    def set_res(self, i: int, a: memoryview, /) -> None: ...
+
+
 class CasadiSolver(Solver):
     """The same Functions evaluated by CasADi (``Function.buffer()``: no conversion per call)."""
 
@@ -686,11 +695,13 @@ class CasadiSolver(Solver):
             (self.functions[0], self.factor_arguments(), list(self.factored.values())),
             (self.functions[1], self.apply_arguments(), [self.output, self.columns]),
         ):
-            buffer, evaluate = function.buffer()
+            buffer, evaluate = cast("tuple[_BoundBuffer, Callable[[], None]]", function.buffer())
+            # ``arr.data`` is ``memoryview(arr)`` (numpy's stubs give ndarray no __buffer__
+            # before Python 3.12)
             for i, arr in enumerate(args):
-                buffer.set_arg(i, memoryview(arr.reshape(-1, order="F")))
+                buffer.set_arg(i, arr.reshape(-1, order="F").data)
             for i, arr in enumerate(results):
-                buffer.set_res(i, memoryview(arr.reshape(-1, order="F")))
+                buffer.set_res(i, arr.reshape(-1, order="F").data)
             self._evals.append((buffer, evaluate))
 
     @property
@@ -711,7 +722,7 @@ class CasadiSolver(Solver):
 @functools.cache
 def _package_digest() -> str:
     """SHA-256 of this package's Python sources (part of the generated source's file name)."""
-    h = hashlib.sha256(ca.__version__.encode())
+    h = hashlib.sha256(ca.__version__.encode())  # type: ignore[attr-defined]  # casadi stubs: no __version__
     for path in sorted(_PACKAGE_DIR.glob("*.py")):
         h.update(path.name.encode())
         h.update(path.read_bytes())

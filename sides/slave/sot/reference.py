@@ -67,7 +67,7 @@ def solve_hierarchy(
 def solve_hierarchy_limited(
     jacobians: Sequence[ArrayLike],
     edots: Sequence[ArrayLike],
-    activations: Sequence[float] | None = None,
+    activations: ArrayLike | None = None,
     weight: ArrayLike | None = None,
     options: PinvOptions | Sequence[PinvOptions] | None = None,
     limits: JointLimits | None = None,

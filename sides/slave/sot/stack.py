@@ -27,7 +27,7 @@ from __future__ import annotations
 import itertools
 import logging
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -301,7 +301,8 @@ class Stack:
                 solver.apply()
                 return solver.columns
 
-            result = clamping_loop(clamped, limits, position, len(self._tasks))  # type: ignore[arg-type]
+            # not None: solve() raised above for a stack with limits and no position
+            result = clamping_loop(clamped, limits, cast(ArrayLike, position), len(self._tasks))
             self._note_clamp(result)
             return result.qdot
 

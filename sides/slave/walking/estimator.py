@@ -55,7 +55,7 @@ def loaded_foot(
     if wrenches is None:
         wrenches = {foot: foot_ground_wrench(robot, sensed, foot) for foot in FEET}
     loads = {foot: float(wrenches[foot][0][Z]) for foot in FEET}
-    return max(loads, key=loads.__getitem__)  # type: ignore[return-value]
+    return max(loads, key=loads.__getitem__)
 
 
 def _planar(data: mujoco.MjData, site_id: int) -> tuple[float, float, float]:

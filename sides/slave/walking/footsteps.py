@@ -26,6 +26,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from sides.geometry import wrap_angle
 
 Side = Literal["right", "left"]
+#: Both feet, right first.
+SIDES: tuple[Side, Side] = ("right", "left")
 
 
 def other(side: Side) -> Side:

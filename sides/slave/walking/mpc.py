@@ -114,7 +114,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from functools import lru_cache
-from typing import NamedTuple
+from typing import Any, NamedTuple, Protocol, cast
 
 import casadi as ca
 import numpy as np
@@ -180,6 +180,15 @@ PERIOD_RATIO_TOL: float = 1e-6
 BOUNDARY_FRACTION: float = 0.5
 """A sample within this fraction of dt of a support phase change is at the change: it gets
 the smaller of the two areas either side (module docstring)."""
+
+
+class _QpBuffer(Protocol):
+    """``casadi.FunctionBuffer`` as its binding is called: the stub asks for a ``size`` that
+    the binding takes from the buffer it is given."""
+
+    def set_arg(self, i: int, a: memoryview, /) -> None: ...
+    def set_res(self, i: int, a: memoryview, /) -> None: ...
+    def stats(self) -> dict[str, Any]: ...
 
 
 class MpcConfig(BaseModel):
@@ -665,7 +674,9 @@ class MpcWalkingGenerator:
         )
         # Called through CasADi's buffers (nonzeros read and written in place): converting
         # the ~600 numbers of A, g and the bounds to DM each cycle would cost more than DAQP.
-        self._qp_buffer, self._qp_evaluate = self._solver.buffer()
+        self._qp_buffer, self._qp_evaluate = cast(
+            "tuple[_QpBuffer, Callable[[], None]]", self._solver.buffer()
+        )
         self._qp_in = {
             name: np.zeros(self._solver.nnz_in(i)) for i, name in enumerate(self._solver.name_in())
         }
@@ -677,10 +688,12 @@ class MpcWalkingGenerator:
         self._qp_in["lba"][:] = -np.inf
         self._qp_in["lbx"][:] = -np.inf
         self._qp_in["ubx"][:] = np.inf
+        # ``array.data`` is ``memoryview(array)`` (numpy's stubs give ndarray no __buffer__
+        # before Python 3.12)
         for i, array in enumerate(self._qp_in.values()):
-            self._qp_buffer.set_arg(i, memoryview(array))
+            self._qp_buffer.set_arg(i, array.data)
         for i, array in enumerate(self._qp_out.values()):
-            self._qp_buffer.set_res(i, memoryview(array))
+            self._qp_buffer.set_res(i, array.data)
         self._schedule: list[SupportPolygon] = []
         self._starts_s = np.zeros(0)
         self._centres = np.zeros((0, XY_DIM))
@@ -822,7 +835,7 @@ class MpcWalkingGenerator:
         intervals = cfg.intervals_s(first)
         mats = prediction_matrices(intervals, self.com_height_m, self.gravity_m_s2)
         m = intervals.size
-        pzu_inv = np.linalg.inv(mats.pzu)
+        pzu_inv = cast(FloatArray, np.linalg.inv(mats.pzu))  # numpy types it floating[Any]
         # Each sample's terms weighted by w_k = T_k / T_mpc (a quadrature of the integral
         # cost): a short first interval must not make its sample a deadbeat ZMP target.
         weights = intervals / cfg.mpc_period_s

@@ -44,6 +44,7 @@ from sides.slave.walking.capture import (
     divergent_component,
 )
 from sides.slave.walking.footsteps import (
+    SIDES,
     Footprint,
     FootstepQueue,
     Side,
@@ -330,7 +331,7 @@ class PlannerPatternGenerator:
                 raise ValueError("PlannerPatternGenerator: second_stage needs leg_masses")
             soles = {
                 side: np.array([f.x_m, f.y_m, float(sole_height_m)])
-                for side, f in (("right", right), ("left", left))
+                for side, f in zip(SIDES, (right, left), strict=True)
             }
             self.second = SecondStage(gains, com, soles, leg_masses, gravity_m_s2)
         self.mpc: MpcWalkingGenerator | None = None
@@ -654,7 +655,7 @@ class PlannerPatternGenerator:
         else:
             com, com_vel = self._two_stages(ref, lean)
         self._ticks += 1
-        feet = {side: self._foot(side) for side in ("right", "left")}
+        feet = {side: self._foot(side) for side in SIDES}
         return WalkingReference(
             np.array([com[0], com[1], self.com_height_m]),
             np.array([com_vel[0], com_vel[1], 0.0]),
@@ -673,7 +674,7 @@ class PlannerPatternGenerator:
         ref_ahead = self._zmp_ahead.at(self._support, ahead)
         com1, _, acc1, _ = self.preview.step(ref_ahead + lean)
         after = (ahead + 1) * self.dt_s
-        soles = {side: self._foot(side, after).position for side in ("right", "left")}
+        soles = {side: self._foot(side, after).position for side in SIDES}
         height = self.com_height_m
         self.second.push(np.array([*com1, height]), np.array([*acc1, 0.0]), soles)
         delta, delta_vel = self.second.correction(zmp_ref + lean)
@@ -756,7 +757,7 @@ class PlannerPatternGenerator:
         )
         self._ticks += 1
         centre, _ = self.mpc.regions_at(self.t_s)
-        feet = {side: self._foot(side) for side in ("right", "left")}
+        feet = {side: self._foot(side) for side in SIDES}
         return WalkingReference(
             np.array([out.com_m[0], out.com_m[1], self.com_height_m]),
             np.array([out.com_vel_m_s[0], out.com_vel_m_s[1], 0.0]),

@@ -68,7 +68,7 @@ from typing import NamedTuple
 
 import control
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from sides.geometry import FloatArray
 from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2, check_positive
@@ -370,7 +370,7 @@ def _check_samples(n_samples: int) -> int:
     return int(n_samples)
 
 
-def _reference_at(prints: FloatArray, t: FloatArray, ratio: float) -> FloatArray:
+def _reference_at(prints: FloatArray, t: NDArray[np.floating], ratio: float) -> FloatArray:
     """p_ref (len(t), 2) at the times ``t`` (:func:`zmp_reference`'s formula), for validated
     support rows ``prints``. Every sample is computed on its own (elementwise operations
     only), so a sample's bits do not depend on which other times are in ``t``."""

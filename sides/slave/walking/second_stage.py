@@ -28,20 +28,21 @@ the buffer of stage one's output and the feet over [t, t + T].
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sides.slave.robot import HumanoidModel
+from sides.slave.robot import HumanoidModel, Side
 from sides.slave.walking.preview import PreviewController, PreviewGains
 
 XY = slice(0, 2)
 Z = 2
 #: The body below the knee (the shank and the foot), per side, in the model.
 SHANK_BODIES = {"right": "RLEG_LINK3", "left": "LLEG_LINK3"}
-SIDES = ("right", "left")
+SIDES: tuple[Side, Side] = ("right", "left")
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ class LegMasses:
     from its sole (3,) m, world axes at half-sitting; the robot's mass (kg)."""
 
     shank_mass_kg: float
-    shank_offset_m: dict[str, np.ndarray]
+    shank_offset_m: dict[Side, np.ndarray]
     total_mass_kg: float
 
 
@@ -58,7 +59,7 @@ def leg_masses(robot: HumanoidModel) -> LegMasses:
     """The three-mass model of ``robot`` in half-sitting (module docstring)."""
     data = robot.make_data()
     m = robot.model
-    offsets = {}
+    offsets: dict[Side, np.ndarray] = {}
     masses = []
     for side in SIDES:
         body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, SHANK_BODIES[side])
@@ -71,8 +72,8 @@ def leg_masses(robot: HumanoidModel) -> LegMasses:
 def multibody_zmp(
     com_m: ArrayLike,
     com_acc_m_s2: ArrayLike,
-    soles_m: dict[str, ArrayLike],
-    soles_acc_m_s2: dict[str, ArrayLike],
+    soles_m: Mapping[Side, ArrayLike],
+    soles_acc_m_s2: Mapping[Side, ArrayLike],
     masses: LegMasses,
     gravity_m_s2: float,
 ) -> np.ndarray:
@@ -102,7 +103,7 @@ class SecondStage:
         self,
         gains: PreviewGains,
         com_m: ArrayLike,
-        soles_m: dict[str, ArrayLike],
+        soles_m: Mapping[Side, ArrayLike],
         masses: LegMasses,
         gravity_m_s2: float,
     ) -> None:
@@ -115,7 +116,7 @@ class SecondStage:
         com = np.asarray(com_m, dtype=np.float64)
         rest = (com.copy(), np.zeros(3), {s: np.asarray(soles_m[s], float) for s in SIDES})
         #: (CoM (3,), CoM acceleration (3,), soles) at t, t + dt, …, t + T.
-        self.buffer: deque[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = deque(
+        self.buffer: deque[tuple[np.ndarray, np.ndarray, dict[Side, np.ndarray]]] = deque(
             [rest] * (n + 2), maxlen=n + 2
         )
         #: p_mb (2,) of the buffer's inner samples, t … t + T: each is computed once, when the
@@ -125,7 +126,9 @@ class SecondStage:
         self.stage_two = PreviewController(gains, (0.0, 0.0))
         self.last_error_m = np.zeros(2)
 
-    def push(self, com_m: ArrayLike, com_acc_m_s2: ArrayLike, soles_m: dict) -> None:
+    def push(
+        self, com_m: ArrayLike, com_acc_m_s2: ArrayLike, soles_m: Mapping[Side, ArrayLike]
+    ) -> None:
         """Stage one's CoM and acceleration, and the soles, at t + T + dt (the next sample;
         the oldest, at t − 2 dt, drops out)."""
         soles = {s: np.asarray(soles_m[s], dtype=np.float64).copy() for s in SIDES}
@@ -151,7 +154,7 @@ class SecondStage:
         return delta, delta_vel
 
     @property
-    def next(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    def next(self) -> tuple[np.ndarray, np.ndarray, dict[Side, np.ndarray]]:
         """Stage one's CoM, acceleration and the soles at t + dt (after :meth:`push` of the
         sample at t + T + dt: the buffer then spans [t − dt, t + T + dt])."""
         return self.buffer[2]
