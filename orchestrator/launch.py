@@ -49,15 +49,22 @@ class SiteProcess:
         lines = self.log_path.read_text(errors="replace").splitlines()
         return "\n".join(lines[-LOG_TAIL_LINES:])
 
-    def stop(self, timeout_s: float) -> None:
-        """Wait for a local site to exit; terminate, then kill it if it does not."""
+    def stop(self, timeout_s: float, *, listening: bool = True) -> None:
+        """Wait for a local site to exit; terminate, then kill it if it does not. A site
+        that is not ``listening`` yet (still building: it has not subscribed to the run's
+        events, so it cannot hear the abort) is terminated at once."""
         if self.process is None:
             return
-        try:
-            self.process.wait(timeout=timeout_s)
-            return
-        except subprocess.TimeoutExpired:
-            log.warning("%s site did not exit within %.1f s: terminating it", self.role, timeout_s)
+        if listening:
+            try:
+                self.process.wait(timeout=timeout_s)
+                return
+            except subprocess.TimeoutExpired:
+                log.warning(
+                    "%s site did not exit within %.1f s: terminating it", self.role, timeout_s
+                )
+        elif self.process.poll() is None:
+            log.info("%s site is still building: terminating it", self.role)
         self.process.terminate()
         try:
             self.process.wait(timeout=timeout_s)

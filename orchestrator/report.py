@@ -21,7 +21,7 @@ from mcap.reader import make_reader
 
 from sides.bus import keys
 from sides.bus.messages import Batch, Decoder, LinkStats, SlaveOut, Telemetry, Timing
-from sides.geometry import NS_PER_MS, NS_PER_S
+from sides.units import NS_PER_MS, NS_PER_S
 
 #: The keys of metrics.json (DESIGN.md §4), in the order they are written.
 METRIC_KEYS: tuple[str, ...] = (

@@ -39,11 +39,11 @@ from orchestrator.scenario import Scenario
 from sides.bus import keys
 from sides.bus.messages import Decoder, Done, Event, EventBody, Grant, Message, Timing
 from sides.bus.session import BusConfig, BusError, free_tcp_port, open_session
-from sides.geometry import NS_PER_S
 from sides.logs import set_sim_time
 from sides.realtime import cpu_partition, format_cpus
 from sides.registry import ROLES
 from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE, SignalHandler, direct_callback
+from sides.units import NS_PER_S
 
 log = logging.getLogger(__name__)
 
@@ -518,8 +518,10 @@ class Orchestrator:
             self._accept(suffix, sample.payload.to_bytes())
 
     def _stop_sites(self) -> None:
-        for site in self.sites.values():
-            site.stop(self.opts.stop_timeout_s)
+        for role, site in self.sites.items():
+            # A site that is up listens to the run's events (the end or abort it was sent);
+            # one that is still building does not, and has nothing to keep.
+            site.stop(self.opts.stop_timeout_s, listening=role in self.alive)
 
     def _finish(self, kind: Literal["end", "abort"], reason: str) -> None:
         """Tell every site that the run ended (``end``) or must stop safely (``abort``)."""

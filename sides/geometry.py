@@ -5,7 +5,7 @@ Conventions (DESIGN.md §2): SI units; right-handed frames, z up; quaternions ar
 ``(w, x, y, z)`` as in MuJoCo and in :mod:`sides.bus.messages`, unit norm, and a
 rotation vector ``r = θ·n`` is the axis ``n`` scaled by the angle ``θ`` (rad). Angles are
 wrapped into (−π, π] (:func:`wrap_angle`, the range of :func:`quat_yaw`'s ``atan2``).
-Times on the bus are integer nanoseconds (:data:`NS_PER_S`, :data:`NS_PER_MS`).
+Times on the bus are integer nanoseconds (:mod:`sides.units`).
 
 - Quaternion algebra: :func:`quat_multiply` (Hamilton product, ``a ⊗ b`` rotates
   by ``b`` first, then by ``a``), :func:`quat_conjugate`, :func:`quat_normalize`,
@@ -33,8 +33,6 @@ import numpy.typing as npt
 
 __all__ = [
     "IDENTITY_QUAT",
-    "NS_PER_MS",
-    "NS_PER_S",
     "FloatArray",
     "Pose",
     "Quat",
@@ -68,10 +66,6 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 """A float64 numpy array."""
 
-NS_PER_S = 1_000_000_000
-"""Nanoseconds per second: the bus's time unit (DESIGN.md §3)."""
-NS_PER_MS = 1_000_000
-"""Nanoseconds per millisecond."""
 
 IDENTITY_QUAT: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 """The identity rotation (w, x, y, z), the same as :data:`sides.bus.messages.IDENTITY`."""

@@ -29,7 +29,7 @@ import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from sides.geometry import NS_PER_MS
+from sides.units import NS_PER_MS
 
 log = logging.getLogger(__name__)
 

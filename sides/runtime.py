@@ -54,9 +54,9 @@ from sides.bus.messages import (
     Timing,
 )
 from sides.bus.session import BusConfig, BusError, open_session
-from sides.geometry import NS_PER_S
 from sides.logs import set_sim_time
 from sides.realtime import RealtimeClock, apply_plan
+from sides.units import NS_PER_S
 
 log = logging.getLogger(__name__)
 
@@ -478,31 +478,32 @@ class Runtime:
 
     def run(self) -> int:
         """Run the site until the run ends; returns the process exit code (0 ok, 1 failed)."""
-        from orchestrator.scenario import Scenario  # the schema is shared by every process
-        from sides.registry import site_class, variant_for
-
         try:
             self._session = session = open_session(self.bus)
         except BusError as exc:
             log.error("%s", exc)
             return EXIT_BAD_INPUT
         try:
-            doc = fetch_scenario(session, self.space, self.config_timeout_s)
-            scenario = Scenario.model_validate_json(json.dumps(doc["scenario"]))
-            cls = site_class(self.role, variant_for(self.role, scenario))
-            ctx = SiteContext(
-                role=self.role,
-                scenario=scenario,
-                outbox=Outbox(),
-                log=logging.getLogger(cls.__module__),
-            )
-            # A site builds its generated code (FMUs, solvers) as it is made, which can take
-            # a minute on a cold cache: the token tells the orchestrator to wait for it, with
-            # no timeout, for as long as the token (the process) lives.
+            # From the bus on, the site is building: it imports its modules (MuJoCo, CasADi:
+            # seconds on a loaded machine), fetches the scenario and builds its generated code
+            # (FMUs, solvers: a minute on a cold cache). The token tells the orchestrator to
+            # wait for it, with no timeout, for as long as the token (the process) lives.
             building = session.liveliness().declare_token(self.space.key(keys.building(self.role)))
-            log.info("%s site: building %s (its generated code)", self.role, cls.__name__)
             began = time.perf_counter()
             try:
+                from orchestrator.scenario import Scenario  # the schema every process shares
+                from sides.registry import site_class, variant_for
+
+                doc = fetch_scenario(session, self.space, self.config_timeout_s)
+                scenario = Scenario.model_validate_json(json.dumps(doc["scenario"]))
+                cls = site_class(self.role, variant_for(self.role, scenario))
+                ctx = SiteContext(
+                    role=self.role,
+                    scenario=scenario,
+                    outbox=Outbox(),
+                    log=logging.getLogger(cls.__module__),
+                )
+                log.info("%s site: building %s (its generated code)", self.role, cls.__name__)
                 self.participant = cls(ctx)
             finally:
                 building.undeclare()

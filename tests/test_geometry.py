@@ -11,8 +11,6 @@ import pytest
 
 from sides.bus import messages
 from sides.geometry import (
-    NS_PER_MS,
-    NS_PER_S,
     Pose,
     compose,
     inverse,
@@ -36,6 +34,7 @@ from sides.geometry import (
     so3_log,
     wrap_angle,
 )
+from sides.units import NS_PER_MS, NS_PER_S
 from tests.support.geometry import (
     N_RANDOM,
     random_pose,

@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from sides.geometry import NS_PER_MS
 from sides.network.link import (
     LinkParams,
     LinkStats,
@@ -17,6 +16,7 @@ from sides.network.link import (
     Transmission,
     link_seed,
 )
+from sides.units import NS_PER_MS
 
 N_SAMPLES = 10_000
 N_SIGMA = 4.0

@@ -33,10 +33,11 @@ from PIL import Image
 
 from orchestrator.scenario import Scenario
 from sides.bus.messages import CameraFrame, Pose, SlaveOut
-from sides.geometry import NS_PER_S, quat_yaw
+from sides.geometry import quat_yaw
 from sides.master.kinematics import ARMS, workspace_contains
 from sides.master.site import MasterMhi
 from sides.runtime import Inbound
+from sides.units import NS_PER_S
 from tests.conftest import ROOT, SHARED_CHECKS, site_context, telewalk
 
 LOOPBACK_EXAMPLE = ROOT / "scenarios" / "examples" / "mhi-loopback.yaml"

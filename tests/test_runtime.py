@@ -106,3 +106,15 @@ def test_realtime_clock_counts_ticks_more_than_a_period_late() -> None:
     assert samples["late_ms"] == pytest.approx([0.1, 4.9, 5.1, 30.0, 2.0])
     assert clock.missed_total == 2
     assert clock.take({})["deadlines_missed"] == 0.0  # reset per communication step
+
+
+def test_the_site_runtime_imports_no_numpy_before_the_thread_pools_are_sized() -> None:
+    """``telewalk site`` imports :mod:`sides.runtime` to call ``limit_native_threads`` before
+    any module imports numpy (whose BLAS pool is sized at import): the runtime and what it
+    imports must stay numpy-free."""
+    import subprocess
+    import sys
+
+    code = "import sys, sides.runtime; print('numpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False", out.stdout + out.stderr

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from orchestrator.scenario import Scenario
-from sides.geometry import NS_PER_S
 from sides.slave.config import SlaveSiteConfig
 from sides.slave.robot import HALF_SITTING, foot_tilt_rad
 from sides.slave.site import SlaveHrp2
+from sides.units import NS_PER_S
 from tests.conftest import ROOT, site_context, telewalk
 
 BOTH_SITES = ROOT / "scenarios" / "examples" / "mhi-hrp2-standing.yaml"

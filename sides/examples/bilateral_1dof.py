@@ -39,8 +39,8 @@ from fmus.stepper import FmuStepper
 from sides.admittances import master_admittance_parameters, slave_admittance_parameters
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Pose, SlaveOut
-from sides.geometry import NS_PER_S
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
+from sides.units import NS_PER_S
 
 if TYPE_CHECKING:
     from orchestrator.scenario import PathPoint

@@ -26,8 +26,9 @@ import numpy as np
 
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, CameraFrame, Pose, SlaveOut, Telemetry
-from sides.geometry import NS_PER_S, Quat, Vec3
+from sides.geometry import Quat, Vec3
 from sides.runtime import Inbound, Participant, SiteContext
+from sides.units import NS_PER_S
 
 MASTER_TELEMETRY = "master/telemetry"
 ARMS = ("right", "left")

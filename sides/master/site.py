@@ -59,7 +59,7 @@ from fmus.stepper import FmuStepper
 from sides.admittances import master_admittance_parameters
 from sides.bus import keys
 from sides.bus.messages import ArmReference, CameraFrame, MasterOut, SlaveOut
-from sides.geometry import NS_PER_S, Pose, Quat, Vec3, quat_canonical
+from sides.geometry import Pose, Quat, Vec3, quat_canonical
 from sides.human.operator import Grip, Operator
 from sides.master.base_placement import (
     BaseController,
@@ -90,6 +90,7 @@ from sides.master.kinematics import (
 from sides.master.link_guard import make_guards, rejected_counts
 from sides.master.scalar import desired_handle_world
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
+from sides.units import NS_PER_S
 
 #: The link key of what the master sends (its rate: network.rates_hz or network.rate_hz).
 OUT_KEY = "master/out"

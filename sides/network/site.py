@@ -27,9 +27,9 @@ from typing import TYPE_CHECKING, ClassVar, Literal
 
 from sides.bus import keys
 from sides.bus.messages import Batch, Delivery, LinkStats, LinkStatsEntry
-from sides.geometry import NS_PER_MS
 from sides.network.link import LinkParams, PacketLink, Transmission, link_seed
 from sides.runtime import Inbound, Participant, SiteContext
+from sides.units import NS_PER_MS
 
 if TYPE_CHECKING:
     from orchestrator.scenario import Scenario

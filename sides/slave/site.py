@@ -60,8 +60,8 @@ from fmus.models.slave_admittance import lambda_inputs
 from fmus.stepper import FmuStepper
 from sides.bus import keys
 from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
-from sides.geometry import NS_PER_S, Quat, quat_from_yaw, quat_multiply, quat_yaw, wrap_angle
 from sides.geometry import Pose as RigidPose
+from sides.geometry import Quat, quat_from_yaw, quat_multiply, quat_yaw, wrap_angle
 from sides.human.operator import cap_norm
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 from sides.slave.collaborator import Collaborator
@@ -109,6 +109,7 @@ from sides.slave.walking.step_decision import (
     worth_taking,
 )
 from sides.slave.walking.window import SlidingWindow
+from sides.units import NS_PER_S
 
 HANDS: tuple[Side, Side] = ("right", "left")
 HAND_SITES = {"right": "rhand", "left": "lhand"}

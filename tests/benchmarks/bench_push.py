@@ -55,11 +55,11 @@ sys.path.insert(0, str(ROOT))
 
 import sides.slave.site as site_module  # noqa: E402
 from orchestrator.scenario import Scenario  # noqa: E402
-from sides.geometry import NS_PER_S  # noqa: E402
 from sides.slave.config import CONFIG, SlaveSiteConfig  # noqa: E402
 from sides.slave.robot import foot_tilt_rad  # noqa: E402
 from sides.slave.site import SlaveHrp2  # noqa: E402
 from sides.slave.walking import WalkingConfig  # noqa: E402
+from sides.units import NS_PER_S  # noqa: E402
 from tests.conftest import site_context  # noqa: E402
 from tests.test_slave_site import _scenario  # noqa: E402
 
