@@ -221,7 +221,7 @@ def _inputs_digest(spec: ModelSpec) -> str:
     for path in sorted([*C_DIR.rglob("*.[ch]"), *here.rglob("*.py")]):
         h.update(path.relative_to(here).as_posix().encode())
         h.update(path.read_bytes())
-    h.update(casadi.__version__.encode())  # type: ignore[attr-defined]  # casadi stubs: no __version__
+    h.update(casadi.CasadiMeta.version().encode())
     h.update(generation_tool().encode())
     return h.hexdigest()[:16]
 

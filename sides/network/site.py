@@ -129,6 +129,11 @@ class NetworkSite(Participant):
         self._accepted_by_batch: dict[int, dict[LinkId, tuple[int, int]]] = {}
         #: Each link's (delivered, stale) counts so far: the order policy's verdicts.
         self._accepted: dict[LinkId, tuple[int, int]] = {}
+        #: Realtime: how long before its due time a message leaves (the config's lead, at
+        #: most the run's smallest delay d_min, which no event changes).
+        self._lead_ns = min(
+            self.config.realtime_lead_ns, int(ctx.scenario.smallest_delay_ms * NS_PER_MS)
+        )
 
     # -- links ----------------------------------------------------------------------------------
 
@@ -225,8 +230,7 @@ class NetworkSite(Participant):
     def _deliver_now(self, end_ns: int) -> None:
         """Realtime: each message due by ``end_ns`` plus the lead goes out at once, one
         message a batch."""
-        smallest_delay_ns = int(self.ctx.scenario.smallest_delay_ms * NS_PER_MS)
-        by_ns = end_ns + min(self.config.realtime_lead_ns, smallest_delay_ns)
+        by_ns = end_ns + self._lead_ns
         for recipient in RECIPIENTS:
             due = sorted(p for p in self._pending[recipient] if p.due_ns <= by_ns)
             if not due:

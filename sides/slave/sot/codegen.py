@@ -70,7 +70,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol, cast
+from typing import Any, Protocol, cast
 
 import casadi as ca
 import numpy as np
@@ -668,12 +668,29 @@ class CompiledSolver(Solver):
         return self.output
 
 
-class _BoundBuffer(Protocol):
+class CasadiBuffer(Protocol):
     """``casadi.FunctionBuffer`` as its binding is called: the stub asks for a ``size`` that
     the binding takes from the buffer it is given."""
 
     def set_arg(self, i: int, a: memoryview, /) -> None: ...
     def set_res(self, i: int, a: memoryview, /) -> None: ...
+    def stats(self) -> dict[str, Any]: ...
+
+
+def bind_buffer(
+    function: ca.Function, args: Sequence[FloatArray], results: Sequence[FloatArray]
+) -> tuple[CasadiBuffer, Callable[[], None]]:
+    """``function``'s CasADi buffer with its inputs and outputs bound, in place, to the
+    nonzeros of ``args`` and ``results`` (contiguous float64 vectors, in the function's
+    order), and its evaluation: a call reads and writes those arrays, with no conversion to
+    DM. ``arr.data`` is ``memoryview(arr)`` (numpy's stubs give ndarray no ``__buffer__``
+    before Python 3.12)."""
+    buffer, evaluate = cast("tuple[CasadiBuffer, Callable[[], None]]", function.buffer())
+    for i, arr in enumerate(args):
+        buffer.set_arg(i, arr.data)
+    for i, arr in enumerate(results):
+        buffer.set_res(i, arr.data)
+    return buffer, evaluate
 
 
 class CasadiSolver(Solver):
@@ -690,19 +707,15 @@ class CasadiSolver(Solver):
         nnz = [factorization.nnz_out(i) for i in range(factorization.n_out())]
         super().__init__(structure, nnz)
         self.functions: tuple[ca.Function, ca.Function] = functions
-        self._evals: list[tuple[object, Callable[[], None]]] = []
+        self._evals: list[tuple[CasadiBuffer, Callable[[], None]]] = []
         for function, args, results in (
             (self.functions[0], self.factor_arguments(), list(self.factored.values())),
             (self.functions[1], self.apply_arguments(), [self.output, self.columns]),
         ):
-            buffer, evaluate = cast("tuple[_BoundBuffer, Callable[[], None]]", function.buffer())
-            # ``arr.data`` is ``memoryview(arr)`` (numpy's stubs give ndarray no __buffer__
-            # before Python 3.12)
-            for i, arr in enumerate(args):
-                buffer.set_arg(i, arr.reshape(-1, order="F").data)
-            for i, arr in enumerate(results):
-                buffer.set_res(i, arr.reshape(-1, order="F").data)
-            self._evals.append((buffer, evaluate))
+            flat = [arr.reshape(-1, order="F") for arr in args]
+            self._evals.append(
+                bind_buffer(function, flat, [arr.reshape(-1, order="F") for arr in results])
+            )
 
     @property
     def backend(self) -> str:
@@ -722,7 +735,7 @@ class CasadiSolver(Solver):
 @functools.cache
 def _package_digest() -> str:
     """SHA-256 of this package's Python sources (part of the generated source's file name)."""
-    h = hashlib.sha256(ca.__version__.encode())  # type: ignore[attr-defined]  # casadi stubs: no __version__
+    h = hashlib.sha256(ca.CasadiMeta.version().encode())
     for path in sorted(_PACKAGE_DIR.glob("*.py")):
         h.update(path.name.encode())
         h.update(path.read_bytes())

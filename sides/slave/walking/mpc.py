@@ -114,13 +114,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from functools import lru_cache
-from typing import Any, NamedTuple, Protocol, cast
+from typing import NamedTuple, cast
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from sides.slave.sot.codegen import bind_buffer
 from sides.slave.walking.footsteps import Footprint
 from sides.slave.walking.preview import (
     ACC,
@@ -180,15 +181,6 @@ PERIOD_RATIO_TOL: float = 1e-6
 BOUNDARY_FRACTION: float = 0.5
 """A sample within this fraction of dt of a support phase change is at the change: it gets
 the smaller of the two areas either side (module docstring)."""
-
-
-class _QpBuffer(Protocol):
-    """``casadi.FunctionBuffer`` as its binding is called: the stub asks for a ``size`` that
-    the binding takes from the buffer it is given."""
-
-    def set_arg(self, i: int, a: memoryview, /) -> None: ...
-    def set_res(self, i: int, a: memoryview, /) -> None: ...
-    def stats(self) -> dict[str, Any]: ...
 
 
 class MpcConfig(BaseModel):
@@ -674,9 +666,6 @@ class MpcWalkingGenerator:
         )
         # Called through CasADi's buffers (nonzeros read and written in place): converting
         # the ~600 numbers of A, g and the bounds to DM each cycle would cost more than DAQP.
-        self._qp_buffer, self._qp_evaluate = cast(
-            "tuple[_QpBuffer, Callable[[], None]]", self._solver.buffer()
-        )
         self._qp_in = {
             name: np.zeros(self._solver.nnz_in(i)) for i, name in enumerate(self._solver.name_in())
         }
@@ -688,12 +677,9 @@ class MpcWalkingGenerator:
         self._qp_in["lba"][:] = -np.inf
         self._qp_in["lbx"][:] = -np.inf
         self._qp_in["ubx"][:] = np.inf
-        # ``array.data`` is ``memoryview(array)`` (numpy's stubs give ndarray no __buffer__
-        # before Python 3.12)
-        for i, array in enumerate(self._qp_in.values()):
-            self._qp_buffer.set_arg(i, array.data)
-        for i, array in enumerate(self._qp_out.values()):
-            self._qp_buffer.set_res(i, array.data)
+        self._qp_buffer, self._qp_evaluate = bind_buffer(
+            self._solver, list(self._qp_in.values()), list(self._qp_out.values())
+        )
         self._schedule: list[SupportPolygon] = []
         self._starts_s = np.zeros(0)
         self._centres = np.zeros((0, XY_DIM))
