@@ -169,7 +169,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("b", type=Path, help="another run.mcap")
 
     p = sub.add_parser("schema", help="print the JSON Schema of the scenario format")
-    p.add_argument("--write", type=Path, metavar="PATH", help="write it to PATH instead")
+    p.add_argument(
+        "--write",
+        type=Path,
+        nargs="?",
+        const=True,
+        metavar="PATH",
+        help="write it to PATH instead (without PATH: the committed "
+        "scenarios/schema/scenario-v1.schema.json)",
+    )
 
     p = sub.add_parser(
         "fmu",
@@ -202,12 +210,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from orchestrator.scenario import ScenarioError, load_scenario
+    from sides.registry import validation_context
+    from sides.scenario import ScenarioError, load_scenario
 
     code = EXIT_OK
+    context = validation_context()
     for path in args.files:
         try:
-            sc = load_scenario(path)
+            sc = load_scenario(path, context=context)
         except ScenarioError as exc:
             print(f"{path}: invalid\n{exc}", file=sys.stderr)
             code = EXIT_BAD_INPUT
@@ -224,10 +234,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from orchestrator.run import RunOptions, run_scenario
-    from orchestrator.scenario import ScenarioError, load_scenario_text
+    from sides.registry import validation_context
+    from sides.scenario import ScenarioError, load_scenario_text
 
     try:
-        scenario, text = load_scenario_text(args.scenario)
+        scenario, text = load_scenario_text(args.scenario, context=validation_context())
         scenario = scenario.with_overrides(mode=args.mode, seed=args.seed)
     except ScenarioError as exc:
         print(f"{args.scenario}: invalid\n{exc}", file=sys.stderr)
@@ -320,11 +331,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
-    from orchestrator.scenario import scenario_json_schema_text
+    from sides.scenario import SCHEMA_PATH, scenario_json_schema_text
 
     text = scenario_json_schema_text()  # the same text as scenarios/schema/'s
     if args.write:
-        args.write.write_text(text)
+        out: Path = SCHEMA_PATH if args.write is True else args.write
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="utf-8")
     else:
         sys.stdout.write(text)
     return EXIT_OK
@@ -359,11 +372,12 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
 
 def _fmu_export(args: argparse.Namespace) -> int:
     from fmus.exceptions import FmuError
-    from fmus.export import export
-    from orchestrator.scenario import ScenarioError, load_scenario
+    from orchestrator.export import export
+    from sides.registry import validation_context
+    from sides.scenario import ScenarioError, load_scenario
 
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario, context=validation_context())
     except ScenarioError as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -35,7 +35,6 @@ from orchestrator.lockstep import Recorded, StepCollector
 from orchestrator.progress import RunProgress
 from orchestrator.recorder import Recorder, package_versions
 from orchestrator.report import write_outputs
-from orchestrator.scenario import Scenario
 from sides.bus import keys
 from sides.bus.messages import Decoder, Done, Event, EventBody, Grant, Message, Timing
 from sides.bus.session import BusConfig, BusError, free_tcp_port, open_session
@@ -43,6 +42,7 @@ from sides.logs import set_sim_time
 from sides.realtime import cpu_partition, format_cpus
 from sides.registry import ROLES
 from sides.runtime import GIL_SWITCH_INTERVAL_S, START_PHASE, SignalHandler, direct_callback
+from sides.scenario import Scenario
 from sides.units import NS_PER_S
 
 log = logging.getLogger(__name__)

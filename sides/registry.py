@@ -8,16 +8,20 @@ plugs in by adding one line below, without touching the orchestrator.
 
 Entries are ``"module:Class"`` strings, imported only when a site starts, so
 that validating a scenario never imports MuJoCo or CasADi.
+
+The scenario schema (:mod:`sides.scenario`) imports nothing of the project, so it
+learns the variants that ``master.device`` and ``slave.robot`` may name from
+:func:`validation_context`, which every loading path of ``telewalk`` passes to it.
 """
 
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from orchestrator.scenario import Scenario
     from sides.runtime import Participant
+    from sides.scenario import Scenario
 
 ROLES: tuple[str, ...] = ("master", "slave", "network")
 
@@ -40,6 +44,18 @@ _SITES: dict[str, dict[str, str]] = {
 def variants(role: str) -> list[str]:
     """Names of the variants registered for ``role`` (empty for an unknown role)."""
     return sorted(_SITES.get(role, {}))
+
+
+def validation_context() -> dict[str, Any]:
+    """The scenario validation context of this version: the variants registered per role.
+
+    Pass it to the scenario's loaders (``load_scenario(path, context=...)``) or to
+    ``Scenario.model_validate(data, context=...)`` so that ``master.device`` and
+    ``slave.robot`` must name a registered variant.
+    """
+    from sides.scenario import variants_context  # pydantic: only when a scenario is read
+
+    return variants_context({role: variants(role) for role in ROLES})
 
 
 def site_class(role: str, variant: str) -> type[Participant]:

@@ -491,11 +491,13 @@ class Runtime:
             building = session.liveliness().declare_token(self.space.key(keys.building(self.role)))
             began = time.perf_counter()
             try:
-                from orchestrator.scenario import Scenario  # the schema every process shares
-                from sides.registry import site_class, variant_for
+                from sides.registry import site_class, validation_context, variant_for
+                from sides.scenario import Scenario  # the schema every process shares
 
                 doc = fetch_scenario(session, self.space, self.config_timeout_s)
-                scenario = Scenario.model_validate_json(json.dumps(doc["scenario"]))
+                scenario = Scenario.model_validate_json(
+                    json.dumps(doc["scenario"]), context=validation_context()
+                )
                 cls = site_class(self.role, variant_for(self.role, scenario))
                 ctx = SiteContext(
                     role=self.role,

@@ -15,8 +15,9 @@ from typing import Any
 import pytest
 import yaml
 
-from orchestrator.scenario import Scenario, parse_scenario
+from sides.registry import validation_context
 from sides.runtime import Outbox, SiteContext
+from sides.scenario import Scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "scenarios" / "examples" / "bilateral-1dof.yaml"
@@ -51,7 +52,7 @@ def example_scenario(changes: dict[str, Any] | None = None, **top: Any) -> Scena
     doc.update(top)
     for path, value in (changes or {}).items():
         set_dotted(doc, path, value)
-    return parse_scenario(yaml.safe_dump(doc, sort_keys=False))
+    return parse_scenario(yaml.safe_dump(doc, sort_keys=False), context=validation_context())
 
 
 def site_context(role: str, scenario: Scenario) -> SiteContext:

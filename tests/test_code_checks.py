@@ -1,8 +1,9 @@
 """The code checks CI runs with the tests: ruff's lint and format, the import layers
-(``[tool.importlinter]`` in pyproject.toml: sites never import each other; what they share
-imports no site and not the orchestrator), and the type checker (``[tool.mypy]``: mypy on
-sides, orchestrator and fmus, clean, with at most a few ``# type: ignore`` comments left in
-them, each saying why)."""
+(``[tool.importlinter]`` in pyproject.toml: the orchestrator, the sites, what they share, and
+fmus and the scenario schema at the bottom, imports pointing down only; sites never import
+each other; what they share imports no site and not the orchestrator), and the type checker
+(``[tool.mypy]``: mypy on sides, orchestrator and fmus, clean, with at most a few
+``# type: ignore`` comments left in them, each saying why)."""
 
 from __future__ import annotations
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.scenario import Collaborator as ScenarioCollaborator
 from sides.geometry import Pose
+from sides.scenario import Collaborator as ScenarioCollaborator
 from sides.slave.collaborator import Collaborator, CollaboratorConfig
 
 CONFIG = CollaboratorConfig()

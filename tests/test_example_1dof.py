@@ -10,11 +10,11 @@ from typing import Any
 
 import pytest
 
-from orchestrator.scenario import Scenario, parse_scenario
 from sides.bus import keys
 from sides.bus.messages import ArmReference, MasterOut, Message, SlaveOut, Telemetry
 from sides.examples.bilateral_1dof import MasterMass1Dof, PathTarget, SlaveMass1Dof
 from sides.runtime import Inbound
+from sides.scenario import Scenario, parse_scenario
 from sides.units import NS_PER_S
 
 from .conftest import EXAMPLE, example_scenario, site_context

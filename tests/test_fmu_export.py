@@ -16,9 +16,9 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 from fmpy.validation import validate_fmu
 
-from fmus.export import CONNECTIONS, Exported, export, instances
 from fmus.stepper import FmuStepper
-from orchestrator.scenario import load_scenario
+from orchestrator.export import CONNECTIONS, Exported, export, instances
+from sides.scenario import load_scenario
 from tests.conftest import EXAMPLE, telewalk
 
 #: Agreement required between libcosim and telewalk's own stepping.

@@ -31,12 +31,12 @@ import yaml
 from mcap.reader import make_reader
 from PIL import Image
 
-from orchestrator.scenario import Scenario
 from sides.bus.messages import CameraFrame, Pose, SlaveOut
 from sides.geometry import quat_yaw
 from sides.master.kinematics import ARMS, workspace_contains
 from sides.master.site import MasterMhi
 from sides.runtime import Inbound
+from sides.scenario import Scenario
 from sides.units import NS_PER_S
 from tests.conftest import ROOT, SHARED_CHECKS, site_context, telewalk
 

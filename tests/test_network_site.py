@@ -11,7 +11,6 @@ from typing import Any
 
 import pytest
 
-from orchestrator.scenario import Scenario
 from sides.bus import keys
 from sides.bus.messages import (
     ArmReference,
@@ -28,6 +27,7 @@ from sides.bus.messages import (
 )
 from sides.network.site import NetworkSite
 from sides.runtime import Inbound, Outbox, SiteContext
+from sides.scenario import Scenario
 
 from .conftest import example_scenario
 

@@ -8,8 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.scenario import Gripper, Head, PathPoint
-from orchestrator.scenario import Operator as ScenarioOperator
 from sides.bus.messages import Decoder, MasterOut
 from sides.geometry import (
     Pose,
@@ -20,6 +18,8 @@ from sides.geometry import (
     so3_exp,
 )
 from sides.human.operator import ARMS, Operator, OperatorConfig, PlanarPath, cap_norm
+from sides.scenario import Gripper, Head, PathPoint
+from sides.scenario import Operator as ScenarioOperator
 
 CONFIG = OperatorConfig()
 K, D = 300.0, 30.0

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.scenario import Scenario
+from sides.scenario import Scenario
 from sides.slave.config import SlaveSiteConfig
 from sides.slave.robot import HALF_SITTING, foot_tilt_rad
 from sides.slave.site import SlaveHrp2

@@ -43,7 +43,7 @@ from sides.runtime import Inbound, Participant, SiteContext, Ticker
 from sides.units import NS_PER_S
 
 if TYPE_CHECKING:
-    from orchestrator.scenario import PathPoint
+    from sides.scenario import PathPoint
 
 
 @dataclass(frozen=True)

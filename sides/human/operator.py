@@ -73,7 +73,7 @@ from sides.geometry import (
 )
 
 if TYPE_CHECKING:
-    from orchestrator.scenario import Gripper, Head, PathPoint
+    from sides.scenario import Gripper, Head, PathPoint
 
 __all__ = [
     "ARMS",
@@ -96,7 +96,7 @@ ARMS: tuple[Arm, ...] = ("right", "left")
 
 class OperatorParameters(Protocol):
     """What :class:`Operator` reads of its scenario block: ``master.operator``
-    (:class:`orchestrator.scenario.Operator`), or the collaborator's seen as one."""
+    (:class:`sides.scenario.Operator`), or the collaborator's seen as one."""
 
     role: Literal["leader", "follower"]
     stiffness_N_per_m: float
@@ -350,7 +350,7 @@ class Operator:
     Args:
         config: the body settings (:class:`OperatorConfig`).
         scenario_operator: the scenario's ``master.operator`` block
-            (:class:`orchestrator.scenario.Operator`): role, K, D, path, gripper, head.
+            (:class:`sides.scenario.Operator`): role, K, D, path, gripper, head.
 
     The body starts on the path (at its first waypoint's pose, or wherever the path is at the
     first step's time), with no drift.

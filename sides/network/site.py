@@ -32,7 +32,7 @@ from sides.runtime import Inbound, Participant, SiteContext
 from sides.units import NS_PER_MS
 
 if TYPE_CHECKING:
-    from orchestrator.scenario import Scenario
+    from sides.scenario import Scenario
 
 #: The two directions of the link (``LinkStatsEntry.direction``, the scenario's fields).
 Direction = Literal["master_to_slave", "slave_to_master"]

@@ -28,11 +28,11 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field
 
-from orchestrator.scenario import Collaborator as ScenarioCollaborator
-from orchestrator.scenario import Gripper, Head
 from sides.bus.messages import IDENTITY, Quaternion
 from sides.geometry import Pose
 from sides.human.operator import Arm, Operator, OperatorConfig, OperatorOutput
+from sides.scenario import Collaborator as ScenarioCollaborator
+from sides.scenario import Gripper, Head
 
 Vec3 = tuple[float, float, float]
 

@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import sides.slave.site as site_module  # noqa: E402
-from orchestrator.scenario import Scenario  # noqa: E402
+from sides.scenario import Scenario  # noqa: E402
 from sides.slave.site import SlaveHrp2  # noqa: E402
 from tests.conftest import site_context  # noqa: E402
 from tests.test_slave_site import _scenario  # noqa: E402

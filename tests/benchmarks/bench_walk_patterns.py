@@ -53,7 +53,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import sides.slave.site as site_module  # noqa: E402
-from orchestrator.scenario import Scenario  # noqa: E402
+from sides.scenario import Scenario  # noqa: E402
 from sides.slave.config import CONFIG  # noqa: E402
 from sides.slave.robot import foot_tilt_rad  # noqa: E402
 from sides.slave.site import SlaveHrp2  # noqa: E402

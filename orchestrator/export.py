@@ -38,7 +38,7 @@ from fmus.models.channel import SPEC as CHANNEL
 from fmus.models.master_admittance import SPEC as MASTER
 from fmus.models.person import SPEC as PERSON
 from fmus.models.slave_admittance import SPEC as SLAVE
-from orchestrator.scenario import LinkDirection, PathPoint, Scenario
+from sides.scenario import LinkDirection, PathPoint, Scenario
 
 SSP_NAME = "bilateral.ssp"
 SSD_NAMESPACE = "http://ssp-standard.org/SSP1/SystemStructureDescription"
