@@ -29,8 +29,17 @@ from pathlib import Path
 
 from fmus.exceptions import BuildError
 
-COMPILER: str = "gcc"
-"""The C compiler (looked up at each call, so it can be changed or monkeypatched)."""
+COMPILER_ENV = "TELEWALK_CC"
+"""The environment variable naming the C compiler (looked up at each build)."""
+
+DEFAULT_COMPILER = "gcc"
+"""The C compiler when :data:`COMPILER_ENV` is unset."""
+
+
+def compiler() -> str:
+    """The C compiler of the next build: ``$TELEWALK_CC``, else :data:`DEFAULT_COMPILER`."""
+    return os.environ.get(COMPILER_ENV) or DEFAULT_COMPILER
+
 
 CFLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared", "-std=c99", "-Wall", "-Wextra", "-Werror")
 """Compiler flags of every build."""
@@ -173,10 +182,10 @@ def compile_shared(
         raise BuildError(f"compile_shared({name!r}): no sources")
     srcs = [Path(s).resolve() for s in sources]
     incs = [Path(d).resolve() for d in include_dirs]
-    compiler = COMPILER
+    cc = compiler()
 
     out_dir = build_dir()
-    target = out_dir / f"lib{name}-{_digest(compiler, srcs, incs, defines)[:DIGEST_CHARS]}"
+    target = out_dir / f"lib{name}-{_digest(cc, srcs, incs, defines)[:DIGEST_CHARS]}"
     target = target.with_name(target.name + library_suffix())
     if target.is_file():
         return target
@@ -189,7 +198,7 @@ def compile_shared(
     os.close(fd)
     tmp = Path(tmp_name)
     command = [
-        compiler,
+        cc,
         *CFLAGS,
         *(f"-I{d}" for d in incs),
         *(f"-D{k}={v}" for k, v in sorted(defines.items())),

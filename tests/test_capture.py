@@ -16,7 +16,7 @@ from sides.slave.walking.capture import (
 )
 from sides.slave.walking.footsteps import Footprint
 from sides.slave.walking.planner import PlannerPatternGenerator, WalkingConfig
-from tests.test_planner import DT_S, _generator
+from tests.support.planner import DT_S, planner_generator
 
 MPC = WalkingConfig(generator="mpc")
 OFF = MPC.model_copy(update={"mpc_capture_step": CaptureStepConfig(lateral_gain=0.0)})
@@ -55,7 +55,7 @@ def test_the_offset_is_the_gain_times_the_error_beyond_the_dead_zone_in_the_head
 def _walk(config: WalkingConfig, measure: Measure | None) -> tuple[PlannerPatternGenerator, list]:
     """A walk of 0.1 m strides; ``measure`` gives the measured CoM each period; returns the
     generator and, per period, (t, the planned footprints)."""
-    pg = _generator(config)
+    pg = planner_generator(config)
     log = []
     for k in range(round(DURATION_S / DT_S)):
         t = k * DT_S
@@ -159,14 +159,14 @@ def test_while_capturing_the_measured_com_does_not_reset_the_state() -> None:
         return com, vel
 
     def plan_x_after(config: WalkingConfig) -> float:
-        pg = _generator(config)
+        pg = planner_generator(config)
         for _k in range(round((t_push + 0.05) / DT_S)):
             pg.request(STRIDE_M, 0.0, 0.0)
             pg.step(*forward_and_sideways(pg))
         assert pg.mpc is not None
         return float(pg.mpc.state[0][0])
 
-    open_loop = _generator(MPC)
+    open_loop = planner_generator(MPC)
     for _k in range(round((t_push + 0.05) / DT_S)):
         open_loop.request(STRIDE_M, 0.0, 0.0)
         open_loop.step()

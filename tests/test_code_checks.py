@@ -3,7 +3,9 @@
 fmus and the scenario schema at the bottom, imports pointing down only; sites never import
 each other; what they share imports no site and not the orchestrator), and the type checker
 (``[tool.mypy]``: mypy on sides, orchestrator and fmus, clean, with at most a few
-``# type: ignore`` comments left in them, each saying why)."""
+``# type: ignore`` comments left in them, each saying why). And no test or benchmark
+monkeypatches a product object: they drive the product through its public seams (a step
+rule, a hand holder, a clock, an environment variable), so what they measure is what runs."""
 
 from __future__ import annotations
 
@@ -23,6 +25,13 @@ MAX_TYPE_IGNORES = 5
 _TYPE_IGNORE = re.compile(r"type:\s*ignore")
 #: An ignore that names its error codes and says why after them: ``[codes]  # reason``.
 _REASONED_IGNORE = re.compile(r"type:\s*ignore\[[\w\-, ]+\]\s*#\s*\S")
+#: What patching a product object looks like in a test or a benchmark: pytest's setattr,
+#: unittest.mock, and assigning to a method (mypy's ``method-assign``). Environment variables
+#: (``monkeypatch.setenv``) are the process's, not the product's.
+_PATCHING = re.compile(
+    r"monkeypatch\.(setattr|setitem|delattr|delitem)\b|\bmock\.patch|unittest\.mock|"
+    r"from unittest import mock|method-assign"
+)
 
 
 def _run(*cmd: str) -> subprocess.CompletedProcess[str]:
@@ -63,3 +72,15 @@ def test_few_type_ignores_are_left() -> None:
     assert not unexplained, "type: ignore without [codes]  # reason:\n" + "\n".join(
         f"{where}: {line}" for where, line in unexplained
     )
+
+
+def test_no_test_or_benchmark_patches_a_product_object() -> None:
+    this = Path(__file__).resolve()
+    found = [
+        f"{path.relative_to(ROOT)}:{number}: {line.strip()}"
+        for path in sorted((ROOT / "tests").rglob("*.py"))
+        if path.resolve() != this
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
+        if _PATCHING.search(line)
+    ]
+    assert not found, "patching a product object (use a public seam):\n" + "\n".join(found)

@@ -377,7 +377,7 @@ GOOD_C = "int tw_answer(void) { return 42; }\n"
 
 def test_build_error_when_compiler_missing(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setenv(cbuild.BUILD_DIR_ENV, str(tmp_path / "build"))
-    monkeypatch.setattr(cbuild, "COMPILER", "telewalk-no-such-compiler")
+    monkeypatch.setenv(cbuild.COMPILER_ENV, "telewalk-no-such-compiler")
     src = tmp_path / "good.c"
     src.write_text(GOOD_C)
     with pytest.raises(BuildError, match="telewalk-no-such-compiler"):
@@ -398,7 +398,7 @@ def test_build_error_carries_compiler_stderr(tmp_path: Path, monkeypatch, source
     with pytest.raises(BuildError) as info:
         cbuild.compile_shared("bad", [src])
     assert words in info.value.stderr and words in str(info.value)
-    assert info.value.command[0] == cbuild.COMPILER
+    assert info.value.command[0] == cbuild.compiler()
     assert isinstance(info.value, FmuError)
     assert not list((tmp_path / "build").glob("*.so")) and not list(
         (tmp_path / "build").glob(".*.tmp")

@@ -36,38 +36,16 @@ from sides.geometry import quat_yaw
 from sides.master.kinematics import ARMS, workspace_contains
 from sides.master.site import MasterMhi
 from sides.runtime import Inbound
-from sides.scenario import Scenario
 from sides.units import NS_PER_S
 from tests.conftest import ROOT, SHARED_CHECKS, site_context, telewalk
+from tests.support.master_site import STEP_NS, master_scenario
 
 LOOPBACK_EXAMPLE = ROOT / "scenarios" / "examples" / "mhi-loopback.yaml"
-STEP_NS = 20_000_000
 ROUND_TRIP_NS = 280_000_000
 #: Tolerance of the admittance checks in the running site (the issue's 2 %).
 ADMITTANCE_RTOL = 0.02
 #: How close to a joint limit counts as hitting it.
 LIMIT_MARGIN = 1e-3
-
-
-def _scenario(admittance: dict[str, float], path: list[dict[str, float]] | None = None) -> Scenario:
-    return Scenario.model_validate(
-        {
-            "schema": "telewalk/scenario/v1",
-            "name": "master-site",
-            "duration_s": 60,
-            "seed": 1,
-            "network": {
-                "master_to_slave": {"delay_ms": 140, "jitter_ms": 2},
-                "slave_to_master": {"delay_ms": 140, "jitter_ms": 2},
-            },
-            "master": {
-                "device": "mhi",
-                "admittance": admittance,
-                "operator": {"path": path or [{"t": 0, "x": 0.0}]},
-            },
-            "slave": {"robot": "mass_1dof", "mass_1dof": {}},
-        }
-    )
 
 
 class PushedMaster(MasterMhi):
@@ -89,7 +67,7 @@ def _run(site: MasterMhi, seconds: float, inbox: list[Inbound] | None = None) ->
 @pytest.mark.parametrize(("stiffness", "force_n"), [(0.0, 10.0), (100.0, 10.0)], ids=["K=0", "K>0"])
 def test_eq8_translation_in_the_running_site(stiffness: float, force_n: float) -> None:
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": stiffness}
-    site = PushedMaster(site_context("master", _scenario(adm)))
+    site = PushedMaster(site_context("master", master_scenario(adm)))
     start = site._handle_pose("right").position.copy()
     site.push = np.array([force_n, 0, 0, 0, 0, 0])
     _run(site, 2.0)
@@ -115,7 +93,7 @@ def test_eq8_rotation_in_the_running_site(stiffness: float, torque_nm: float) ->
         "damping_Nms_per_rad": 1.0,
         "stiffness_Nm_per_rad": stiffness,
     }
-    site = PushedMaster(site_context("master", _scenario(adm)))
+    site = PushedMaster(site_context("master", master_scenario(adm)))
     yaw_start = quat_yaw(site._handle_pose("right").quat)
     site.push = np.array([0, 0, 0, 0, 0, torque_nm])
     _run(site, 1.5)
@@ -160,7 +138,7 @@ def test_looped_back_the_operator_walks_3_m_and_back_and_the_base_follows() -> N
     # B = 40 N·s/m, K = 150 N/m it oscillates once the operator stops (and so would a
     # real device).
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 150.0, "stiffness_N_per_m": 300.0}
-    site = MasterMhi(site_context("master", _scenario(adm, path)))
+    site = MasterMhi(site_context("master", master_scenario(adm, path)))
     in_flight: deque[tuple[int, SlaveOut]] = deque()  # one pose per 20 ms: the link's 50 Hz
     base_x, worst_margin = [], math.inf
     n_steps = round((4.0 + 2 * walk_s) * NS_PER_S / STEP_NS)
@@ -195,7 +173,7 @@ def _jpeg(width: int, height: int, shade: int) -> str:
 
 def test_camera_frames_are_decoded_at_the_rate_they_arrive() -> None:
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
-    site = MasterMhi(site_context("master", _scenario(adm)))
+    site = MasterMhi(site_context("master", master_scenario(adm)))
     rate_hz, seconds, w, h = 5.0, 2.0, 320, 240
     period_ns = round(NS_PER_S / rate_hz)
     sent = 0
@@ -217,7 +195,7 @@ def test_camera_frames_are_decoded_at_the_rate_they_arrive() -> None:
 
 def test_bad_hand_poses_are_rejected_and_the_arms_stay_in_their_limits() -> None:
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
-    site = MasterMhi(site_context("master", _scenario(adm)))
+    site = MasterMhi(site_context("master", master_scenario(adm)))
     good = _echo(site, 0, 0)
     nan = good.model_copy(update={"seq": 1}).model_dump()
     nan["right"]["position"] = (float("nan"), 0.0, 0.0)
@@ -301,7 +279,7 @@ def test_the_master_site_runs_as_a_process_over_the_link(tmp_path: Path) -> None
 
 def test_scenario_events_script_the_grippers_and_the_head() -> None:
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
-    site = MasterMhi(site_context("master", _scenario(adm)))
+    site = MasterMhi(site_context("master", master_scenario(adm)))
     _run(site, 0.1)
     site.ctx.scenario = site.ctx.scenario.apply_set(
         {"master.operator.gripper.right": 0.2, "master.operator.head.yaw_rad": 0.3}
@@ -317,7 +295,7 @@ def test_scenario_events_script_the_grippers_and_the_head() -> None:
 
 def test_the_tick_is_the_model_time_step_and_the_realtime_step() -> None:
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
-    site = MasterMhi(site_context("master", _scenario(adm)))
+    site = MasterMhi(site_context("master", master_scenario(adm)))
     assert MasterMhi.realtime_step_ns == MasterMhi.TICK_NS
     assert round(site.model.opt.timestep * NS_PER_S) == MasterMhi.TICK_NS
     with pytest.raises(ValueError, match="whole number"):
@@ -329,8 +307,8 @@ def test_stepping_tick_by_tick_is_stepping_by_communication_steps() -> None:
     samples as lockstep's one 20 ms step."""
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
     path = [{"t": 0.0, "x": 0.0}, {"t": 10.0, "x": 3.0}]
-    coarse = MasterMhi(site_context("master", _scenario(adm, path)))
-    fine = MasterMhi(site_context("master", _scenario(adm, path)))
+    coarse = MasterMhi(site_context("master", master_scenario(adm, path)))
+    fine = MasterMhi(site_context("master", master_scenario(adm, path)))
     tick = MasterMhi.TICK_NS
     steps = 10
 

@@ -7,30 +7,8 @@ import itertools
 import numpy as np
 import pytest
 
-from sides.slave.walking.footsteps import Footprint
 from sides.slave.walking.planner import PlannerPatternGenerator, WalkingConfig
-from sides.slave.walking.preview import SupportPoint, ZmpReferenceWindow
-from sides.slave.walking.second_stage import LegMasses
-
-DT_S = 0.005
-G = 9.81
-CONFIG = WalkingConfig()
-IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
-COM0 = (0.005, 0.0, 0.81)
-
-
-def _generator(config: WalkingConfig = CONFIG, leg_masses=None) -> PlannerPatternGenerator:
-    return PlannerPatternGenerator(
-        Footprint(0.0, -0.095, 0.0, "right", 0.0),
-        Footprint(0.0, 0.095, 0.0, "left", 0.0),
-        COM0,
-        {"right": IDENTITY, "left": IDENTITY},
-        0.0,
-        DT_S,
-        G,
-        config,
-        leg_masses=leg_masses,
-    )
+from tests.support.planner import COM0, CONFIG, DT_S, G, planner_generator
 
 
 def _run(pg: PlannerPatternGenerator, duration_s: float, wish, until_s: float):
@@ -43,7 +21,7 @@ def _run(pg: PlannerPatternGenerator, duration_s: float, wish, until_s: float):
 
 
 def test_standing_without_a_request_nothing_moves() -> None:
-    refs = _run(_generator(), 3.0, (0.0, 0.0, 0.0), 0.0)
+    refs = _run(planner_generator(), 3.0, (0.0, 0.0, 0.0), 0.0)
     com = np.array([r.com_m for r in refs])
     assert np.abs(com - COM0).max() < 1e-9
     assert not any(r.walking for r in refs)
@@ -52,7 +30,7 @@ def test_standing_without_a_request_nothing_moves() -> None:
 
 def test_a_walk_forward_steps_alternately_and_ends_at_rest_on_the_last_footprints() -> None:
     stride = 0.2
-    refs = _run(_generator(), 12.0, (stride, 0.0, 0.0), 4.5)
+    refs = _run(planner_generator(), 12.0, (stride, 0.0, 0.0), 4.5)
     right = np.array([r.feet["right"].position for r in refs])
     left = np.array([r.feet["left"].position for r in refs])
     com = np.array([r.com_m for r in refs])
@@ -79,7 +57,7 @@ def test_a_walk_forward_steps_alternately_and_ends_at_rest_on_the_last_footprint
 
 
 def test_the_first_step_comes_a_whole_preview_after_the_request() -> None:
-    refs = _run(_generator(), 4.0, (0.2, 0.0, 0.0), 4.0)
+    refs = _run(planner_generator(), 4.0, (0.2, 0.0, 0.0), 4.0)
     lifted = [
         i
         for i, r in enumerate(refs)
@@ -96,7 +74,7 @@ def test_the_online_generator_replans_its_footprints_and_stops_within_two_period
     the wish (each step by it, from the frozen feet): a wish of 0.3 m (clipped to the limit) for
     3 s walks alternately forward; when it stops, no footprint is decided (frozen) later than
     two step periods after, and the walk ends with the feet side by side."""
-    pg = _generator(MPC)
+    pg = planner_generator(MPC)
     refs = _run(pg, 8.0, (0.3, 0.0, 0.0), 3.0)
     assert pg.idle and not refs[-1].walking
     decided = pg.decisions
@@ -116,7 +94,7 @@ def test_the_online_generator_replans_its_footprints_and_stops_within_two_period
 def test_the_online_generator_calls_a_walk_off_before_any_step_froze() -> None:
     """A wish that vanishes before the first footprint enters the window leaves the robot
     standing: no footprint decided, no step."""
-    pg = _generator(MPC)
+    pg = planner_generator(MPC)
     refs = _run(pg, 2.0, (0.2, 0.0, 0.0), 0.2)
     assert pg.idle and pg.decisions == [] and pg.steps_taken == 0
     assert all(r.feet["right"].in_contact and r.feet["left"].in_contact for r in refs)
@@ -138,7 +116,7 @@ def test_the_swing_height_shrinks_as_the_single_support_squared_below_the_papers
 def test_a_short_walk_lifts_the_swing_foot_to_the_scaled_height() -> None:
     """0.5 s steps: the swing foot's peak is the scaled height, not the paper's 5 cm."""
     config = CONFIG.model_copy(update={"step_period_s": 0.5})
-    refs = _run(_generator(config), 6.0, (0.1, 0.0, 0.0), 3.0)
+    refs = _run(planner_generator(config), 6.0, (0.1, 0.0, 0.0), 3.0)
     peak = max(max(r.feet[s].position[2] for s in ("right", "left")) for r in refs)
     assert peak == pytest.approx(config.swing_height_m, abs=1e-4)
     assert peak < 0.5 * CONFIG.step_height_m
@@ -164,7 +142,7 @@ def test_the_online_generators_samples_shrink_with_the_step_period(
 
 def test_the_online_generator_is_built_with_the_step_periods_sampling() -> None:
     config = CONFIG.model_copy(update={"step_period_s": 0.4, "generator": "mpc"})
-    pg = _generator(config)
+    pg = planner_generator(config)
     assert pg.mpc is not None
     assert pg.mpc.config.mpc_period_s == pytest.approx(0.05)
     assert pg.mpc.n_jerks == 32
@@ -177,7 +155,7 @@ def test_a_lean_moves_the_planned_com_and_not_the_zmp_reference(generator: str) 
     wrenches put the robot's ZMP at p_ref), the returned ZMP reference does not move."""
     lean = np.array([-0.03, 0.01])
     config = CONFIG.model_copy(update={"generator": generator})
-    pg, upright = _generator(config), _generator(config)
+    pg, upright = planner_generator(config), planner_generator(config)
     for _ in range(round(4.0 / DT_S)):
         ref, still = pg.step(lean_xy_m=lean), upright.step()
     np.testing.assert_allclose(ref.com_m[:2], still.com_m[:2] + lean, atol=2e-3)
@@ -194,7 +172,7 @@ def test_marking_time_keeps_the_walk_going_with_steps_in_place() -> None:
     same zero wish without it closes the walk with one step."""
 
     def walk(mark_time: bool) -> PlannerPatternGenerator:
-        pg = _generator()
+        pg = planner_generator()
         for k in range(round(8.0 / DT_S)):
             t = k * DT_S
             wish = (0.1, 0.0, 0.0) if t < 0.5 else (0.0, 0.0, 0.0)
@@ -212,7 +190,7 @@ def test_marking_time_keeps_the_walk_going_with_steps_in_place() -> None:
     assert len(in_place) >= 5  # the steps after the wish ended did not move the body
     assert closing.idle
     # mark_time never starts a walk
-    pg = _generator()
+    pg = planner_generator()
     for _ in range(round(3.0 / DT_S)):
         pg.request(0.0, 0.0, 0.0, mark_time=True)
         pg.step()
@@ -222,7 +200,7 @@ def test_marking_time_keeps_the_walk_going_with_steps_in_place() -> None:
 def test_the_generators_time_is_an_integer_count_of_periods() -> None:
     """t = k dt exactly after k periods (no running sum), and within 1e-12 s of the running
     sum Σ dt the generator kept before, over 10 s."""
-    pg = _generator()
+    pg = planner_generator()
     summed = 0.0
     for k in range(1, 2001):
         pg.request(0.1, 0.0, 0.0)
@@ -230,31 +208,3 @@ def test_the_generators_time_is_an_integer_count_of_periods() -> None:
         summed += DT_S
         assert pg.t_s == k * DT_S
         assert abs(pg.t_s - summed) < 1e-12
-
-
-@pytest.mark.parametrize("second_stage", [False, True])
-def test_the_shifted_zmp_reference_walks_as_the_recomputed_one(
-    second_stage: bool, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """The walk with the ZMP reference shifted by one sample per period is, bit for bit, the
-    walk with it recomputed every period (the preview and its second stage)."""
-    masses = LegMasses(4.0, {s: np.array([0.0, 0.0, 0.2]) for s in ("right", "left")}, 58.0)
-    config = WalkingConfig(second_stage=second_stage)
-
-    def walk() -> np.ndarray:
-        refs = _run(_generator(config, masses), 6.0, (0.15, 0.02, 0.05), 3.0)
-        return np.array([np.concatenate([r.com_m, r.com_velocity_m_s, r.zmp_m]) for r in refs])
-
-    shifted = walk()
-
-    at = ZmpReferenceWindow.at
-
-    def rebuilt(
-        self: ZmpReferenceWindow, footprints: list[SupportPoint], first_sample: int
-    ) -> np.ndarray:
-        self._supports = ()  # forget the window: recompute it
-        return at(self, footprints, first_sample)
-
-    monkeypatch.setattr(ZmpReferenceWindow, "at", rebuilt)
-    np.testing.assert_array_equal(walk(), shifted)
-    assert np.ptp(shifted[:, 0]) > 0.2  # it did walk

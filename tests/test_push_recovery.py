@@ -1,7 +1,7 @@
 """Push recovery and walking within the balance bounds, both pattern generators, in MuJoCo
 (slow).
 
-The harness is ``tests/benchmarks/bench_push.py`` (its module docstring): the robot walks
+The harness is ``tests/support/push.py`` (its module docstring): the robot walks
 0.1 m strides holding hands with the follower collaborator; a push is a 0.1 s horizontal
 force on the ``WAIST`` body at mid single support of the third step, survived when the
 robot has not fallen 3 s after it; a walk is within the bounds when the robot does not fall,
@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import pytest
 
-from tests.benchmarks.bench_push import VARIANTS, Generator, run_push, run_walk
+from tests.support.push import VARIANTS, run_push, run_walk
+from tests.support.robot_site import Generator
 
 #: A forward push both generators survive walking, and one neither does.
 SURVIVED_FORWARD_PUSH_N = 200.0

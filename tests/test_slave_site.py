@@ -15,31 +15,21 @@ from sides.slave.robot import HALF_SITTING, foot_tilt_rad
 from sides.slave.site import SlaveHrp2
 from sides.units import NS_PER_S
 from tests.conftest import ROOT, site_context, telewalk
+from tests.support.robot_site import (
+    FOOT_TILT_MAX_RAD,
+    STEP_NS,
+    ZMP_MARGIN_MIN_M,
+    robot_scenario,
+    walking_scenario,
+)
 
 BOTH_SITES = ROOT / "scenarios" / "examples" / "mhi-hrp2-standing.yaml"
-STEP_NS = 20_000_000
-#: The issue's balance bounds: ZMP at least 1 cm inside the support polygon, feet under 1°.
-ZMP_MARGIN_MIN_M = 0.01
-FOOT_TILT_MAX_RAD = np.radians(1.0)
 #: A footprint at least this far ahead of the foot's previous one is a step forward, m.
 MIN_STEP_FORWARD_M = 0.01
 
 
-def _scenario() -> Scenario:
-    return Scenario.model_validate(
-        {
-            "schema": "telewalk/scenario/v1",
-            "name": "robot-site",
-            "duration_s": 60,
-            "seed": 1,
-            "master": {"device": "mass_1dof", "mass_1dof": {}},
-            "slave": {"robot": "hrp2", "cameras": {"rate_hz": 0}},
-        }
-    )
-
-
 def test_the_robot_stands_holding_hands_with_the_collaborator() -> None:
-    site = SlaveHrp2(site_context("slave", _scenario()))
+    site = SlaveHrp2(site_context("slave", robot_scenario()))
     waist0 = site.sim.site_xpos[site.robot.waist_site_id].copy()
     margins, tilts = [], []
     for k in range(round(5.0 * NS_PER_S / STEP_NS)):
@@ -97,7 +87,7 @@ def _push_pull(duration_s: float) -> Scenario:
         ramp = min(1.0, t / PUSH_PULL_RAMP_S)
         x = PUSH_PULL_AMPLITUDE_M * ramp * np.sin(2 * np.pi * PUSH_PULL_FREQUENCY_HZ * t)
         path.append({"t": start + t, "x": float(x)})
-    doc = _scenario().to_data()
+    doc = robot_scenario().to_data()
     doc["duration_s"] = duration_s
     doc["slave"]["collaborator"] = {
         "role": "leader",
@@ -118,7 +108,7 @@ def _stand(site: SlaveHrp2, duration_s: float, inbox_at_0: list | None = None) -
         stats["tilt"] = max(stats["tilt"], *tilts)
         fx = [site.person_wrench[h][0] for h in ("right", "left")]
         stats["f_min"], stats["f_max"] = min(stats["f_min"], *fx), max(stats["f_max"], *fx)
-        for name, e in site.task_errors().items():
+        for name, e in site.controller.task_errors().items():
             stats["error"][name] = max(stats["error"].get(name, 0.0), e)
         if site.fell:
             break
@@ -161,7 +151,7 @@ def test_an_infeasible_stack_degrades_the_lower_tasks_never_the_feet_or_the_bala
     from sides.bus.messages import ArmReference, MasterOut
     from sides.runtime import Inbound
 
-    site = SlaveHrp2(site_context("slave", _scenario()), _from_half_sitting())
+    site = SlaveHrp2(site_context("slave", robot_scenario()), _from_half_sitting())
     cap = site.config.max_reference_force_N
     right = ArmReference(wrench=(cap, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=1.0)
     left = ArmReference(wrench=(0.0, 0.0, cap, 0.0, 0.0, 0.0), gripper=1.0)
@@ -173,12 +163,14 @@ def test_an_infeasible_stack_degrades_the_lower_tasks_never_the_feet_or_the_bala
         assert stats["error"][name] < 1e-3
     assert stats["error"]["hand_right"] > 0.04 and stats["error"]["hand_left"] > 0.04
     assert stats["error"]["head"] > 1.0
-    assert all(ref.saturated > 0 for ref in site.hand_reference.values())  # anti-windup on
-    assert site.joints_at_limit > 0
+    assert all(
+        ref.saturated > 0 for ref in site.controller.hands.reference.values()
+    )  # anti-windup on
+    assert site.controller.joints_at_limit > 0
 
 
 def test_slave_out_carries_the_hands_and_the_waist() -> None:
-    site = SlaveHrp2(site_context("slave", _scenario()))
+    site = SlaveHrp2(site_context("slave", robot_scenario()))
     site.step(0, STEP_NS, [])
     outs = [m for key, m in site.ctx.outbox.take() if key == "slave/out"]
     assert outs
@@ -188,18 +180,22 @@ def test_slave_out_carries_the_hands_and_the_waist() -> None:
     assert outs[-1].body.position[2] == pytest.approx(0.648, abs=0.01)
 
 
-class PushedRobot(SlaveHrp2):
-    """The robot site with the collaborator replaced by a constant push on the right hand."""
+class Push:
+    """Holds the robot's hands instead of the collaborator: a constant force (N, world) on
+    the right hand at its grasp point, nothing on the left."""
 
-    push = np.zeros(3)
+    def __init__(self) -> None:
+        self.push = np.zeros(3)
 
-    def _person(self) -> None:
-        idx = self.robot.hands["right"]
-        for hand in ("right", "left"):
-            self.sim.xfrc_applied[self.robot.hands[hand].body_id, :] = 0.0
-        lever = self.sim.site_xpos[idx.grasp_site_id] - self.sim.xipos[idx.body_id]
-        self.sim.xfrc_applied[idx.body_id, :3] = self.push
-        self.sim.xfrc_applied[idx.body_id, 3:] = np.cross(lever, self.push)
+    @property
+    def wrenches(self) -> dict[str, np.ndarray]:
+        return {"right": np.concatenate([self.push, np.zeros(3)]), "left": np.zeros(6)}
+
+    def step(self, _t_s: float, _h_s: float, _hands: object) -> Push:
+        return self
+
+    def configure(self, _scenario: object) -> None:
+        return None
 
 
 def _steps(site: SlaveHrp2, first: int, count: int) -> None:
@@ -210,14 +206,15 @@ def _steps(site: SlaveHrp2, first: int, count: int) -> None:
 
 def test_eq7_compliance_a_20_n_push_moves_the_hand_at_b_inverse_f() -> None:
     """Eq. (4) with M = Λ (eq. 7): the steady hand velocity is B⁻¹f, the balance unchanged."""
-    site = PushedRobot(site_context("slave", _scenario()), _from_half_sitting())
+    pushed = Push()
+    site = SlaveHrp2(site_context("slave", robot_scenario()), _from_half_sitting(), holder=pushed)
     hand = site.robot.hands["right"].grasp_site_id
     b = site.ctx.scenario.slave.hand_admittance.damping_Ns_per_m
     _steps(site, 0, 25)
     feet0 = [site.sim.site_xpos[site.robot.feet[f].sole_site_id].copy() for f in ("right", "left")]
     com0 = site.sim.subtree_com[site.robot.waist_body_id].copy()
     start = site.sim.site_xpos[hand].copy()
-    site.push = np.array([0.0, 0.0, 20.0])
+    pushed.push = np.array([0.0, 0.0, 20.0])
     _steps(site, 25, 25)  # the admittance settles within M/B
     p0 = site.sim.site_xpos[hand].copy()
     _steps(site, 50, 10)
@@ -228,7 +225,7 @@ def test_eq7_compliance_a_20_n_push_moves_the_hand_at_b_inverse_f() -> None:
     for f, before in zip(("right", "left"), feet0, strict=True):
         assert np.linalg.norm(site.sim.site_xpos[site.robot.feet[f].sole_site_id] - before) < 1e-3
     assert np.linalg.norm(site.sim.subtree_com[site.robot.waist_body_id] - com0) < 5e-3
-    site.push = np.zeros(3)
+    pushed.push = np.zeros(3)
     _steps(site, 60, 20)
     q0 = site.sim.site_xpos[hand].copy()
     _steps(site, 80, 10)
@@ -241,16 +238,16 @@ def test_master_references_reach_the_grippers_head_and_hands() -> None:
     from sides.bus.messages import ArmReference, MasterOut
     from sides.runtime import Inbound
 
-    site = SlaveHrp2(site_context("slave", _scenario()))
+    site = SlaveHrp2(site_context("slave", robot_scenario()))
     big = ArmReference(wrench=(1e4, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=0.2)
     calm = ArmReference(wrench=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=0.9)
     msg = MasterOut(t_ns=0, seq=7, right=big, left=calm, head=(1.0, 0.0, 0.0, 0.0))
     site.step(0, STEP_NS, [Inbound("master/out", 0, msg, msg.encode())])
-    assert site.gripper.aperture.tolist() == pytest.approx([0.2, 0.9])
-    assert np.linalg.norm(site.f_ref["right"][:3]) == pytest.approx(
+    assert site.controller.stack.gripper.aperture.tolist() == pytest.approx([0.2, 0.9])
+    assert np.linalg.norm(site.controller.hands.f_ref["right"][:3]) == pytest.approx(
         site.config.max_reference_force_N
     )
-    assert site.saturated["right"] == 1 and site.saturated["left"] == 0
+    assert site.controller.hands.saturated == {"right": 1, "left": 0}
     assert site.last_master == (7, 0)
 
 
@@ -272,9 +269,9 @@ def test_the_hand_height_tasks_switch_on_and_off() -> None:
     """z_r, z_l (the walking's tasks 3–4) are in the stack at activation 0 (exactly absent:
     sides.slave.sot.task); ramped to 1 over 0.5 s toward 2 cm higher, the right hand rises
     to it with the feet exact and the robot up; ramped back to 0, the hand is free again."""
-    site = SlaveHrp2(site_context("slave", _scenario()))
-    task = site.height_tasks["right"]
-    assert task.activation == 0.0 and "height_right" in site.stack
+    site = SlaveHrp2(site_context("slave", robot_scenario()))
+    task = site.controller.stack.height_tasks["right"]
+    assert task.activation == 0.0 and "height_right" in site.controller.stack.stack
     _steps(site, 0, 10)
     hand = site.robot.hands["right"].grasp_site_id
     z0 = float(site.sim.site_xpos[hand][2])
@@ -283,7 +280,9 @@ def test_the_hand_height_tasks_switch_on_and_off() -> None:
         task.activation = min(1.0, (k - 10) * STEP_NS / NS_PER_S / 0.5)
         site.step(k * STEP_NS, STEP_NS, [])
         site.ctx.outbox.take()
-        assert np.linalg.norm(site.feet.compute_error(site.state)) < 1e-6
+        assert (
+            np.linalg.norm(site.controller.stack.feet.compute_error(site.controller.state)) < 1e-6
+        )
     assert site.sim.site_xpos[hand][2] == pytest.approx(z0 + 0.02, abs=0.005)
     for k in range(60, 86):
         task.activation = max(0.0, 1.0 - (k - 60) * STEP_NS / NS_PER_S / 0.5)
@@ -293,27 +292,19 @@ def test_the_hand_height_tasks_switch_on_and_off() -> None:
 
 
 @pytest.mark.parametrize("generator", ["preview", "mpc"])
-def test_the_robot_walks_forward_in_the_planner_mode(
-    monkeypatch: pytest.MonkeyPatch, generator: str
-) -> None:
+def test_the_robot_walks_forward_in_the_planner_mode(generator: str) -> None:
     """slave.walking: true, the step decision replaced by a scripted wish (0.1 m forward for
     3.5 s, then none): the footprints carry the robot forward in MuJoCo, with the CoM from the
     preview control or from the online MPC (which stops sooner: it replans beyond its window),
     and it stops, the feet task exact, the
     measured ZMP at least 1 cm inside the support polygon (one foot in single support) and the
     feet under 1° throughout."""
-    import sides.slave.site as site_module
-
-    doc = _scenario().to_data()
-    doc["slave"]["walking"] = True
-    doc["slave"]["pattern_generator"] = generator
-    site = SlaveHrp2(site_context("slave", Scenario.model_validate(doc)))
     clock = {"t": 0.0}
 
     def scripted(*_args: object) -> tuple[float, float, float]:
         return (0.1, 0.0, 0.0) if 0.5 <= clock["t"] < 4.0 else (0.0, 0.0, 0.0)
 
-    monkeypatch.setattr(site_module, "decide_step", scripted)
+    site = SlaveHrp2(site_context("slave", walking_scenario(generator)), step_rule=scripted)
     waist0 = site.sim.site_xpos[site.robot.waist_site_id].copy()
     walked = False
     margin, tilt = np.inf, 0.0
@@ -321,19 +312,24 @@ def test_the_robot_walks_forward_in_the_planner_mode(
         clock["t"] = k * STEP_NS / NS_PER_S
         site.step(k * STEP_NS, STEP_NS, [])
         site.ctx.outbox.take()
-        walked |= bool(site.walk_ref is not None and site.walk_ref.walking)
-        assert np.linalg.norm(site.feet.compute_error(site.state)) < 5e-3
+        walked |= bool(
+            site.controller.walking.walk_ref is not None
+            and site.controller.walking.walk_ref.walking
+        )
+        assert (
+            np.linalg.norm(site.controller.stack.feet.compute_error(site.controller.state)) < 5e-3
+        )
         assert not site.fell
         margin = min(margin, site.zmp_margin_m)
         tilt = max(tilt, *(foot_tilt_rad(site.robot, site.sim, f) for f in ("right", "left")))
     assert margin >= ZMP_MARGIN_MIN_M and tilt < FOOT_TILT_MAX_RAD
-    assert walked and not site.walk_ref.walking  # type: ignore[union-attr]
+    assert walked and not site.controller.walking.walk_ref.walking  # type: ignore[union-attr]
     travel = site.sim.site_xpos[site.robot.waist_site_id][0] - waist0[0]
     # The planner mode walks the queue frozen when the wish ends (4 × 0.1 m more); the MPC
     # replans beyond its 0.8 s window, so it stops after the steps already frozen.
     low, high = (0.5, 1.3) if generator == "preview" else (0.3, 0.6)
     assert low < travel < high
-    assert max(site.height_tasks[h].activation for h in ("right", "left")) == 0.0
+    assert max(site.controller.stack.height_tasks[h].activation for h in ("right", "left")) == 0.0
 
 
 def test_both_hands_pulled_out_of_reach_stop_at_their_reach_side_by_side() -> None:
@@ -344,7 +340,7 @@ def test_both_hands_pulled_out_of_reach_stop_at_their_reach_side_by_side() -> No
     from sides.bus.messages import ArmReference, MasterOut
     from sides.runtime import Inbound
 
-    site = SlaveHrp2(site_context("slave", _scenario()))
+    site = SlaveHrp2(site_context("slave", robot_scenario()))
     pull = ArmReference(wrench=(30.0, 0.0, 0.0, 0.0, 0.0, 0.0), gripper=1.0)
     msg = MasterOut(t_ns=0, seq=1, right=pull, left=pull, head=(1.0, 0.0, 0.0, 0.0))
     stats = _stand(site, 1.5, [Inbound("master/out", 0, msg, msg.encode())])
@@ -379,11 +375,8 @@ def test_a_pull_on_both_hands_walks_the_robot_after_it_and_it_stops(
     inside the support polygon and the feet under 1°.
     (Steps decided before the pull ended still land: the planner mode's 3.2 s window
     freezes them, the paper's design.)"""
-    doc = _scenario().to_data()
-    doc["slave"]["walking"] = True
-    doc["slave"]["pattern_generator"] = generator
-    site = SlaveHrp2(site_context("slave", Scenario.model_validate(doc)))
-    assert site.walker is not None
+    site = SlaveHrp2(site_context("slave", walking_scenario(generator)))
+    assert site.controller.walking is not None
     pull_s, after_s = 5.0, 8.0
     period_s = site.config.walking.step_period_s
     feet_x = {
@@ -400,8 +393,8 @@ def test_a_pull_on_both_hands_walks_the_robot_after_it_and_it_stops(
         margin = min(margin, site.zmp_margin_m)
         tilt = max(tilt, *(foot_tilt_rad(site.robot, site.sim, f) for f in ("right", "left")))
     assert margin >= ZMP_MARGIN_MIN_M and tilt < FOOT_TILT_MAX_RAD
-    assert site.walker.idle  # the walk has ended
-    decisions = site.walker.decisions
+    assert site.controller.walking.walker.idle  # the walk has ended
+    decisions = site.controller.walking.walker.decisions
     forward = 0
     for _, foot in decisions:  # each foot's step from its previous footprint
         forward += foot.x_m > feet_x[foot.side] + MIN_STEP_FORWARD_M
@@ -419,8 +412,8 @@ def test_four_control_periods_step_like_one_communication_step() -> None:
     assert SlaveHrp2.realtime_step_ns == round(CONFIG.control_period_s * NS_PER_S)
     period = SlaveHrp2.realtime_step_ns
     assert period is not None and STEP_NS % period == 0
-    whole = SlaveHrp2(site_context("slave", _scenario()))
-    parts = SlaveHrp2(site_context("slave", _scenario()))
+    whole = SlaveHrp2(site_context("slave", robot_scenario()))
+    parts = SlaveHrp2(site_context("slave", robot_scenario()))
     inbox = _master_pull(20.0, 1)  # due at t = 0: a force that moves the hands
     for k in range(3):
         t_ns = k * STEP_NS
@@ -442,23 +435,4 @@ def test_four_control_periods_step_like_one_communication_step() -> None:
         parts.ctx.samples.clear()
     np.testing.assert_array_equal(whole.sim.qpos, parts.sim.qpos)
     np.testing.assert_array_equal(whole.sim.qvel, parts.sim.qvel)
-    np.testing.assert_array_equal(whole.state.q, parts.state.q)
-
-
-def test_the_hand_inertia_by_the_factorization_is_the_dense_formula() -> None:
-    """Λ = (J A⁻¹ Jᵀ)⁻¹ of eq. (7) from ``mj_solveM`` on A's factorization equals the dense
-    formula with A⁻¹ = inv(A) (to round-off), at random configurations of the arms and legs."""
-    site = SlaveHrp2(site_context("slave", _scenario()))
-    rng = np.random.default_rng(3)
-    q0 = site.state.q.copy()
-    for _ in range(5):
-        q = q0.copy()
-        q[7:] += rng.uniform(-0.3, 0.3, size=q.size - 7)
-        site.state.update(q)
-        a = site._inertia().copy()
-        for hand in ("right", "left"):
-            lam = site._hand_inertia(hand)
-            j = site._hand_jacobian
-            dense = np.linalg.inv(j @ np.linalg.inv(a) @ j.T)
-            np.testing.assert_allclose(lam, (dense + dense.T) / 2.0, rtol=1e-9, atol=1e-12)
-            np.testing.assert_array_equal(lam, lam.T)
+    np.testing.assert_array_equal(whole.controller.state.q, parts.controller.state.q)

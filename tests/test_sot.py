@@ -323,7 +323,7 @@ def test_stack_generated_matches_numpy_and_never_compiles_unasked(compiled):
 
 def test_fallback_without_compiler(monkeypatch, tmp_path, caplog):
     monkeypatch.setenv(cbuild.BUILD_DIR_ENV, str(tmp_path))
-    monkeypatch.setattr(cbuild, "COMPILER", "no-such-cc-telewalk")
+    monkeypatch.setenv(cbuild.COMPILER_ENV, "no-such-cc-telewalk")
     structure = SolverStructure(8, (2, 3), weighted=True)
     with caplog.at_level(logging.WARNING):
         solver = load_solver(structure)

@@ -1,4 +1,4 @@
-"""The walking patterns of tests/benchmarks/bench_walk_patterns.py in MuJoCo, with both
+"""The walking patterns of tests/support/walk_patterns.py in MuJoCo, with both
 pattern generators, held to the issue's bounds: no fall, the measured ZMP at least 1 cm inside
 the support polygon, the feet under 1°, the CoM within 2 cm RMS of the plan — and the pattern
 covered (slow: run with ``--full``)."""
@@ -9,19 +9,18 @@ import math
 
 import pytest
 
-from tests.benchmarks.bench_walk_patterns import (
+from tests.support.robot_site import FOOT_TILT_MAX_RAD, GENERATORS, ZMP_MARGIN_MIN_M
+from tests.support.walk_patterns import (
     ARC_FORWARD_M,
     ARC_TURN_RAD,
     COM_RMS_MAX_M,
     FORWARD_DISTANCE_M,
-    GENERATORS,
     LATERAL_DISTANCE_M,
     PATTERNS,
     QUARTER_TURN_RAD,
     PatternResult,
     run_pattern,
 )
-from tests.test_slave_site import FOOT_TILT_MAX_RAD, ZMP_MARGIN_MIN_M
 
 DISTANCE_TOLERANCE = 0.1
 """The waist covers the pattern's distance to within this fraction of it."""

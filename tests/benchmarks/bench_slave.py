@@ -3,21 +3,22 @@
     .venv/bin/python tests/benchmarks/bench_slave.py [--cycles 4000] [--walking] [--cpu]
 
 The robot site runs alone, in-process, standing and holding hands with the collaborator
-(``--walking``: walking forward, the step decision replaced by a 0.1 m forward wish), stepped
-one control period (5 ms) at a time through :meth:`SlaveHrp2.step`, as realtime mode does. The
-rows are the site's own per-tick samples (``control_ms``: the controller, :meth:`_control`,
-without the physics; ``cycle_ms``: the whole period with the collaborator and the five 1 ms
-physics steps; ``mj_step_ms``: one physics step) and the controller's parts, timed by wrapping
-the site's methods: the measurements (kinematics once, the ankle sensors, the loaded foot,
-A and its factorization), the hand admittances (wrist wrenches, Λ, the FMUs, the hands'
-targets), the stabilizer with the walking pattern generator's period, the stack (features, the
-generated solver and its joint-limits loop, the integration) and the servo references.
-Targets for the controller cycle: p50 ≤ 0.5 ms, p99 ≤ 1 ms (inside a full run on 2 cores,
-which costs more than alone).
+(``--walking``: walking forward, its step rule a scripted 0.1 m forward wish), stepped one
+control period (5 ms) at a time through :meth:`SlaveHrp2.step`, as realtime mode does. The
+rows are the site's own per-tick samples (``control_ms``: the controller's period with the
+servo references, without the physics; ``cycle_ms``: the whole period with the collaborator
+and the five 1 ms physics steps; ``mj_step_ms``: one physics step) and the controller's parts
+as it times them itself (:data:`sides.slave.controller.controller.PHASES`): the measurements
+(kinematics once, the ankle sensors, the loaded foot, A and its factorization), the hand
+admittances (wrist wrenches, Λ, the FMUs, the hands' targets), the step decision with the
+pattern generator's period, the stabilizer's CoM target, and the stack (features, the
+generated solver and its joint-limits loop, the integration). Targets for the controller
+cycle: p50 ≤ 0.5 ms, p99 ≤ 1 ms (inside a full run on 2 cores, which costs more than alone).
 
 ``--cpu`` times everything (the site's samples too) by the thread's CPU time
-(``time.thread_time``) instead of the wall clock: on a shared, loaded machine the wall time
-mostly measures the waits for a core, the CPU time what the code costs.
+(``time.thread_time``, the site's and the controller's ``clock``) instead of the wall clock:
+on a shared, loaded machine the wall time mostly measures the waits for a core, the CPU time
+what the code costs.
 
 Run it with ``OPENBLAS_NUM_THREADS=1`` (as the launcher sets for every site) to measure what a
 run sees.
@@ -26,13 +27,11 @@ run sees.
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -41,70 +40,38 @@ from rich.table import Table
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-import sides.slave.site as site_module  # noqa: E402
 from sides.scenario import Scenario  # noqa: E402
 from sides.slave.site import SlaveHrp2  # noqa: E402
 from tests.conftest import site_context  # noqa: E402
-from tests.test_slave_site import _scenario  # noqa: E402
+from tests.support.robot_site import robot_scenario  # noqa: E402
 
 TARGET_P50_MS = 0.5
 TARGET_P99_MS = 1.0
 WARMUP_CYCLES = 200
 WALK_WISH = (0.1, 0.0, 0.0)  # forward (m), left (m), turn (rad) per step
-#: (row label, method) of the controller's parts, in the cycle's order: a method of the site,
-#: or ``attribute.method`` of one of its members.
+#: (row label, the controller's part) in the cycle's order.
 PARTS: tuple[tuple[str, str], ...] = (
-    ("  measurements (kinematics, sensors, A)", "_sense"),
-    ("  hand admittances (wrenches, Λ, FMUs)", "_admittances"),
-    ("  stabilizer + pattern generator", "_stabilize"),
-    ("    of which the pattern generator", "_walk"),
-    ("      of which the planner (ZMP reference, preview, feet)", "walker.step"),
-    ("  stack: features, solve, limits loop", "_solve"),
-    ("    of which the solver's factorizations", "factorize"),
-    ("    of which the solver's re-applications", "apply"),
-    ("  servo references", "_servo_references"),
-    ("collaborator (not the controller)", "_person"),
+    ("  measurements (kinematics, sensors, A)", "sense"),
+    ("  hand admittances (wrenches, Λ, FMUs)", "hands"),
+    ("  step decision + pattern generator", "walking"),
+    ("    of which the pattern generator's period", "pattern generator"),
+    ("  stabilizer (the CoM target)", "balance"),
+    ("  stack: features, solve, limits loop, integration", "stack"),
+    ("    of which the solve", "solve"),
 )
 
 
-def _timed(
-    fn: Callable[..., Any], into: list[float], clock: Callable[[], float]
-) -> Callable[..., Any]:
-    """``fn``, appending each call's time by ``clock`` (ms) to ``into``."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        began = clock()
-        out = fn(*args, **kwargs)
-        into.append((clock() - began) * 1e3)
-        return out
-
-    return wrapper
+def _walk_forward(*_args: object) -> tuple[float, float, float]:
+    """The scripted step rule of ``--walking``."""
+    return WALK_WISH
 
 
-class _CpuTime:
-    """The ``time`` module as the site sees it with ``--cpu``: ``perf_counter`` is the
-    thread's CPU time."""
-
-    perf_counter = staticmethod(time.thread_time)
-
-
-def _site(walking: bool) -> SlaveHrp2:
-    """The robot site standing, or walking forward on a scripted wish."""
-    doc = _scenario().to_data()
-    if walking:
-        doc["slave"]["walking"] = True
-        site_module.decide_step = lambda *_args: WALK_WISH  # type: ignore[assignment]
-    return SlaveHrp2(site_context("slave", Scenario.model_validate(doc)))
-
-
-def _per_cycle(calls: list[float], counts: list[int]) -> np.ndarray:
-    """The calls' times (ms) summed per control cycle (``counts``: calls per cycle)."""
-    out, i = [], 0
-    for n in counts:
-        out.append(sum(calls[i : i + n]))
-        i += n
-    return np.asarray(out)
+def _site(walking: bool, clock: Callable[[], float]) -> SlaveHrp2:
+    """The robot site standing, or walking forward on a scripted wish, timed by ``clock``."""
+    doc = robot_scenario().to_data()
+    doc["slave"]["walking"] = walking
+    ctx = site_context("slave", Scenario.model_validate(doc))
+    return SlaveHrp2(ctx, step_rule=_walk_forward, clock=clock)
 
 
 def main() -> None:
@@ -113,35 +80,26 @@ def main() -> None:
     parser.add_argument("--walking", action="store_true", help="walk instead of standing")
     parser.add_argument("--cpu", action="store_true", help="CPU time instead of wall time")
     args = parser.parse_args()
-    clock = time.thread_time if args.cpu else time.perf_counter
-    if args.cpu:
-        site_module.time = _CpuTime  # type: ignore[assignment]
-    site = _site(args.walking)
+    site = _site(args.walking, time.thread_time if args.cpu else time.perf_counter)
+    controller = site.controller
     period_ns = SlaveHrp2.realtime_step_ns
     assert period_ns is not None
     for k in range(WARMUP_CYCLES):
         site.step(k * period_ns, period_ns, [])
         site.ctx.outbox.take()
-    calls: dict[str, list[float]] = defaultdict(list)
-    counts: dict[str, list[int]] = defaultdict(list)
-    targets: dict[str, tuple[Any, str]] = {}  # row name: (owner, its method's name)
-    for _, name in PARTS:
-        member, _, method = name.rpartition(".")
-        owner = getattr(site, member, None) if member else site
-        if owner is not None and hasattr(owner, method):
-            targets[name] = (owner, method)
-    solver = site.stack.generated_solver()
-    targets["factorize"] = (solver, "factorize")
-    targets["apply"] = (solver, "apply")
-    for name, (owner, method) in targets.items():
-        setattr(owner, method, _timed(getattr(owner, method), calls[name], clock))
+    parts: dict[str, list[float]] = defaultdict(list)
+    solves: list[int] = []
     site.ctx.samples.clear()
     for k in range(WARMUP_CYCLES, WARMUP_CYCLES + args.cycles):
-        before = {name: len(calls[name]) for name in targets}
         site.step(k * period_ns, period_ns, [])
         site.ctx.outbox.take()
-        for name in targets:
-            counts[name].append(len(calls[name]) - before[name])
+        for name, ms in controller.phase_ms.items():
+            parts[name].append(ms)
+        parts["solve"].append(controller.stack.solve_ms)
+        if controller.walking is not None:
+            parts["pattern generator"].append(controller.walking.pg_ms)
+        clamp = controller.stack.last_clamp
+        solves.append(0 if clamp is None else clamp.solves)
     samples = {name: np.asarray(v) for name, v in site.ctx.samples.items()}
     mode = "walking" if args.walking else "standing"
     kind = "CPU" if args.cpu else "wall"
@@ -156,19 +114,14 @@ def main() -> None:
     control = samples["control_ms"]
     row("controller cycle (control_ms)", control, f"{TARGET_P50_MS} / {TARGET_P99_MS}")
     for label, name in PARTS:
-        if name in targets:
-            row(label, _per_cycle(calls[name], counts[name]))
+        if parts.get(name):
+            row(label, np.asarray(parts[name]))
     row("physics step (mj_step_ms, 1 ms)", samples["mj_step_ms"])
     row("whole period (cycle_ms: + collaborator, 5 physics)", samples["cycle_ms"])
-    for label, name in (("factorizations", "factorize"), ("applications", "apply")):
-        calls_per_cycle = np.asarray(counts[name])
-        table.add_row(
-            f"solver {label} per cycle",
-            "",
-            f"{calls_per_cycle.max()}",
-            f"{calls_per_cycle.mean():.2f}",
-            "",
-        )
+    per_cycle = np.asarray(solves)
+    table.add_row(
+        "limits-loop solves per cycle", "", f"{per_cycle.max()}", f"{per_cycle.mean():.2f}", ""
+    )
     rtf = 5.0 / float(np.median(samples["cycle_ms"]))
     table.add_row("realtime factor (site alone, median)", f"{rtf:.2f}", "", "", "")
     console = Console()

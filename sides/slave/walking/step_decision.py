@@ -35,7 +35,7 @@ too), nothing planned overshoots them, and the robot stops after the queue witho
 back.
 
 The site adds two rules about the walk's way (how the planned feet moved over the last two
-step periods; :meth:`sides.slave.site.SlaveHrp2._walk`): hands moved *against* it set no pace
+step periods; :mod:`sides.slave.controller.walking`): hands moved *against* it set no pace
 (a reversal is asked for by where the hands are, beyond the dead band, not by the person
 springing the hands back when a pull ends), and while they are moved *along* it a zero step
 marks time instead of ending the walk (:meth:`~.planner.PlannerPatternGenerator.request`): at
