@@ -7,19 +7,13 @@
 - :mod:`.pinv`: the weighted (eq. (5)), rank-thresholded pseudo-inverse;
 - :mod:`.limits`: :class:`JointLimits` (velocity dampers) and the clamping loop that keeps
   them as the top-priority level;
-- :mod:`.reference`: the pure-numpy solver; :mod:`.codegen`: the CasADi-generated one;
+- :mod:`.reference`: the pure-numpy solver; the CasADi-generated one: :mod:`.structure` (what
+  fixes it), :mod:`.formulation` (the hierarchy as CasADi Functions), :mod:`.codegen` (their C,
+  compiled and cached), :mod:`.solvers` (the compiled solver and CasADi's fallback);
 - :mod:`.exceptions`.
 """
 
-from sides.slave.sot.codegen import (
-    CasadiSolver,
-    CompiledSolver,
-    Solver,
-    SolverStructure,
-    build_functions,
-    load_solver,
-    precompile,
-)
+from sides.slave.sot.codegen import load_solver, precompile
 from sides.slave.sot.exceptions import (
     DimensionError,
     DuplicateTaskError,
@@ -28,6 +22,7 @@ from sides.slave.sot.exceptions import (
     TaskNotFoundError,
 )
 from sides.slave.sot.feature import ConcatenatedFeature, Feature, JointFeature, LinearFeature
+from sides.slave.sot.formulation import build_functions
 from sides.slave.sot.limits import ClampResult, JointLimits, clamping_loop
 from sides.slave.sot.pinv import PinvOptions, gram_filter, pinv, singular_value_gain
 from sides.slave.sot.reference import (
@@ -35,7 +30,9 @@ from sides.slave.sot.reference import (
     solve_hierarchy_clamped,
     solve_hierarchy_limited,
 )
+from sides.slave.sot.solvers import CasadiSolver, CompiledSolver, Solver
 from sides.slave.sot.stack import Stack
+from sides.slave.sot.structure import SolverStructure
 from sides.slave.sot.task import Task
 
 __all__ = [

@@ -32,7 +32,7 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sides.slave.sot.codegen import Solver, SolverStructure, load_solver
+from sides.slave.sot.codegen import load_solver
 from sides.slave.sot.exceptions import (
     DimensionError,
     DuplicateTaskError,
@@ -43,6 +43,8 @@ from sides.slave.sot.feature import FloatArray
 from sides.slave.sot.limits import ClampResult, JointLimits, clamping_loop
 from sides.slave.sot.pinv import PinvOptions
 from sides.slave.sot.reference import solve_hierarchy_limited
+from sides.slave.sot.solvers import Solver
+from sides.slave.sot.structure import SolverStructure
 from sides.slave.sot.task import Task
 
 LOG = logging.getLogger(__name__)

@@ -121,7 +121,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from sides.slave.sot.codegen import bind_buffer
+from sides.slave.sot.solvers import bind_buffer
 from sides.slave.walking.footsteps import Footprint
 from sides.slave.walking.preview import (
     ACC,
