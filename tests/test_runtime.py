@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import pytest
 
+from sides.bus import keys
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Telemetry
 from sides.realtime import RealtimeClock
 from sides.runtime import (
     BlockingWaits,
     Inbound,
     Outbox,
-    Runtime,
+    SiteBus,
     SiteError,
     Ticker,
+    ordered,
 )
 
 MS = 1_000_000
@@ -59,23 +61,20 @@ def test_control_traffic_is_published_first() -> None:
     box.publish("master/telemetry", Telemetry, t_ns=0, site="master", values={})
     arm = ArmReference(wrench=(0.0,) * 6, gripper=1.0)
     box.publish("master/out", MasterOut, t_ns=0, right=arm, left=arm)
-    ordered = Runtime._ordered(box.take())
-    assert [s for s, _ in ordered] == ["master/out", "master/telemetry"]
+    assert [s for s, _ in ordered(box.take())] == ["master/out", "master/telemetry"]
 
 
 def test_a_message_counted_in_a_later_step_is_reported_then() -> None:
     """The network publishes a batch steps ahead but counts it in plain lockstep's step."""
-    from sides.bus.session import BusConfig
-
-    runtime = Runtime("network", BusConfig(), "run-1")
+    bus = SiteBus("network", keys.KeySpace("run-1"))
     box = Outbox()
     box.publish("net/to_slave", Telemetry, None, t_ns=0, site="n", values={})
     box.publish("net/to_slave", Telemetry, 3, t_ns=0, site="n", values={})
-    runtime._count(0, box.take_counted())
-    assert runtime._counts == {0: {"net/to_slave": 1}, 3: {"net/to_slave": 1}}
+    bus.count(0, box.take_counted())
+    assert bus.counts == {0: {"net/to_slave": 1}, 3: {"net/to_slave": 1}}
     box.publish("net/to_slave", Telemetry, 1, t_ns=0, site="n", values={})
     with pytest.raises(SiteError, match="counted in step 1, already reported"):
-        runtime._count(2, box.take_counted())
+        bus.count(2, box.take_counted())
 
 
 def test_blocking_waits_count_one_wait_per_resumption() -> None:
