@@ -1,4 +1,5 @@
-"""Tests of the online generator's capture step (sides/slave/walking/capture.py, planner)."""
+"""Tests of the online generator's capture step (sides/slave/walking/capture.py, in
+sides/slave/walking/mpc_generator.py)."""
 
 from __future__ import annotations
 
@@ -14,12 +15,15 @@ from sides.slave.walking.capture import (
     capture_step_offset,
     divergent_component,
 )
+from sides.slave.walking.config import WalkingConfig
 from sides.slave.walking.footsteps import Footprint
-from sides.slave.walking.planner import PlannerPatternGenerator, WalkingConfig
-from tests.support.planner import DT_S, planner_generator
+from sides.slave.walking.mpc_generator import MpcGenerator
+from tests.support.generators import DT_S, mpc_generator
 
-MPC = WalkingConfig(generator="mpc")
-OFF = MPC.model_copy(update={"mpc_capture_step": CaptureStepConfig(lateral_gain=0.0)})
+MPC = WalkingConfig()
+OFF = MPC.model_copy(
+    update={"mpc": MPC.mpc.model_copy(update={"capture_step": CaptureStepConfig(lateral_gain=0.0)})}
+)
 STRIDE_M = 0.1
 PUSH_DY_M = 0.15
 """The pushed CoM's lateral offset from the plan (a 300 N push of 0.1 s measures 12–17 cm)."""
@@ -27,7 +31,7 @@ PUSH_DVY_M_S = 0.4
 DURATION_S = 7.0
 WISH_UNTIL_S = 5.0
 
-Measure = Callable[[PlannerPatternGenerator], tuple[np.ndarray | None, np.ndarray | None]]
+Measure = Callable[[MpcGenerator], tuple[np.ndarray | None, np.ndarray | None]]
 
 
 def test_the_divergent_component_is_the_com_plus_its_velocity_over_omega() -> None:
@@ -49,26 +53,25 @@ def test_the_offset_is_the_gain_times_the_error_beyond_the_dead_zone_in_the_head
         [0.0, -1.5 * 0.10]
     )
     assert not CaptureStepConfig(lateral_gain=0.0).enabled
-    assert MPC.mpc_capture_step.enabled
+    assert MPC.mpc.capture_step.enabled
 
 
-def _walk(config: WalkingConfig, measure: Measure | None) -> tuple[PlannerPatternGenerator, list]:
+def _walk(config: WalkingConfig, measure: Measure | None) -> tuple[MpcGenerator, list]:
     """A walk of 0.1 m strides; ``measure`` gives the measured CoM each period; returns the
     generator and, per period, (t, the planned footprints)."""
-    pg = planner_generator(config)
+    pg = mpc_generator(config)
     log = []
     for k in range(round(DURATION_S / DT_S)):
         t = k * DT_S
         pg.request(STRIDE_M if t < WISH_UNTIL_S else 0.0, 0.0, 0.0)
         com, vel = (None, None) if measure is None else measure(pg)
         pg.step(com, vel)
-        log.append((pg.t_s, list(pg.queue.footprints)))
+        log.append((pg.t_s, list(pg.plan.queue.footprints)))
     return pg, log
 
 
-def _unpushed(pg: PlannerPatternGenerator) -> tuple[np.ndarray, np.ndarray]:
+def _unpushed(pg: MpcGenerator) -> tuple[np.ndarray, np.ndarray]:
     """The measured CoM exactly the plan's."""
-    assert pg.mpc is not None
     state = pg.mpc.state
     return state[0], state[1]
 
@@ -76,7 +79,7 @@ def _unpushed(pg: PlannerPatternGenerator) -> tuple[np.ndarray, np.ndarray]:
 def _pushed_at(t_push_s: float) -> Measure:
     """The measured CoM pushed to the left (+y) from ``t_push_s`` on (the plan + the push)."""
 
-    def measure(pg: PlannerPatternGenerator) -> tuple[np.ndarray, np.ndarray]:
+    def measure(pg: MpcGenerator) -> tuple[np.ndarray, np.ndarray]:
         com, vel = _unpushed(pg)
         if pg.t_s >= t_push_s:
             com = com + np.array([0.0, PUSH_DY_M])
@@ -95,10 +98,10 @@ def _swing_push_time() -> tuple[float, Footprint, Footprint]:
     """Mid single support of a right swing in the unpushed walk: (t, its target, the next
     footprint)."""
     pg, _log = _walk(MPC, _unpushed)
-    steps = [f for f in pg.queue.footprints if f.side == "right" and f.t_s > 3.0]
+    steps = [f for f in pg.plan.queue.footprints if f.side == "right" and f.t_s > 3.0]
     target = steps[0]
     t_push = target.t_s - MPC.single_support_s / 2.0
-    after = next(f for f in pg.queue.footprints if f.t_s > target.t_s)
+    after = next(f for f in pg.plan.queue.footprints if f.t_s > target.t_s)
     return t_push, target, after
 
 
@@ -119,10 +122,10 @@ def test_a_sideways_push_moves_the_swing_target_and_the_next_footprint_under_it(
     t_push, target, after = _swing_push_time()
     limits = MPC.limits
     pg, log = _walk(MPC, _pushed_at(t_push))
-    moved = {f.t_s: f for f in pg.queue.footprints}
+    moved = {f.t_s: f for f in pg.plan.queue.footprints}
     # the swing target came in (toward +y), at most to the narrowest spacing
     assert moved[target.t_s].y_m > target.y_m + 0.02
-    support = [f for f in pg.queue.footprints if f.t_s < target.t_s][-1]
+    support = [f for f in pg.plan.queue.footprints if f.t_s < target.t_s][-1]
     assert -moved[target.t_s].relative_to(support)[1] >= limits.min_width_m - 1e-9
     # the next footprint (left) went out, toward the push
     assert moved[after.t_s].y_m > after.y_m + 0.05
@@ -132,7 +135,7 @@ def test_a_sideways_push_moves_the_swing_target_and_the_next_footprint_under_it(
             width = left if side == "left" else -left
             assert limits.min_width_m - 1e-9 <= width <= limits.max_width_m + 1e-9
     # the swing target moves at most swing_retarget_m_s · dt per period (no jump)
-    reach = MPC.mpc_capture_step.swing_retarget_m_s * DT_S
+    reach = MPC.mpc.capture_step.swing_retarget_m_s * DT_S
     positions = [
         next((f.x_m, f.y_m) for f in prints if f.t_s == pytest.approx(target.t_s))
         for t, prints in log
@@ -141,7 +144,7 @@ def test_a_sideways_push_moves_the_swing_target_and_the_next_footprint_under_it(
     assert np.abs(np.diff(np.array(positions)[:, 1])).max() <= reach + 1e-12
     # off: the same push moves no footprint
     pg_off, _ = _walk(OFF, _pushed_at(t_push))
-    fixed = {f.t_s: f for f in pg_off.queue.footprints}
+    fixed = {f.t_s: f for f in pg_off.plan.queue.footprints}
     assert fixed[target.t_s] == target
     assert fixed[after.t_s].y_m == pytest.approx(after.y_m)
 
@@ -152,25 +155,23 @@ def test_while_capturing_the_measured_com_does_not_reset_the_state() -> None:
     one; with the capture step off the forward deviation resets it."""
     t_push, _, _ = _swing_push_time()
 
-    def forward_and_sideways(pg: PlannerPatternGenerator) -> tuple[np.ndarray, np.ndarray]:
+    def forward_and_sideways(pg: MpcGenerator) -> tuple[np.ndarray, np.ndarray]:
         com, vel = _unpushed(pg)
         if t_push <= pg.t_s < t_push + 0.1:
             com = com + np.array([0.1, PUSH_DY_M])
         return com, vel
 
     def plan_x_after(config: WalkingConfig) -> float:
-        pg = planner_generator(config)
+        pg = mpc_generator(config)
         for _k in range(round((t_push + 0.05) / DT_S)):
             pg.request(STRIDE_M, 0.0, 0.0)
             pg.step(*forward_and_sideways(pg))
-        assert pg.mpc is not None
         return float(pg.mpc.state[0][0])
 
-    open_loop = planner_generator(MPC)
+    open_loop = mpc_generator(MPC)
     for _k in range(round((t_push + 0.05) / DT_S)):
         open_loop.request(STRIDE_M, 0.0, 0.0)
         open_loop.step()
-    assert open_loop.mpc is not None
     reference = float(open_loop.mpc.state[0][0])
     assert plan_x_after(MPC) == pytest.approx(reference, abs=1e-3)
     assert plan_x_after(OFF) > reference + 0.05

@@ -245,6 +245,10 @@ def test_support_polygon_is_the_hull_of_both_soles(robot):
     y_out = FEET_SPACING_M / 2 + b
     assert len(poly) == 4
     np.testing.assert_allclose(np.sort(np.abs(poly), axis=0), [[a, y_out]] * 4, atol=1e-4)
+    # The vertices are soles' corners themselves, from the lexicographically smallest one.
+    corners = {tuple(c) for foot in FEET for c in sole_corners(robot, d, foot)[:, :2]}
+    assert all(tuple(v) in corners for v in poly)
+    assert tuple(poly[0]) == min(tuple(v) for v in poly)
     # Counter-clockwise: positive area.
     area = 0.5 * np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
     assert area == pytest.approx(2 * a * 2 * y_out, rel=1e-3)

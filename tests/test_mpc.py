@@ -1,4 +1,5 @@
-"""Tests of the linear MPC walking generator (sides/slave/walking/mpc.py)."""
+"""Tests of the linear MPC walking generator (sides/slave/walking/mpc.py); the support
+geometry it is given (sole rectangles, hulls, the schedule) is tested in test_support.py."""
 
 from __future__ import annotations
 
@@ -9,21 +10,16 @@ import numpy as np
 import pytest
 
 from sides.slave.walking.footsteps import Footprint, footprint_after, other
-from sides.slave.walking.mpc import (
+from sides.slave.walking.mpc import CartTableMpc
+from sides.slave.walking.mpc_model import MpcConfig, prediction_matrices
+from sides.slave.walking.preview import cart_table
+from sides.slave.walking.support import (
     MAX_SUPPORT_EDGES,
-    MpcConfig,
-    MpcWalkingGenerator,
-    StateFeedback,
     SupportPolygon,
     SupportRectangle,
-    convex_hull,
-    hull_polygon,
-    polygon_area_m2,
-    prediction_matrices,
     rectangle_polygon,
     support_schedule,
 )
-from sides.slave.walking.preview import cart_table
 
 ZC, G = 0.81, 9.81
 PERIOD, RATIO, WIDTH, STRIDE = 0.8, 0.2, 0.19, 0.2
@@ -82,7 +78,7 @@ def run_walk(
     feasible cycles (≤ 0 when inside)."""
     prints = walk_footprints() if prints is None else prints
     end = prints[-1].t_s + SETTLE
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G, config)
+    gen = CartTableMpc([0.0, 0.0], ZC, G, config)
     gen.set_supports(support_schedule(prints, 0.0, PERIOD, RATIO, end))
     worst, outputs, feasible = -np.inf, [], []
     push_k = None if push_at_s is None else round(push_at_s / DT)
@@ -107,25 +103,8 @@ def final_centre(prints: list[Footprint]) -> np.ndarray:
     return np.array([(prints[-1].x_m + prints[-2].x_m) / 2, (prints[-1].y_m + prints[-2].y_m) / 2])
 
 
-def test_prediction_matrices_match_forward_simulation():
-    rng = np.random.default_rng(0)
-    for intervals in (np.full(16, 0.1), rng.uniform(0.005, 0.2, size=9)):
-        mats = prediction_matrices(intervals, ZC, G)
-        x0 = rng.normal(size=3)
-        jerks = rng.normal(scale=5.0, size=intervals.size)
-        x, positions, zmps = x0.copy(), [], []
-        for interval, u in zip(intervals, jerks, strict=True):
-            a, b, c = cart_table(interval, ZC, G)
-            x = a @ x + b * u
-            positions.append(x[0])
-            zmps.append(c @ x)
-        np.testing.assert_allclose(mats.px @ x0 + mats.pu @ jerks, positions, atol=1e-9)
-        np.testing.assert_allclose(mats.pzx @ x0 + mats.pzu @ jerks, zmps, atol=1e-9)
-        assert np.allclose(np.triu(mats.pzu, 1), 0.0)
-
-
 def test_standing_in_double_support_stays_at_rest():
-    gen = MpcWalkingGenerator([0.01, -0.02], ZC, G)
+    gen = CartTableMpc([0.01, -0.02], ZC, G)
     gen.set_supports([SupportRectangle(0.0, 10.0, 0.01, -0.02, 0.11, 0.16)])
     for k in range(round(2.0 / DT)):
         out = gen.step(k * DT)
@@ -173,34 +152,16 @@ def test_turning_walk_keeps_zmp_in_the_turned_support_polygons(steps):
     assert np.any(np.abs(normals) > 0.05) and np.any(np.abs(normals) < 0.95)
 
 
-def test_a_turned_sole_constrains_along_its_own_axes():
-    """By hand: the single support on a right sole at (1, 2) turned 0.3 rad; points given
-    in the sole's frame."""
+def test_the_generator_rows_are_the_turned_sole_shrunk_by_the_margin():
+    """A right sole at (1, 2) turned 0.3 rad in single support: the generator's rows are the
+    same polygon, shrunk by the safety margin, padded with void rows."""
     yaw, centre = 0.3, np.array([1.0, 2.0])
     c, s = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, -s], [s, c]])
-    left = centre + rot @ [0.0, WIDTH]
-    prints = [
-        Footprint(*left, yaw, "left", 0.0),
-        Footprint(*centre, yaw, "right", 0.5),
-        Footprint(*(left + rot @ [STRIDE, 0.0]), yaw, "left", 1.5),
-    ]
-    sole = support_schedule(prints, 0.0, 1.0, 0.2, 2.0)[1]
-    assert (sole.t_start_s, sole.t_end_s) == pytest.approx((0.7, 1.5))
-    assert len(sole.offsets_m) == 4 and (sole.centre_x_m, sole.centre_y_m) == pytest.approx(centre)
+    sole = rectangle_polygon(0.0, 1.0, centre, yaw, HALF_L, HALF_W)
     inside = centre + rot @ [0.1, 0.06]  # 8.6 mm from the toe edge, 9 mm from the side
-    assert sole.margin_m(inside) == pytest.approx(HALF_L - 0.1)
-    assert sole.contains(inside) and not sole.contains(inside, margin_m=0.01)
-    outside = centre + rot @ [0.1, 0.075]  # 6 mm beyond the side edge
-    assert sole.margin_m(outside) == pytest.approx(HALF_W - 0.075)
-    # (0.1, 0.06) along the world axes is 0.1133 m along the sole: inside the unturned
-    # rectangle, outside the turned one
-    world = centre + np.array([0.1, 0.06])
-    assert SupportRectangle(0.0, 1.0, *centre, HALF_L, HALF_W).contains(world)
-    assert sole.margin_m(world) == pytest.approx(HALF_L - (0.1 * c + 0.06 * s))
-    assert not sole.contains(world)
-    # the generator's rows: the same polygon, shrunk by the safety margin
-    gen = MpcWalkingGenerator(centre, ZC, G)
+    world = centre + np.array([0.1, 0.06])  # outside the turned sole
+    gen = CartTableMpc(centre, ZC, G)
     gen.set_supports([sole])
     refs, planes = gen.regions_at([0.5])
     assert refs[0] == pytest.approx(centre)
@@ -215,7 +176,7 @@ def test_a_sideways_push_on_a_turned_sole_holds_the_zmp_on_its_turned_edge():
     long edge (beyond where the unturned sole's edge would be) and stays on it."""
     yaw = 0.5
     sole = rectangle_polygon(0.0, 100.0, (0.0, 0.0), yaw, HALF_L, HALF_W)
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
     gen.set_supports([sole])
     gen.step(0.0, measured_com_vel_xy=[0.0, SIDEWAYS_PUSH_M_S])
     margins, ys = [], []
@@ -240,7 +201,7 @@ def test_push_mid_walk_is_absorbed_or_reported():
 
 def test_unrecoverable_push_is_counted_not_raised(caplog):
     prints = walk_footprints()
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
     gen.set_supports(support_schedule(prints, 0.0, PERIOD, RATIO, 10.0))
     for k in range(round(3.0 / DT)):
         gen.step(k * DT)
@@ -254,54 +215,6 @@ def test_unrecoverable_push_is_counted_not_raised(caplog):
     assert any("infeasible" in r.message for r in caplog.records)
 
 
-def test_support_schedule_polygons():
-    prints = walk_footprints()
-    sched = support_schedule(prints, 0.0, PERIOD, RATIO, 1.6)
-    assert len(sched) == 1 and sched[0].t_end_s == pytest.approx(INITIAL_DS)
-    stance = sched[0]  # feet side by side: the hull is their bounding box
-    assert len(stance.offsets_m) == 4
-    assert stance.margin_m((0.0, WIDTH / 2 + HALF_W - 0.01)) == pytest.approx(0.01)
-    assert stance.margin_m((0.0, -WIDTH / 2 - HALF_W - 0.01)) == pytest.approx(-0.01)
-    sched = support_schedule(prints, 1.7, PERIOD, RATIO, 1.0)
-    single = sched[0]
-    assert (single.centre_x_m, single.centre_y_m) == pytest.approx((0.0, WIDTH / 2))
-    assert single.margin_m((0.0, WIDTH / 2)) == pytest.approx(HALF_W)
-    assert single.contains((HALF_L - 1e-3, WIDTH / 2)) and not single.contains((HALF_L + 1e-3, 0.1))
-    double = sched[1]
-    assert double.t_start_s == pytest.approx(INITIAL_DS + PERIOD - RATIO * PERIOD)
-    assert double.centre_x_m == pytest.approx(STRIDE / 2)
-    assert double.t_end_s - double.t_start_s == pytest.approx(RATIO * PERIOD)
-    # staggered feet: a hexagon, without the bounding box's far corners
-    assert len(double.offsets_m) == 6
-    assert double.contains((STRIDE + HALF_L - 1e-3, -WIDTH / 2)) and double.contains(
-        (-HALF_L + 1e-3, WIDTH / 2)
-    )
-    assert not double.contains((-HALF_L + 1e-3, -WIDTH / 2 - HALF_W + 1e-3))
-    assert sched[-1].t_end_s >= 2.7 - 1e-12
-
-
-def test_convex_hull_of_two_turned_soles():
-    right = Footprint(0.0, -WIDTH / 2, -0.35, "right", 0.0)
-    left = Footprint(0.05, WIDTH / 2, 0.35, "left", 1.0)
-    sched = support_schedule([right, left], 0.0, PERIOD, RATIO, 2.0)
-    (hull,) = sched
-    assert len(hull.offsets_m) <= MAX_SUPPORT_EDGES
-    rng = np.random.default_rng(1)
-    # every point of either sole is inside, and the hull is convex and counter-clockwise
-    for foot in (right, left):
-        sole = rectangle_polygon(0.0, 1.0, (foot.x_m, foot.y_m), foot.yaw_rad, HALF_L, HALF_W)
-        c, s = math.cos(foot.yaw_rad), math.sin(foot.yaw_rad)
-        rot = np.array([[c, -s], [s, c]])
-        for local in rng.uniform(-1.0, 1.0, size=(50, 2)) * [HALF_L, HALF_W]:
-            point = np.array([foot.x_m, foot.y_m]) + rot @ local
-            assert sole.contains(point, tol_m=1e-12) and hull.contains(point, tol_m=1e-12)
-    vertices = convex_hull(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5], [0.5, 0.0]]))
-    assert vertices.tolist() == [[0, 0], [1, 0], [1, 1], [0, 1]]  # inner and collinear out
-    square = hull_polygon(0.0, 1.0, (0.5, 0.5), vertices)
-    assert square.margin_m((0.5, 0.5)) == pytest.approx(0.5)
-    assert square.margin_m((1.5, 0.5)) == pytest.approx(-0.5)
-
-
 def _polygon(edges: int) -> SupportPolygon:
     return SupportPolygon(0.0, 1.0, 0.0, 0.0, ((1.0, 0.0),) * edges, (0.1,) * edges)
 
@@ -309,36 +222,14 @@ def _polygon(edges: int) -> SupportPolygon:
 @pytest.mark.parametrize(
     ("call", "name"),
     [
-        (lambda: MpcWalkingGenerator([0.0], ZC, G), "com_xy_m"),
-        (lambda: MpcWalkingGenerator([0.0, 0.0], -1.0, G), "com_height_m"),
-        (lambda: MpcWalkingGenerator([0.0, 0.0], ZC, 0.0), "gravity_m_s2"),
-        (lambda: MpcWalkingGenerator([0.0, 0.0], ZC, G, config={}), "config"),
+        (lambda: CartTableMpc([0.0], ZC, G), "com_xy_m"),
+        (lambda: CartTableMpc([0.0, 0.0], -1.0, G), "com_height_m"),
+        (lambda: CartTableMpc([0.0, 0.0], ZC, 0.0), "gravity_m_s2"),
+        (lambda: CartTableMpc([0.0, 0.0], ZC, G, config={}), "config"),
         (lambda: MpcConfig(control_period_s=0.2), "control_period_s"),
         (lambda: MpcConfig(safety_margin_m=0.1), "safety_margin_m"),
         (lambda: MpcConfig(n_samples=0), "n_samples"),
         (lambda: prediction_matrices([0.1, -0.1]), "intervals_s"),
-        (lambda: support_schedule(walk_footprints()[:1], 0.0, PERIOD, RATIO, 1.0), "footprints"),
-        (lambda: support_schedule(walk_footprints(), 0.0, -PERIOD, RATIO, 1.0), "step_period_s"),
-        (
-            lambda: support_schedule(walk_footprints(), 0.0, PERIOD, 1.5, 1.0),
-            "double_support_ratio",
-        ),
-        (lambda: support_schedule(walk_footprints(), 0.0, PERIOD, RATIO, 0.0), "horizon_s"),
-        (
-            lambda: support_schedule(
-                [Footprint(0, 0, math.nan, "right", 0), Footprint(0, 0.2, 0, "left", 1)],
-                0.0,
-                PERIOD,
-                RATIO,
-                1.0,
-            ),
-            "footprints",
-        ),
-        (lambda: rectangle_polygon(0.0, 1.0, (0.0, 0.0), 0.0, -0.1, 0.1), "half_length_m"),
-        (lambda: rectangle_polygon(0.0, 1.0, (0.0, 0.0), math.inf, 0.1, 0.1), "yaw_rad"),
-        (lambda: rectangle_polygon(0.0, 1.0, (0.0,), 0.0, 0.1, 0.1), "centre_xy_m"),
-        (lambda: convex_hull([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), "points_m"),
-        (lambda: convex_hull([0.0, 1.0]), "points_m"),
     ],
 )
 def test_bad_inputs_raise_value_error_naming_argument(call, name):
@@ -347,7 +238,7 @@ def test_bad_inputs_raise_value_error_naming_argument(call, name):
 
 
 def test_bad_step_and_schedule_inputs():
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
     with pytest.raises(ValueError, match="schedule"):
         gen.set_supports([])
     with pytest.raises(ValueError, match="schedule"):
@@ -390,7 +281,7 @@ def test_phase_aligned_samples_keep_every_lift_off_feasible():
 
 def test_the_first_interval_ends_at_the_next_phase_change():
     prints = walk_footprints()
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
     schedule = support_schedule(prints, 0.0, PERIOD, RATIO, 10.0)
     gen.set_supports(schedule)
     lift_off = schedule[1].t_start_s  # the first single support starts
@@ -411,7 +302,7 @@ def test_an_infeasible_qp_is_solved_again_with_the_fallback_margin():
     counts = {}
     for fallback in (None, 0.015):
         config = MpcConfig(safety_margin_m=PLANNER_MARGIN, fallback_margin_m=fallback)
-        gen = MpcWalkingGenerator([0.0, 0.0], ZC, G, config)
+        gen = CartTableMpc([0.0, 0.0], ZC, G, config)
         gen.set_supports([sole])
         gen.step(0.0, measured_com_xy=pushed)
         counts[fallback] = (gen.infeasible_count, gen.relaxed_count, gen.last_margin_m)
@@ -421,7 +312,7 @@ def test_an_infeasible_qp_is_solved_again_with_the_fallback_margin():
 
 def test_a_cycle_margin_overrides_the_config_margin():
     sole = rectangle_polygon(0.0, 100.0, (0.0, 0.0), 0.0, HALF_L, HALF_W)
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G, MpcConfig(safety_margin_m=PLANNER_MARGIN))
+    gen = CartTableMpc([0.0, 0.0], ZC, G, MpcConfig(safety_margin_m=PLANNER_MARGIN))
     gen.set_supports([sole])
     gen.step(0.0, measured_com_xy=[0.0, HALF_W - 0.03], safety_margin_m=0.015)
     assert gen.infeasible_count == 0 and gen.last_margin_m == 0.015
@@ -433,7 +324,7 @@ def test_a_cycle_margin_overrides_the_config_margin():
 
 def test_double_support_reference_ramps_from_foot_to_foot():
     prints = walk_footprints()
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
     schedule = support_schedule(prints, 0.0, PERIOD, RATIO, 10.0)
     gen.set_supports(schedule)
     before, double, after = schedule[1:4]
@@ -447,40 +338,6 @@ def test_double_support_reference_ramps_from_foot_to_foot():
     assert refs[1] == pytest.approx(middle)
 
 
-def test_polygon_area_of_a_turned_sole_and_of_a_hull():
-    sole = rectangle_polygon(0.0, 1.0, (0.3, -0.2), 0.4, HALF_L, HALF_W)
-    assert polygon_area_m2(sole.normals, sole.offsets_m) == pytest.approx(4 * HALF_L * HALF_W)
-    stance = support_schedule(walk_footprints(), 0.0, PERIOD, RATIO, 1.0)[0]
-    assert polygon_area_m2(stance.normals, stance.offsets_m) == pytest.approx(
-        2 * HALF_L * (WIDTH + 2 * HALF_W)
-    )
-
-
-def test_state_feedback_learns_a_bias_and_resets_by_the_excess_only():
-    feedback = StateFeedback(0.02, 1.0, DT)
-    model = np.zeros(2)
-    steps = round(8.0 / DT)
-    for k in range(steps):  # a lag growing to 3 cm over 3 s, then steady: learnt, no reset
-        lag = 0.03 * min(k * DT / 3.0, 1.0)
-        assert feedback.reset_value([-lag, 0.0], model) is None
-    assert feedback.bias == pytest.approx([-0.03, 0.0], abs=1e-3)
-    reset = feedback.reset_value([0.03, 0.0], model, hold_bias=True)  # 6 cm off the bias
-    assert reset == pytest.approx([0.04, 0.0], abs=1e-3)  # by what exceeds the 2 cm
-    assert feedback.bias == pytest.approx([-0.03, 0.0], abs=1e-3)
-    assert StateFeedback(0.02, 0.0, DT).reset_value(None, model) is None
-
-
-def test_state_feedback_gains_act_in_the_heading_frame():
-    forward_only = StateFeedback(0.0, 0.0, DT, gains=(1.0, 0.0))
-    heading = math.pi / 2  # walking along world +y: lateral is world x
-    reset = forward_only.reset_value([0.05, 0.04], np.zeros(2), heading_rad=heading)
-    assert reset == pytest.approx([0.0, 0.04])
-    with pytest.raises(ValueError, match="gains"):
-        StateFeedback(0.0, 0.0, DT, gains=(1.0, 2.0))
-    with pytest.raises(ValueError, match="dead_zone"):
-        StateFeedback(-1.0, 0.0, DT)
-
-
 def test_a_known_zmp_offset_shifts_the_plan_so_that_the_robots_zmp_tracks_the_reference():
     """Standing: with a constant Δ the model ZMP p settles at the centre less Δ, p + Δ on
     the reference; the callback is given the constrained instants in order."""
@@ -492,7 +349,7 @@ def test_a_known_zmp_offset_shifts_the_plan_so_that_the_robots_zmp_tracks_the_re
         seen.append(times)
         return np.tile(delta, (times.size, 1))
 
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
     gen.set_supports([SupportRectangle(0.0, 10.0, 0.0, 0.0, 0.11, 0.16)])
     for k in range(round(4.0 / DT)):
         out = gen.step(k * DT, zmp_offsets=offsets)
@@ -508,7 +365,7 @@ def test_a_known_zmp_offset_keeps_the_robots_zmp_inside_the_shrunk_sole():
     def offsets(times, com, acc):
         return np.column_stack([0.2 * np.clip(times, 0.0, 1.0), np.zeros(times.size)])
 
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
     gen.set_supports([SupportRectangle(0.0, 10.0, 0.0, 0.0, HALF_L, HALF_W)])
     for k in range(round(3.0 / DT)):
         out = gen.step(k * DT, zmp_offsets=offsets)
@@ -521,7 +378,7 @@ def test_a_known_zmp_offset_keeps_the_robots_zmp_inside_the_shrunk_sole():
 def test_the_predicted_com_follows_the_previous_plan_from_the_current_state():
     """Before any plan: at rest it stays; after a step: the cart-table under the plan's jerk
     (one control period ahead: exactly the state the next step reaches)."""
-    gen = MpcWalkingGenerator([0.1, 0.0], ZC, G)
+    gen = CartTableMpc([0.1, 0.0], ZC, G)
     com, acc = gen.predicted_com(0.0, [0.1, 0.5])
     np.testing.assert_allclose(com, [[0.1, 0.0], [0.1, 0.0]])
     np.testing.assert_allclose(acc, 0.0)
@@ -539,7 +396,7 @@ def test_the_predicted_com_follows_the_previous_plan_from_the_current_state():
 
 
 def test_zmp_offsets_of_the_wrong_shape_raise():
-    gen = MpcWalkingGenerator([0.0, 0.0], ZC, G)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
     gen.set_supports([SupportRectangle(0.0, 10.0, 0.0, 0.0, 0.11, 0.16)])
     with pytest.raises(ValueError, match="zmp_offsets"):
         gen.step(0.0, zmp_offsets=lambda t, c, a: np.zeros((3, 2)))

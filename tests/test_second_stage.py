@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from sides.slave.robot import HumanoidModel
+from sides.slave.walking.config import PreviewConfig, WalkingConfig
 from sides.slave.walking.footsteps import Footprint
-from sides.slave.walking.planner import PlannerPatternGenerator, WalkingConfig
+from sides.slave.walking.preview_generator import PreviewGenerator
 from sides.slave.walking.second_stage import LegMasses, leg_masses, multibody_zmp
 
 DT_S = 0.005
@@ -62,8 +63,8 @@ def test_a_swinging_foot_moves_the_multibody_zmp_against_its_acceleration(
     assert p[1] == pytest.approx(com[1], abs=1e-9)
 
 
-def _generator(config: WalkingConfig, masses: LegMasses | None) -> PlannerPatternGenerator:
-    return PlannerPatternGenerator(
+def _generator(config: WalkingConfig, masses: LegMasses | None) -> PreviewGenerator:
+    return PreviewGenerator(
         Footprint(0.0, -HALF_WIDTH_M, 0.0, "right", 0.0),
         Footprint(0.0, HALF_WIDTH_M, 0.0, "left", 0.0),
         COM0,
@@ -92,7 +93,7 @@ def stage_one_walk():
 
 @pytest.fixture(scope="module")
 def two_stage_walk(masses: LegMasses):
-    return _walk(WalkingConfig(second_stage=True), masses)
+    return _walk(WalkingConfig(preview=PreviewConfig(second_stage=True)), masses)
 
 
 def _multibody_error_rms_m(refs, masses: LegMasses) -> float:
@@ -144,11 +145,11 @@ def test_the_second_stage_starts_a_walk_a_preview_later(stage_one_walk, two_stag
         raise AssertionError("no step")
 
     delay = first_lift_s(two_stage_walk) - first_lift_s(stage_one_walk)
-    assert delay == pytest.approx(WalkingConfig().preview_s, abs=2 * DT_S)
+    assert delay == pytest.approx(WalkingConfig().preview.preview_s, abs=2 * DT_S)
 
 
 def test_standing_with_the_second_stage_nothing_moves(masses: LegMasses) -> None:
-    pg = _generator(WalkingConfig(second_stage=True), masses)
+    pg = _generator(WalkingConfig(preview=PreviewConfig(second_stage=True)), masses)
     for _ in range(round(2.0 / DT_S)):
         ref = pg.step()
         assert ref.com_m == pytest.approx(COM0, abs=1e-9)
@@ -156,4 +157,4 @@ def test_standing_with_the_second_stage_nothing_moves(masses: LegMasses) -> None
 
 def test_the_second_stage_needs_the_leg_masses() -> None:
     with pytest.raises(ValueError, match="leg_masses"):
-        _walk(WalkingConfig(second_stage=True), None)
+        _walk(WalkingConfig(preview=PreviewConfig(second_stage=True)), None)

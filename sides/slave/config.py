@@ -12,8 +12,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from sides.slave.collaborator import CollaboratorConfig
 from sides.slave.robot import HOLD_HANDS
+from sides.slave.walking.config import WalkingConfig
 from sides.slave.walking.estimator import ComEstimatorConfig
-from sides.slave.walking.planner import WalkingConfig
 from sides.slave.walking.stabilizer import StabilizerConfig
 from sides.slave.walking.step_decision import StepDecisionConfig
 
@@ -133,7 +133,9 @@ class SlaveSiteConfig(BaseModel):
         "on purpose: see STABILIZER_WRENCH_FILTER_S.",
     )
     walking: WalkingConfig = Field(
-        default_factory=WalkingConfig, description="The planner mode (slave.walking: true)."
+        default_factory=WalkingConfig,
+        description="The walking (slave.walking: true; slave.pattern_generator chooses the "
+        "generator).",
     )
     step_decision: StepDecisionConfig = Field(
         default_factory=StepDecisionConfig, description="When to step (Sec. III-D)."

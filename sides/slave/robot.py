@@ -371,38 +371,20 @@ def sole_in_contact(model: HumanoidModel, data: mujoco.MjData, foot: Side) -> bo
 
 
 def _convex_hull(points: FloatArray) -> FloatArray:
-    """The convex hull of 2D points, counter-clockwise (Andrew's monotone chain).
-
-    Vertices closer than :data:`_COLLINEAR_TOL_M` to the line through their two neighbours
-    (the corners of two soles side by side, off by rounding) are dropped afterwards.
+    """The convex hull of 2D points, counter-clockwise from the lexicographically smallest
+    vertex (:func:`sides.slave.walking.support.convex_hull`), vertices closer than
+    :data:`_COLLINEAR_TOL_M` to the line through their two neighbours (the corners of two soles
+    side by side, off by rounding) dropped. Points spanning no area give the smallest and the
+    largest of them (one if all are equal, none if there are none): fewer than 3 vertices.
     """
-    pts = np.unique(points, axis=0)
-    if len(pts) <= _PLANE_DIM:
-        return pts
+    # Imported here: the walking package imports this module (its stabilizer uses cross3).
+    from sides.slave.walking.support import DegenerateHullError, convex_hull
 
-    def cross(o: FloatArray, a: FloatArray, b: FloatArray) -> float:
-        return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
-
-    def chain(sequence: FloatArray) -> list[FloatArray]:
-        out: list[FloatArray] = []
-        for p in sequence:
-            while len(out) >= _PLANE_DIM and cross(out[-2], out[-1], p) <= 0.0:
-                out.pop()
-            out.append(p)
-        return out[:-1]
-
-    hull = chain(pts) + chain(pts[::-1])
-    changed = True
-    while changed and len(hull) > _SPATIAL_DIM:
-        changed = False
-        for i in range(len(hull)):
-            prev, here, nxt = hull[i - 1], hull[i], hull[(i + 1) % len(hull)]
-            base = float(np.linalg.norm(nxt - prev))
-            if base > 0.0 and abs(cross(prev, nxt, here)) / base < _COLLINEAR_TOL_M:
-                del hull[i]
-                changed = True
-                break
-    return np.array(hull)
+    try:
+        return convex_hull(points, collinear_tol_m=_COLLINEAR_TOL_M)
+    except DegenerateHullError:
+        pts = np.unique(np.reshape(points, (-1, _PLANE_DIM)), axis=0)
+        return pts[[0, -1]] if len(pts) > _PLANE_DIM else pts
 
 
 def support_polygon(model: HumanoidModel, data: mujoco.MjData) -> FloatArray:

@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from sides.slave.walking import WalkingConfig  # noqa: E402
+from sides.slave.walking import PreviewConfig, WalkingConfig  # noqa: E402
 from tests.support.robot_site import FOOT_TILT_MAX_RAD, GENERATORS, ZMP_MARGIN_MIN_M  # noqa: E402
 from tests.support.walk_patterns import (  # noqa: E402
     COM_RMS_MAX_M,
@@ -58,10 +58,10 @@ def main() -> int:
     parser.add_argument(
         "--second-stage",
         action="store_true",
-        help="the preview control with the paper's second stage (walking.second_stage)",
+        help="the preview control with the paper's second stage (walking.preview.second_stage)",
     )
     args = parser.parse_args()
-    walking = WalkingConfig(second_stage=True) if args.second_stage else None
+    walking = WalkingConfig(preview=PreviewConfig(second_stage=True)) if args.second_stage else None
     print(
         f"bounds: no fall, ZMP margin >= {ZMP_MARGIN_MIN_M * 100:.0f} cm, feet < "
         f"{math.degrees(FOOT_TILT_MAX_RAD):.0f}°, CoM <= {COM_RMS_MAX_M * 100:.0f} cm RMS "

@@ -3,7 +3,7 @@
     .venv/bin/python tests/benchmarks/bench_walking.py [--cycles 4000]
 
 Rows: the planner mode (footprint queue, ZMP reference over the 1.6 s preview, one step of
-the preview controller, the feet's targets: :class:`PlannerPatternGenerator.step`) while it
+the preview controller, the feet's targets: :meth:`PreviewGenerator.step`) while it
 walks 0.2 m steps, and the online generator's QP solve (:mod:`sides.slave.walking.mpc`),
 re-solved every cycle on the same walk. Prints p50 and p99; target p99 ≤ 0.5 ms for the QP
 (the paper's authors reported 2 ms for theirs on the robot's computer).
@@ -21,8 +21,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from sides.slave.walking import Footprint, PlannerPatternGenerator, WalkingConfig  # noqa: E402
-from sides.slave.walking.mpc import MpcWalkingGenerator, support_schedule  # noqa: E402
+from sides.slave.walking import Footprint, PreviewGenerator, WalkingConfig  # noqa: E402
+from sides.slave.walking.mpc import CartTableMpc  # noqa: E402
+from sides.slave.walking.support import support_schedule  # noqa: E402
 
 DT_S = 0.005
 GRAVITY_M_S2 = 9.81
@@ -39,8 +40,8 @@ def percentiles_ms(samples_s: list[float]) -> tuple[float, float]:
 
 
 def planner_cycles(cycles: int) -> list[float]:
-    """Wall time of each :meth:`PlannerPatternGenerator.step` (with its request)."""
-    pg = PlannerPatternGenerator(
+    """Wall time of each :meth:`PreviewGenerator.step` (with its request)."""
+    pg = PreviewGenerator(
         Footprint(0.0, -0.095, 0.0, "right", 0.0),
         Footprint(0.0, 0.095, 0.0, "left", 0.0),
         COM_M,
@@ -67,7 +68,7 @@ def mpc_solves(cycles: int) -> tuple[list[float], int]:
     width = 0.19
     prints = [
         Footprint(0.0, -width / 2, 0.0, "right", 0.0),
-        Footprint(0.0, width / 2, 0.0, "left", config.preview_s - double),
+        Footprint(0.0, width / 2, 0.0, "left", config.preview.preview_s - double),
     ]
     side = "right"
     n_steps = max(2, round(cycles * DT_S / config.step_period_s))
@@ -77,7 +78,7 @@ def mpc_solves(cycles: int) -> tuple[list[float], int]:
             Footprint((i + 1) * STRIDE_M, width / 2 * (1 if side == "left" else -1), 0.0, side, t)
         )
         side = "left" if side == "right" else "right"
-    gen = MpcWalkingGenerator(np.array(COM_M[:2]), COM_M[2], GRAVITY_M_S2)
+    gen = CartTableMpc(np.array(COM_M[:2]), COM_M[2], GRAVITY_M_S2)
     end_s = cycles * DT_S
     gen.set_supports(
         support_schedule(

@@ -44,7 +44,7 @@ from sides.slave.config import CONFIG, SlaveSiteConfig
 from sides.slave.controller import StepRule
 from sides.slave.robot import foot_tilt_rad
 from sides.slave.site import SlaveHrp2
-from sides.slave.walking import WalkingConfig, decide_step
+from sides.slave.walking import MpcGenerator, WalkingConfig, decide_step
 from tests.conftest import site_context
 from tests.support.robot_site import (
     FOOT_TILT_MAX_RAD,
@@ -141,22 +141,27 @@ class Variant:
             )
             if value is not None
         }
-        update: dict[str, object] = {"step_period_s": step_period_s}
-        for key, value in (
-            ("mpc_feedback_dead_zone_m", self.dead_zone_m),
-            ("mpc_feedback_dead_zone_m_s", self.dead_zone_m_s),
-            ("mpc_recovery_margin_m", self.recovery_margin_m),
-            ("mpc_recovery_s", self.recovery_s),
-            ("mpc_feedback_bias_s", self.bias_s),
-        ):
-            if value is not None:
-                update[key] = value
+        online: dict[str, object] = {
+            key: value
+            for key, value in (
+                ("feedback_dead_zone_m", self.dead_zone_m),
+                ("feedback_dead_zone_m_s", self.dead_zone_m_s),
+                ("recovery_margin_m", self.recovery_margin_m),
+                ("recovery_s", self.recovery_s),
+                ("feedback_bias_s", self.bias_s),
+            )
+            if value is not None
+        }
+        base = CONFIG.walking.mpc
         if self.capture_lateral_gain is not None:
-            update["mpc_capture_step"] = CONFIG.walking.mpc_capture_step.model_copy(
+            online["capture_step"] = base.capture_step.model_copy(
                 update={"lateral_gain": self.capture_lateral_gain}
             )
         if mpc:
-            update["mpc"] = CONFIG.walking.mpc.model_copy(update=mpc)
+            online["qp"] = base.qp.model_copy(update=mpc)
+        update: dict[str, object] = {"step_period_s": step_period_s}
+        if online:
+            update["mpc"] = base.model_copy(update=online)
         return CONFIG.walking.model_copy(update=update)
 
     def label(self) -> str:
@@ -167,7 +172,7 @@ class Variant:
 
 MPC_WISH_PER_STRIDE = 1.0
 """The online generator's wish for a stride s. The planner now replans the MPC's footprints
-beyond ``mpc_window_s`` every period with each step = the wish (planner ``_replan``), as the
+beyond ``mpc.window_s`` every period with each step = the wish (``MpcGenerator._replan``), as the
 planner mode reads it: the same wish for both (measured strides in the speed table). (It was
 1.5 when the planner read the wish as the body's displacement from the frozen feet.)"""
 PRODUCT = Variant()
@@ -242,7 +247,7 @@ def step_site(site: SlaveHrp2, k: int) -> None:
 def infeasible_qps(site: SlaveHrp2) -> int:
     """The MPC's infeasible QPs so far (0 with the preview control)."""
     walker = walking_of(site).walker
-    return 0 if walker.mpc is None else walker.mpc.infeasible_count
+    return walker.mpc.infeasible_count if isinstance(walker, MpcGenerator) else 0
 
 
 # -- pushes ------------------------------------------------------------------------------------

@@ -48,7 +48,7 @@ from sides.slave.config import CONFIG
 from sides.slave.controller import StepRule
 from sides.slave.robot import foot_tilt_rad
 from sides.slave.site import SlaveHrp2
-from sides.slave.walking import WalkingConfig, decide_step
+from sides.slave.walking import MpcGenerator, WalkingConfig, decide_step
 from tests.conftest import site_context
 from tests.support.robot_site import (
     FOOT_TILT_MAX_RAD,
@@ -122,7 +122,7 @@ class ScriptedWalk:
     (module docstring).
 
     The planner reads the wish as one step's displacement with both generators (with the
-    MPC: each replanned step beyond ``mpc_window_s`` is the wish), so the bound is one step.
+    MPC: each replanned step beyond ``mpc.window_s`` is the wish), so the bound is one step.
     """
 
     def __init__(self, pattern: Pattern, site: SlaveHrp2) -> None:
@@ -303,7 +303,8 @@ def run_pattern(
             break
     waist, yaw = _waist_pose(site)
     dx, dy = waist - waist0
-    mpc = walker.walker.mpc
+    pg = walker.walker
+    mpc = pg.mpc if isinstance(pg, MpcGenerator) else None
     return PatternResult(
         pattern=pattern,
         generator=generator,

@@ -32,7 +32,9 @@ from sides.slave.controller.stack import HANDS, RobotStack
 from sides.slave.robot import FEET, HumanoidModel
 from sides.slave.walking import (
     Footprint,
-    PlannerPatternGenerator,
+    MpcGenerator,
+    PatternGenerator,
+    PreviewGenerator,
     StepDecisionConfig,
     WalkingReference,
     decide_step,
@@ -86,7 +88,8 @@ class WalkingControl:
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         """Standing where the controller's model ``stack`` stands, the CoM at ``com_start_m``;
-        ``pattern_generator`` is the scenario's (``preview`` or ``mpc``); the hands' reference
+        ``pattern_generator`` is the scenario's (``preview``: :class:`PreviewGenerator`, or
+        ``mpc``: :class:`MpcGenerator`); the hands' reference
         of the step decision is where ``grasp_positions_m`` (right, left) are now unless the
         config sets it; ``clock`` (s) times the pattern generator's periods."""
         self.config = config
@@ -99,7 +102,7 @@ class WalkingControl:
             side: Footprint(float(p.position[0]), float(p.position[1]), quat_yaw(p.quat), side, 0.0)
             for side, p in soles.items()
         }
-        self.walker = PlannerPatternGenerator(
+        standing = (
             prints["right"],
             prints["left"],
             com_start_m,
@@ -107,10 +110,16 @@ class WalkingControl:
             float(soles["right"].position[2]),
             control_dt_s,
             float(-robot.model.opt.gravity[2]),
-            config.walking.model_copy(update={"generator": pattern_generator}),
-            # The preview's second stage needs the three-mass model.
-            leg_masses=leg_masses(robot) if config.walking.second_stage else None,
+            config.walking,
         )
+        self.walker: PatternGenerator
+        if pattern_generator == "mpc":
+            self.walker = MpcGenerator(*standing)
+        else:
+            second = config.walking.preview.second_stage  # it needs the three-mass model
+            self.walker = PreviewGenerator(
+                *standing, leg_masses=leg_masses(robot) if second else None
+            )
         self.step_decision = self._with_hands_reference(config.step_decision, grasp_positions_m)
         step_samples = round(config.walking.step_period_s / control_dt_s)
         self._hands_history = SlidingWindow(step_samples, (len(HANDS), 3))

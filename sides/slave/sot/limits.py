@@ -178,7 +178,7 @@ q̇_j = target_j (mask_j = 1) above every task and the levels' increments scaled
 as its parts [q̇_0, Δ_1, …, Δ_L] (n, L + 1) (module docstring). ``same_clamps`` is True when
 only the scales changed since the loop's previous solve: the clamped level, every projector
 and every filter are then those of that solve, and a solver may reuse them (the generated
-one re-applies its factorization: :meth:`.codegen.Solver.apply`)."""
+one re-applies its factorization: :meth:`.solvers.Solver.apply`)."""
 
 
 def clamping_loop(

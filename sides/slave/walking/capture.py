@@ -2,7 +2,7 @@
 
 With its footprints fixed, the MPC (:mod:`.mpc`) cannot step out of a sideways push: the ZMP
 is bounded by the planned soles, and a pushed state whose divergent component lies beyond
-them is not capturable. The next footprint that is not frozen yet (``mpc_window_s``) is moved
+them is not capturable. The next footprint that is not frozen yet (``mpc.window_s``) is moved
 instead, by the measured error of the divergent component of motion (DCM), the capture point
 of the linear inverted pendulum (Pratt et al., "Capture point: a step toward humanoid push
 recovery", Humanoids 2006; Englsberger et al., "Three-dimensional bipedal walking control
@@ -22,7 +22,7 @@ push), beyond a dead zone δ that the unpushed walk does not leave:
 
     d = R(ψ)ᵀ (e − b),     Δf = κ ∘ sign(d) max(|d| − δ, 0)        (forward, lateral) .
 
-The planner (:class:`.planner.PlannerPatternGenerator`) adds Δf to the next unfrozen step
+The online generator (:class:`.mpc_generator.MpcGenerator`) adds Δf to the next unfrozen step
 (in the previous footprint's frame) before :func:`.footsteps.clip_step` applies the step
 limits, so the lateral spacing stays in [min_width, max_width] on the foot's own side (the
 feet never cross); the steps after it follow the moved footprint (they are planned from it).
@@ -78,7 +78,7 @@ class CaptureStepConfig(BaseModel):
         0.0,
         ge=0,
         description="κ_f, the same along the heading. 0: forward, the measured CoM resets the "
-        "MPC's state instead (mpc_feedback_dead_zone_m), which survives more (a forward push "
+        "MPC's state instead (mpc.feedback_dead_zone_m), which survives more (a forward push "
         "at mid single support: 360 N with the reset, 340 N open loop with κ_f = 1).",
     )
     dead_zone_m: float = Field(

@@ -38,7 +38,7 @@ The site adds two rules about the walk's way (how the planned feet moved over th
 step periods; :mod:`sides.slave.controller.walking`): hands moved *against* it set no pace
 (a reversal is asked for by where the hands are, beyond the dead band, not by the person
 springing the hands back when a pull ends), and while they are moved *along* it a zero step
-marks time instead of ending the walk (:meth:`~.planner.PlannerPatternGenerator.request`): at
+marks time instead of ending the walk (:meth:`.generator.PatternGenerator.request`): at
 the start of a walk the first footprints, decided in consecutive periods, cover where the
 hands are but not where they are going, and closing the walk there froze the closing step at
 once — a 20 N pull then stood still for 4 s until the next walk.
