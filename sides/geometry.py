@@ -453,3 +453,12 @@ def quat_error(a: Sequence[float], b: Sequence[float]) -> Vec3:
             -aw * bz - ax * by + ay * bx + az * bw,
         )
     )
+
+
+def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a × b of two 3-vectors: (a_y b_z − a_z b_y, a_z b_x − a_x b_z, a_x b_y − a_y b_x), the
+    same operations as ``np.cross`` (so the same bits) without its axis handling, which
+    costs ten times the product on 3-vectors."""
+    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
+    return np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])

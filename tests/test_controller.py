@@ -9,7 +9,8 @@ import pytest
 
 from sides.slave.config import CONFIG
 from sides.slave.controller import AdmittanceDamping, RobotController
-from sides.slave.robot import HumanoidModel, foot_tilt_rad
+from sides.slave.robot import HumanoidModel
+from sides.slave.soles import foot_tilt_rad
 from sides.slave.tasks.gripper import GRIPPER_JOINTS
 
 DAMPING = AdmittanceDamping(translation_N_s_per_m=100.0, rotation_N_m_s_per_rad=10.0)

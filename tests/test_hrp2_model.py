@@ -1,4 +1,5 @@
-"""The HRP-2-class humanoid (sides/slave/model/hrp2.xml) and its helpers (sides/slave/robot.py).
+"""The HRP-2-class humanoid (sides/slave/model/hrp2.xml) and its helpers (sides/slave/robot.py,
+sensors.py, soles.py).
 
 Checks the names, the 30 actuated DOF, the mass, the half-sitting keyframe (waist and CoM
 heights, soles on the floor, feet spacing), standing for 10 s on the position servos (no fall,
@@ -19,22 +20,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from sides.slave.robot import (
-    ACTUATED_DOF,
-    FEET,
-    HANDS,
-    HRP2_XML,
-    LIMB_JOINTS,
-    HumanoidModel,
-    com,
-    foot_cop,
+from sides.slave.robot import ACTUATED_DOF, FEET, HANDS, HRP2_XML, LIMB_JOINTS, HumanoidModel, com
+from sides.slave.sensors import foot_cop, hand_wrench, zmp_from_ankle_sensors
+from sides.slave.soles import (
     foot_tilt_rad,
-    hand_wrench,
     sole_corners,
     sole_in_contact,
     support_margin_m,
     support_polygon,
-    zmp_from_ankle_sensors,
 )
 
 SITES = ("rwrist_ft", "lwrist_ft", "rankle_ft", "lankle_ft", "rhand", "lhand", "rsole", "lsole")

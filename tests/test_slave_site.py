@@ -11,8 +11,9 @@ import pytest
 
 from sides.scenario import Scenario
 from sides.slave.config import SlaveSiteConfig
-from sides.slave.robot import HALF_SITTING, foot_tilt_rad
+from sides.slave.robot import HALF_SITTING
 from sides.slave.site import SlaveHrp2
+from sides.slave.soles import foot_tilt_rad
 from sides.units import NS_PER_S
 from tests.conftest import ROOT, site_context, telewalk
 from tests.support.robot_site import (

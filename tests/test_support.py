@@ -1,7 +1,7 @@
 """Tests of the walking's support geometry (sides/slave/walking/support.py): the convex hull
 against a brute-force reference, its collinear rule and degenerate inputs, the soles' hulls,
 the half-plane form, the support schedule and the polygons' areas; and the robot's support
-polygon (sides/slave/robot.py), which uses the same hull."""
+polygon (sides/slave/soles.py), which uses the same hull."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from sides.slave.robot import _convex_hull as robot_hull
-from sides.slave.robot import support_margin_m
+from sides.slave.soles import support_hull as robot_hull
+from sides.slave.soles import support_margin_m
 from sides.slave.walking.footsteps import Footprint, footprint_after
 from sides.slave.walking.support import (
     HRP2_SOLE_LENGTH_M,

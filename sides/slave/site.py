@@ -37,19 +37,15 @@ import numpy.typing as npt
 from sides.bus import keys
 from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
 from sides.geometry import Pose as RigidPose
-from sides.geometry import Quat
+from sides.geometry import Quat, cross3
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
 from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
 from sides.slave.controller import AdmittanceDamping, RobotController, StepRule
 from sides.slave.controller.stack import HANDS
-from sides.slave.robot import (
-    HumanoidModel,
-    cross3,
-    support_margin_m,
-    support_polygon,
-    zmp_from_ankle_sensors,
-)
+from sides.slave.robot import HumanoidModel
+from sides.slave.sensors import zmp_from_ankle_sensors
+from sides.slave.soles import support_margin_m, support_polygon
 from sides.slave.walking import decide_step
 from sides.slave.walking.footsteps import Side
 from sides.units import NS_PER_S

@@ -42,8 +42,8 @@ import numpy as np
 
 from sides.slave.config import CONFIG, SlaveSiteConfig
 from sides.slave.controller import StepRule
-from sides.slave.robot import foot_tilt_rad
 from sides.slave.site import SlaveHrp2
+from sides.slave.soles import foot_tilt_rad
 from sides.slave.walking import MpcGenerator, WalkingConfig, decide_step
 from tests.conftest import site_context
 from tests.support.robot_site import (

@@ -14,7 +14,8 @@ import numpy as np
 
 from sides.geometry import Pose as RigidPose
 from sides.slave.config import SlaveSiteConfig
-from sides.slave.robot import FEET, HumanoidModel, Wrench, zmp_from_ankle_sensors
+from sides.slave.robot import FEET, HumanoidModel
+from sides.slave.sensors import Wrench, zmp_from_ankle_sensors
 from sides.slave.tasks import RobotState
 from sides.slave.walking import BalanceStabilizer, HandWrench
 from sides.slave.walking.estimator import ComEstimator

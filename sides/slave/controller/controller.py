@@ -37,7 +37,8 @@ from sides.slave.controller.hands import AdmittanceDamping, HandsControl
 from sides.slave.controller.inertia import JointSpaceInertia
 from sides.slave.controller.stack import HANDS, RobotStack
 from sides.slave.controller.walking import StepRule, WalkingControl
-from sides.slave.robot import HumanoidModel, Wrench, ankle_wrenches
+from sides.slave.robot import HumanoidModel
+from sides.slave.sensors import Wrench, ankle_wrenches
 from sides.slave.tasks import RobotState
 from sides.slave.walking import decide_step
 from sides.slave.walking.estimator import loaded_foot, sensed_to_controller

@@ -24,7 +24,8 @@ from sides.slave.config import SlaveSiteConfig
 from sides.slave.controller.inertia import JointSpaceInertia
 from sides.slave.controller.stack import HAND_SITES, HANDS, RobotStack
 from sides.slave.hand_reference import HandReference
-from sides.slave.robot import HumanoidModel, hand_wrench
+from sides.slave.robot import HumanoidModel
+from sides.slave.sensors import hand_wrench
 from sides.slave.walking import HandWrench
 from sides.slave.walking.footsteps import Side
 

@@ -38,7 +38,8 @@ from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
 from sides.geometry import Pose
-from sides.slave.robot import FEET, HumanoidModel, Wrench, foot_ground_wrench
+from sides.slave.robot import FEET, HumanoidModel
+from sides.slave.sensors import Wrench, foot_ground_wrench
 from sides.slave.walking.footsteps import Side
 
 FREE_POSITION = slice(0, 3)
@@ -51,7 +52,7 @@ def loaded_foot(
     robot: HumanoidModel, sensed: mujoco.MjData, wrenches: dict[Side, Wrench] | None = None
 ) -> Side:
     """The foot whose ankle sensor carries the larger vertical force (``wrenches``: the
-    ankles' :func:`~sides.slave.robot.ankle_wrenches`, if read already)."""
+    ankles' :func:`~sides.slave.sensors.ankle_wrenches`, if read already)."""
     if wrenches is None:
         wrenches = {foot: foot_ground_wrench(robot, sensed, foot) for foot in FEET}
     loads = {foot: float(wrenches[foot][0][Z]) for foot in FEET}

@@ -131,8 +131,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
-from sides.geometry import FloatArray
-from sides.slave.robot import cross3
+from sides.geometry import FloatArray, cross3
 
 XY_DIM: int = 2
 """The stabilizer works on the horizontal axes x, y."""

@@ -1,7 +1,7 @@
 """The walking's support geometry: sole rectangles, convex hulls, half-planes, the schedule.
 
 The support area of the feet at an instant is a convex polygon — the set of ZMPs the soles on
-the floor can produce (:mod:`.mpc` keeps the ZMP in it, :func:`sides.slave.robot.support_polygon`
+the floor can produce (:mod:`.mpc` keeps the ZMP in it, :func:`sides.slave.soles.support_polygon`
 measures the simulated robot's margin to it).
 
 Convex hull
