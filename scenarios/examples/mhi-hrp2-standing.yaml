@@ -3,8 +3,8 @@
 #
 # The operator holds the handles and leans 10 cm forward and back; the forces go to
 # the robot's hands (eq. 4 with M = Λ, eq. 7), whose poses come back and are shown
-# through eq. (9). The collaborator holds the robot's hands loosely. The robot does not
-# walk here (slave.walking is off); scenarios/walk-together.yaml is the walking pair.
+# through eq. (9). The collaborator holds the robot's hands loosely. The robot stands
+# here (slave.walking: false); scenarios/walk-together.yaml is the walking pair.
 #
 # Run:       telewalk run scenarios/examples/mhi-hrp2-standing.yaml --out runs/mhi-hrp2
 
@@ -39,6 +39,7 @@ master:
 
 slave:
   robot: hrp2
+  walking: false
   cameras: {rate_hz: 5, width: 320, height: 240}
   collaborator:
     role: follower

@@ -373,9 +373,11 @@ class Slave(Block):
         "preview", description="Walking pattern generator: Kajita preview control or online MPC."
     )
     walking: bool = Field(
-        False,
+        True,
         description="Whether the robot steps when its hands are pulled out of their workspace "
-        "(the step decision of Sec. III-D); false: it stands.",
+        "(the step decision of Sec. III-D), with slave.pattern_generator; false: it stands "
+        "(a scenario meant to stand says so). The default was false before: a robot pulled by "
+        "its hands then never stepped, and fell.",
     )
     hand_admittance: HandAdmittance = Field(
         default_factory=HandAdmittance, description="Eq. (4) damping."

@@ -29,8 +29,8 @@ FOOT_TILT_MAX_RAD = float(np.radians(1.0))
 
 
 def robot_scenario() -> Scenario:
-    """The robot site's scenario: the hrp2 standing, holding hands with the collaborator (the
-    site's defaults), no cameras, a 1-DOF master."""
+    """The robot site's scenario: the hrp2 standing (``slave.walking: false``), holding hands
+    with the collaborator (the site's defaults), no cameras, a 1-DOF master."""
     return Scenario.model_validate(
         {
             "schema": "telewalk/scenario/v1",
@@ -38,7 +38,7 @@ def robot_scenario() -> Scenario:
             "duration_s": 60,
             "seed": 1,
             "master": {"device": "mass_1dof", "mass_1dof": {}},
-            "slave": {"robot": "hrp2", "cameras": {"rate_hz": 0}},
+            "slave": {"robot": "hrp2", "walking": False, "cameras": {"rate_hz": 0}},
         }
     )
 
