@@ -22,6 +22,7 @@ import subprocess
 import sys
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +34,12 @@ from PIL import Image
 
 from sides.bus.messages import CameraFrame, Pose, SlaveOut
 from sides.geometry import quat_yaw
-from sides.master.kinematics import ARMS, workspace_contains
+from sides.human.operator import Grip, Operator
+from sides.master.config import CONFIG
+from sides.master.device import ARMS
 from sides.master.site import MasterMhi
-from sides.runtime import Inbound
+from sides.master.workspace import workspace_contains
+from sides.runtime import Inbound, SiteContext
 from sides.units import NS_PER_S
 from tests.conftest import ROOT, SHARED_CHECKS, site_context, telewalk
 from tests.support.master_site import STEP_NS, master_scenario
@@ -48,14 +52,32 @@ ADMITTANCE_RTOL = 0.02
 LIMIT_MARGIN = 1e-3
 
 
-class PushedMaster(MasterMhi):
-    """The site with its operator replaced by a constant wrench (world axes) at the right handle."""
+class PushingOperator(Operator):
+    """The scenario's operator, who still walks (body, head, grippers), but whose grip is a
+    constant wrench ``push`` (6, world axes) at the right handle and nothing at the left."""
 
-    push = np.zeros(6)
+    def __init__(self, ctx: SiteContext) -> None:
+        super().__init__(CONFIG.operator, ctx.scenario.master.operator)
+        self.push = np.zeros(6)
 
-    def _grip_wrenches(self, t_s: float) -> Sequence[Sequence[float]]:
-        super()._grip_wrenches(t_s)  # the operator still walks (body, head, grippers)
-        return [self.push.tolist() if arm == "right" else [0.0] * 6 for arm in ARMS]
+    def grip(
+        self,
+        t_s: float,
+        h_s: float,
+        positions: Sequence[Sequence[float]],
+        quats: Sequence[Sequence[float]],
+        twists: Sequence[Sequence[float]],
+    ) -> Grip:
+        walked = super().grip(t_s, h_s, positions, quats, twists)
+        push = tuple(self.push.tolist())
+        return replace(walked, wrenches=tuple(push if a == "right" else (0.0,) * 6 for a in ARMS))
+
+
+def _pushed_site(admittance: dict[str, float]) -> tuple[MasterMhi, PushingOperator]:
+    """The master site whose handles a :class:`PushingOperator` holds, and that holder."""
+    ctx = site_context("master", master_scenario(admittance))
+    pushing = PushingOperator(ctx)
+    return MasterMhi(ctx, holder=pushing), pushing
 
 
 def _run(site: MasterMhi, seconds: float, inbox: list[Inbound] | None = None) -> None:
@@ -67,9 +89,9 @@ def _run(site: MasterMhi, seconds: float, inbox: list[Inbound] | None = None) ->
 @pytest.mark.parametrize(("stiffness", "force_n"), [(0.0, 10.0), (100.0, 10.0)], ids=["K=0", "K>0"])
 def test_eq8_translation_in_the_running_site(stiffness: float, force_n: float) -> None:
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": stiffness}
-    site = PushedMaster(site_context("master", master_scenario(adm)))
+    site, pushing = _pushed_site(adm)
     start = site._handle_pose("right").position.copy()
-    site.push = np.array([force_n, 0, 0, 0, 0, 0])
+    pushing.push = np.array([force_n, 0, 0, 0, 0, 0])
     _run(site, 2.0)
     p0 = site._handle_pose("right").position.copy()
     _run(site, 0.5)
@@ -93,9 +115,9 @@ def test_eq8_rotation_in_the_running_site(stiffness: float, torque_nm: float) ->
         "damping_Nms_per_rad": 1.0,
         "stiffness_Nm_per_rad": stiffness,
     }
-    site = PushedMaster(site_context("master", master_scenario(adm)))
+    site, pushing = _pushed_site(adm)
     yaw_start = quat_yaw(site._handle_pose("right").quat)
-    site.push = np.array([0, 0, 0, 0, 0, torque_nm])
+    pushing.push = np.array([0, 0, 0, 0, 0, torque_nm])
     _run(site, 1.5)
     y0 = quat_yaw(site._handle_pose("right").quat)
     _run(site, 0.5)

@@ -19,9 +19,9 @@ refinements from the best grid nodes.
 analytic reach read from the model (the stage range, the radius range, and an elbow
 branch within the j1/j2 limits). Unreachable scores 0. Where it says reachable, the IK
 (position only, from several starts: :func:`arm_posture`) must converge. If it does not,
-the two descriptions of the reach in ``kinematics.py`` disagree, and the helper fails
-loudly rather than scoring 0: a silent 0 would weaken the brute force, or make the
-geometric pose look worse than it is.
+the two descriptions of the reach (``workspace.py``'s and the IK's) disagree, and the
+helper fails loudly rather than scoring 0: a silent 0 would weaken the brute force, or
+make the geometric pose look worse than it is.
 
 For this model the circle model is exact: w_t = l1·l2·|sin q2| depends on the radius
 alone. So W can never exceed the single-arm optimum w(r_opt), at any base pose, and
@@ -51,19 +51,17 @@ from sides.master.base_placement import (
     geometry_of,
     optimal_base_pose,
 )
+from sides.master.device import ARMS, Arm, MhiModel, default_mhi
+from sides.master.ik import IkResult, solve_ik
 from sides.master.kinematics import (
-    ARMS,
-    Arm,
-    IkResult,
-    MhiModel,
-    default_mhi,
     handle_jacobian,
     handle_pose,
-    radial_manipulability,
-    shoulder_pose_world,
-    solve_ik,
     translational_manipulability,
     update_kinematics,
+)
+from sides.master.workspace import (
+    radial_manipulability,
+    shoulder_pose_world,
     workspace_contains,
 )
 

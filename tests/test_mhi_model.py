@@ -14,29 +14,31 @@ import mujoco
 import numpy as np
 import pytest
 
-from sides.master.inner_loop import ArmJoints, HandleFrames, HandleWrenches, JointServo, TrackingIk
-from sides.master.kinematics import (
+from sides.master.device import (
     ARMS,
     BASE_JOINTS,
     JOINTS_PER_ARM,
     MHI_XML,
     Arm,
-    DlsStep,
-    IkSettings,
     MhiModel,
     default_mhi,
+)
+from sides.master.ik import DlsStep, IkSettings, solve_ik
+from sides.master.inner_loop import ArmJoints, HandleFrames, HandleWrenches, JointServo, TrackingIk
+from sides.master.kinematics import (
     full_manipulability,
     handle_jacobian,
     handle_pose,
     handle_wrench,
     manipulability,
     orientation_error_rad,
+    translational_manipulability,
+    update_kinematics,
+)
+from sides.master.workspace import (
     r_opt,
     radial_manipulability,
     shoulder_pose_world,
-    solve_ik,
-    translational_manipulability,
-    update_kinematics,
     workspace_contains,
 )
 

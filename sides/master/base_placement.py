@@ -49,7 +49,8 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from sides.geometry import wrap_angle
-from sides.master.kinematics import MhiModel, r_opt
+from sides.master.device import MhiModel
+from sides.master.workspace import r_opt
 
 PlacementCase = Literal["nominal", "coincident", "too_far", "too_close"]
 
@@ -242,7 +243,7 @@ def geometry_of(model: MhiModel) -> PlacementGeometry:
     """d_P, n_P and r_opt of Fig. 4 read from the device model.
 
     d_P and n_P come from the shoulder sites in the base frame; r_opt is the radius of
-    best translational manipulability of the arm (:func:`sides.master.kinematics.r_opt`),
+    best translational manipulability of the arm (:func:`sides.master.workspace.r_opt`),
     the same for both arms (they mirror each other).
     """
     return PlacementGeometry(

@@ -12,7 +12,7 @@ Each class does one job of the control tick of :class:`sides.master.site.MasterM
   from the simulation's own kinematics (after ``mj_step1``), instead of a scratch
   forward kinematics per IK iteration;
 - :class:`TrackingIk`: one warm-started damped least-squares step per tick
-  (:class:`sides.master.kinematics.DlsStep`), linearised at the simulated posture;
+  (:class:`sides.master.ik.DlsStep`), linearised at the simulated posture;
 - :class:`JointServo`: the computed-gravity joint PD within the motors' limits.
 
 The last two run as C kernels (:mod:`sides.master.native`): one call each per tick.
@@ -36,15 +36,10 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from sides.geometry import FloatArray
 from sides.master import native
-from sides.master.kinematics import (
-    ARMS,
-    JOINTS_PER_ARM,
-    DlsStep,
-    FloatArray,
-    IkSettings,
-    MhiModel,
-)
+from sides.master.device import ARMS, JOINTS_PER_ARM, MhiModel
+from sides.master.ik import DlsStep, IkSettings
 
 if TYPE_CHECKING:
     from sides.bus.messages import Wrench
@@ -230,7 +225,7 @@ class TrackingIk:
 
     The servo tracks q_d and the targets x_t (x_d of eq. (9)) move little in a
     millisecond, so instead of iterating to convergence every tick, q_d takes one
-    :class:`~sides.master.kinematics.DlsStep` per tick, warm-started from the last tick's
+    :class:`~sides.master.ik.DlsStep` per tick, warm-started from the last tick's
     q_d, toward the targets. The step needs the task error and the Jacobian at q_d; both
     come from the simulation's kinematics at the actual posture q (:class:`HandleFrames`),
     to first order in the servo's lag q_d − q (about a milliradian):
@@ -240,7 +235,7 @@ class TrackingIk:
 
     with ``x_t ⊖ x`` = (p_t − p, log(q_t ⊗ q*)), the rotation on world axes as the
     Jacobian's angular rows; then ``q_d ← clamp(q_d + Δq, q_lower, q_upper)``. At rest
-    (q = q_d) this is the exact Newton step of :func:`~sides.master.kinematics.solve_ik`;
+    (q = q_d) this is the exact Newton step of :func:`~sides.master.ik.solve_ik`;
     a static target is reached in a few ticks (the test checks it). Each arm is one block
     of the step (its rows of :attr:`HandleFrames.jacobian`, its joints' columns).
 

@@ -48,8 +48,8 @@ from __future__ import annotations
 import base64
 import io
 import time
-from collections.abc import Sequence
-from typing import Any, ClassVar
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar, Protocol
 
 import mujoco
 import numpy as np
@@ -59,7 +59,7 @@ from fmus.stepper import FmuStepper
 from sides.admittances import master_admittance_parameters
 from sides.bus import keys
 from sides.bus.messages import ArmReference, CameraFrame, MasterOut, SlaveOut
-from sides.geometry import Pose, Quat, Vec3, quat_canonical
+from sides.geometry import FloatArray, Pose, Quat, Vec3, quat_canonical
 from sides.human.operator import Grip, Operator
 from sides.master.base_placement import (
     BaseController,
@@ -70,6 +70,8 @@ from sides.master.base_placement import (
     wrap_angle,
 )
 from sides.master.config import CONFIG, MasterSiteConfig
+from sides.master.device import ARMS, Arm, MhiModel
+from sides.master.ik import IkSettings, solve_ik
 from sides.master.inner_loop import (
     ArmJoints,
     HandleFrames,
@@ -78,15 +80,7 @@ from sides.master.inner_loop import (
     TrackingIk,
     consecutive_slice,
 )
-from sides.master.kinematics import (
-    ARMS,
-    Arm,
-    IkSettings,
-    MhiModel,
-    handle_pose,
-    solve_ik,
-    translational_manipulability,
-)
+from sides.master.kinematics import handle_pose, translational_manipulability
 from sides.master.link_guard import make_guards, rejected_counts
 from sides.master.scalar import desired_handle_world
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
@@ -102,6 +96,37 @@ _NO_X_S = (0.0, 0.0, 0.0)
 _X_DELTA_SIZE = 6
 
 
+class HandleHolder(Protocol):
+    """Whoever holds the handles in the physics (:class:`Operator` by default): the grip
+    it applies, and the grippers and the head that ``master/out`` carries."""
+
+    @property
+    def gripper(self) -> Mapping[Arm, float]:
+        """Per arm, the gripper aperture reference (0 closed .. 1 open)."""
+        ...
+
+    def grip(
+        self,
+        t_s: float,
+        h_s: float,
+        positions: Sequence[Sequence[float]],
+        quats: Sequence[Sequence[float]],
+        twists: Sequence[Sequence[float]],
+    ) -> Grip:
+        """The grip at ``t_s`` on the handles (position m, quaternion, twist per arm in
+        :data:`ARMS` order, world axes), acting until ``t_s + h_s``: its wrenches, where
+        the hands want to be, the body."""
+        ...
+
+    def head_quat(self, body_yaw_rad: float) -> FloatArray:
+        """The head's orientation (w, x, y, z) in the world for the body's yaw."""
+        ...
+
+    def configure(self, scenario_operator: Any) -> None:
+        """New scenario parameters (an event changed ``master.operator``)."""
+        ...
+
+
 class MasterMhi(Participant):
     """The master site: operator, two haptic arms on a mobile base, eq. (8) and (9)."""
 
@@ -111,7 +136,15 @@ class MasterMhi(Participant):
     #: Realtime mode steps the site one tick at a time.
     realtime_step_ns: ClassVar[int | None] = TICK_NS
 
-    def __init__(self, ctx: SiteContext, config: MasterSiteConfig = CONFIG) -> None:
+    def __init__(
+        self,
+        ctx: SiteContext,
+        config: MasterSiteConfig = CONFIG,
+        *,
+        holder: HandleHolder | None = None,
+    ) -> None:
+        """The site of ``ctx``'s scenario; ``holder`` holds the handles (the scenario's
+        operator by default): the seam through which tests prescribe the wrenches."""
         super().__init__(ctx)
         self.config = config
         self.mhi = MhiModel()
@@ -152,7 +185,11 @@ class MasterMhi(Participant):
         bodies = [self.mhi.arms[arm].handle_body_id for arm in ARMS]
         #: Per arm: the handle body's rows of xfrc_applied and of xipos (its centre of mass).
         self._grip_bodies = [(self.data.xfrc_applied[b], self.data.xipos[b]) for b in bodies]
-        self.operator = Operator(config.operator, ctx.scenario.master.operator)
+        self.operator: HandleHolder = (
+            holder
+            if holder is not None
+            else Operator(config.operator, ctx.scenario.master.operator)
+        )
         self.admittance = {
             arm: FmuStepper(
                 MASTER_ADMITTANCE,
@@ -272,13 +309,6 @@ class MasterMhi(Participant):
 
     # -- control --------------------------------------------------------------------------------
 
-    def _grip_wrenches(self, t_s: float) -> Sequence[Sequence[float]]:
-        """What the operator applies at the handles this tick, per arm in :data:`ARMS` order
-        (6: force N, torque N·m, world axes; tests replace it by a prescribed wrench)."""
-        f = self.frames
-        self._last_grip = self.operator.grip(t_s, self.dt_s, f.position, f.quat, f.twist)
-        return self._last_grip.wrenches
-
     def _control_tick(self, t_s: float) -> float:
         """One 1 ms tick at ``t_s`` (the module docstring's steps 2–9); returns the wall time
         spent in MuJoCo's step, s."""
@@ -288,11 +318,15 @@ class MasterMhi(Participant):
         mujoco.mj_step1(m, d)
         physics_s = time.perf_counter() - began
         frames.update()
-        # The operator's grip acts at the grip centre, in the physics. xfrc_applied acts at
-        # the body's centre of mass (the sensors see it, unlike a joint-space force): the
-        # torque gains the lever's moment, (h − c) × f.
+        self._last_grip = grip = self.operator.grip(
+            t_s, self.dt_s, frames.position, frames.quat, frames.twist
+        )
+        # The operator's grip acts at the grip centre, in the physics (per arm: force N,
+        # torque N·m, world axes). xfrc_applied acts at the body's centre of mass (the
+        # sensors see it, unlike a joint-space force): the torque gains the lever's
+        # moment, (h − c) × f.
         for (xfrc, com), (hx, hy, hz), (fx, fy, fz, tx, ty, tz) in zip(
-            self._grip_bodies, frames.position, self._grip_wrenches(t_s), strict=True
+            self._grip_bodies, frames.position, grip.wrenches, strict=True
         ):
             cx, cy, cz = com.tolist()
             lx, ly, lz = hx - cx, hy - cy, hz - cz
