@@ -82,19 +82,7 @@ class StepCollector:
 
     def take(self, k: int) -> list[Recorded]:
         """The messages of a complete step k, in canonical order (topic, sequence number)."""
-        dones = self._dones.pop(k)
-        self._taken = max(self._taken, k + 1)
-        out: list[Recorded] = []
-        for _, done, _ in dones.values():
-            assert isinstance(done, Done)
-            for suffix, n in done.counts.items():
-                first = self._consumed[suffix]
-                store = self._received[suffix]
-                out.extend(store.pop(s) for s in range(first, first + n))
-                self._consumed[suffix] = first + n
-        out.extend(dones.values())
-        out.sort(key=lambda r: (r[0], r[1].seq))
-        return out
+        return self._take(self._dones.pop(k), k, complete=True)
 
     def take_available(self, k: int) -> list[Recorded]:
         """What has arrived of step k, complete or not, in canonical order.
@@ -103,7 +91,11 @@ class StepCollector:
         count that arrived are taken (the missing ones are skipped, their sequence
         numbers consumed), so that nothing received is left out of the recording.
         """
-        dones = self._dones.pop(k, {})
+        return self._take(self._dones.pop(k, {}), k, complete=False)
+
+    def _take(self, dones: dict[str, Recorded], k: int, *, complete: bool) -> list[Recorded]:
+        """Step k's reports and the messages they count (all of them if ``complete``, else
+        those that arrived), their sequence numbers consumed, in canonical order."""
         self._taken = max(self._taken, k + 1)
         out: list[Recorded] = []
         for _, done, _ in dones.values():
@@ -111,7 +103,8 @@ class StepCollector:
             for suffix, n in done.counts.items():
                 first = self._consumed[suffix]
                 store = self._received[suffix]
-                out.extend(store.pop(s) for s in range(first, first + n) if s in store)
+                seqs = range(first, first + n)
+                out.extend(store.pop(s) for s in seqs if complete or s in store)
                 self._consumed[suffix] = first + n
         out.extend(dones.values())
         out.sort(key=lambda r: (r[0], r[1].seq))

@@ -17,15 +17,14 @@ master's display path is exercised over the link.
 
 from __future__ import annotations
 
-import base64
-import io
 from collections.abc import Sequence
 from typing import ClassVar, cast
 
 import numpy as np
 
 from sides.bus import keys
-from sides.bus.messages import IDENTITY, CameraFrame, Pose, SlaveOut, Telemetry
+from sides.bus.messages import IDENTITY, Pose, SlaveOut, Telemetry
+from sides.cameras import jpeg_base64, publish_frame
 from sides.geometry import Quat, Vec3
 from sides.runtime import Inbound, Participant, SiteContext
 from sides.units import NS_PER_S
@@ -34,7 +33,6 @@ MASTER_TELEMETRY = "master/telemetry"
 ARMS = ("right", "left")
 EYES = ("left", "right")
 #: JPEG quality of the synthetic frames.
-JPEG_QUALITY = 80
 
 
 class SlaveLoopback(Participant):
@@ -59,26 +57,14 @@ class SlaveLoopback(Participant):
         period_ns = round(NS_PER_S / cams.rate_hz)
         if (t_ns + h_ns) // period_ns == t_ns // period_ns:
             return  # no frame instant in this step
-        from PIL import Image
-
         t_frame = (t_ns + h_ns) // period_ns * period_ns
         ramp = np.linspace(0, 255, cams.width, dtype=np.float64)
         shift = (t_frame // period_ns) % cams.width
         row = np.roll(ramp, int(shift)).astype(np.uint8)
         pixels = np.repeat(np.repeat(row[None, :, None], cams.height, 0), 3, 2)
-        buf = io.BytesIO()
-        Image.fromarray(pixels).save(buf, format="JPEG", quality=JPEG_QUALITY)
-        data = base64.b64encode(buf.getvalue()).decode()
+        data = jpeg_base64(pixels)
         for eye in EYES:
-            self.ctx.publish(
-                f"slave/camera/{eye}",
-                CameraFrame,
-                t_ns=t_frame,
-                side=eye,
-                width=cams.width,
-                height=cams.height,
-                data=data,
-            )
+            publish_frame(self.ctx, eye, t_frame, cams.width, cams.height, data)
             self.frames_sent += 1
 
     def step(self, t_ns: int, h_ns: int, inbox: Sequence[Inbound]) -> None:

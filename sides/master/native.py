@@ -1,7 +1,7 @@
 """The C kernels of the master's 1 kHz loop (``sides/master/c/tw_master_ik.c``), via ctypes.
 
-:class:`sides.master.kinematics.DlsStep` (the damped least-squares step, both for
-:func:`~sides.master.kinematics.solve_ik` and for the tick's
+:class:`sides.master.ik.DlsStep` (the damped least-squares step, both for
+:func:`~sides.master.ik.solve_ik` and for the tick's
 :class:`~sides.master.inner_loop.TrackingIk`) and :class:`~sides.master.inner_loop.
 JointServo` call them: the formulas are documented there. In numpy the step is some
 thirty calls on 6×7 arrays at about a microsecond each, nearly all of it interpreter

@@ -24,8 +24,6 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless cameras; must precede MuJoCo's import
 
-import base64
-import io
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar, Protocol, cast
@@ -35,7 +33,8 @@ import numpy as np
 import numpy.typing as npt
 
 from sides.bus import keys
-from sides.bus.messages import CameraFrame, MasterOut, Pose, SlaveOut
+from sides.bus.messages import MasterOut, Pose, SlaveOut
+from sides.cameras import jpeg_base64, publish_frame
 from sides.geometry import Pose as RigidPose
 from sides.geometry import Quat, cross3
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
@@ -50,7 +49,6 @@ from sides.slave.walking import decide_step
 from sides.slave.walking.footsteps import Side
 from sides.units import NS_PER_S
 
-JPEG_QUALITY = 80
 #: The link key of what the robot sends (its rate: network.rates_hz or network.rate_hz).
 OUT_KEY = "slave/out"
 
@@ -339,22 +337,10 @@ class SlaveHrp2(Participant):
                 self.ctx.log.warning("head cameras off: no OpenGL for rendering (%s)", exc)
                 self.camera_period_ns = 0
                 return
-        from PIL import Image
-
         for eye, cam in (("left", "cam_left"), ("right", "cam_right")):
             self._renderer.update_scene(self.sim, camera=cam)
-            pixels = self._renderer.render()
-            buf = io.BytesIO()
-            Image.fromarray(pixels).save(buf, format="JPEG", quality=JPEG_QUALITY)
-            self.ctx.publish(
-                f"slave/camera/{eye}",
-                CameraFrame,
-                t_ns=t_ns,
-                side=eye,
-                width=cams.width,
-                height=cams.height,
-                data=base64.b64encode(buf.getvalue()).decode(),
-            )
+            frame = jpeg_base64(self._renderer.render())
+            publish_frame(self.ctx, eye, t_ns, cams.width, cams.height, frame)
 
     def _telemetry(self, t_ns: int) -> None:
         values: dict[str, float | list[float]] = {}
@@ -385,6 +371,9 @@ class SlaveHrp2(Participant):
             values[f"error_{name}"] = error
         for hand in HANDS:
             values[f"person_force_{hand}"] = self.person_wrench[hand][:3].tolist()
+        # The right wrist's measured force (world, the environment's on the hand, weight
+        # tared) of the last control period: the robot side of docs/measures.md's force error.
+        values["hand_force_right"] = controller.hands.measured["right"][:3].tolist()
         self.ctx.telemetry(t_ns, values)
 
     def safe_stop(self, reason: str) -> None:
