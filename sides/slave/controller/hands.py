@@ -9,7 +9,9 @@ reach of the hand by the anti-windup of :mod:`sides.slave.hand_reference`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import mujoco
 import numpy as np
@@ -123,6 +125,14 @@ class HandsControl:
         """How many master wrenches were saturated, per hand."""
         #: Each hand's admittance velocity B⁻¹ f (m/s, world): where the forces move it.
         self.intent = {h: np.zeros(3) for h in HANDS}
+        self._measured = {h: np.zeros(6) for h in HANDS}
+
+    @property
+    def measured(self) -> Mapping[Side, np.ndarray]:
+        """The wrist wrench per hand (6,: force N, torque N·m about the grasp point) that the
+        last :meth:`update` measured, in the sensed world: the environment's on the hand, the
+        hand's weight tared (:func:`~sides.slave.sensors.hand_wrench`); zeros before it."""
+        return MappingProxyType(self._measured)
 
     def command(self, hand: Side, wrench: np.ndarray) -> None:
         """The master's reference wrench for ``hand`` (6,): force and torque capped in norm at
@@ -145,6 +155,7 @@ class HandsControl:
         io = self._io
         for hand in HANDS:
             f_meas, tau_meas = hand_wrench(self.robot, sensed, hand)
+            self._measured[hand] = np.concatenate([f_meas, tau_meas])
             grasp = sensed.site_xpos[self.robot.hands[hand].grasp_site_id]
             wrenches.append(
                 HandWrench(
