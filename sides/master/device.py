@@ -40,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sides.geometry import FloatArray
+from sides.mjnames import object_id
 
 __all__ = [
     "ARMS",
@@ -217,10 +218,7 @@ class MhiModel:
         return data
 
     def _id(self, kind: mujoco.mjtObj, name: str) -> int:
-        index = mujoco.mj_name2id(self.model, kind, name)
-        if index < 0:
-            raise KeyError(f"{self.xml_path.name}: no {kind.name} named {name!r}")
-        return int(index)
+        return object_id(self.model, kind, name, self.xml_path.name)
 
     def _arm_indices(self, arm: Arm) -> ArmIndices:
         m = self.model

@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sides.geometry import FloatArray
+from sides.mjnames import object_id
 
 __all__ = [
     "ACTUATED_DOF",
@@ -250,10 +251,7 @@ class HumanoidModel:
         return data
 
     def _id(self, kind: mujoco.mjtObj, name: str) -> int:
-        index = mujoco.mj_name2id(self.model, kind, name)
-        if index < 0:
-            raise KeyError(f"{self.xml_path.name}: no {kind.name} named {name!r}")
-        return int(index)
+        return object_id(self.model, kind, name, self.xml_path.name)
 
     def _sensor_adr(self, name: str) -> int:
         return int(self.model.sensor_adr[self._id(mujoco.mjtObj.mjOBJ_SENSOR, name)])

@@ -23,8 +23,9 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from sides.mjnames import object_id
 from sides.slave.sot import Feature
-from sides.slave.tasks.state import FloatArray, RobotState, object_id
+from sides.slave.tasks.state import FloatArray, RobotState
 
 COM_DIM: int = 3
 ROOT_BODY: str = "WAIST"

@@ -29,9 +29,10 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from sides.mjnames import object_id
 from sides.slave.sot import Feature
 from sides.slave.tasks.rotation import ROT_DIM, SiteOrientation, normalized_quat
-from sides.slave.tasks.state import FloatArray, RobotState, object_id
+from sides.slave.tasks.state import FloatArray, RobotState
 
 POSE_DIM: int = 6
 """Rows of a pose feature: 3 of position, then 3 of orientation."""

@@ -23,8 +23,9 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from sides.mjnames import object_id
 from sides.slave.sot import Feature
-from sides.slave.tasks.state import FloatArray, RobotState, object_id
+from sides.slave.tasks.state import FloatArray, RobotState
 
 GRIPPER_JOINTS: Final[tuple[str, str]] = ("RHAND_JOINT0", "LHAND_JOINT0")
 """The finger joints, right then left."""

@@ -15,8 +15,9 @@ import math
 import mujoco
 import numpy as np
 
+from sides.mjnames import object_id
 from sides.slave.sot import Feature
-from sides.slave.tasks.state import FloatArray, RobotState, object_id
+from sides.slave.tasks.state import FloatArray, RobotState
 
 Z: int = 2
 """The world's vertical axis."""

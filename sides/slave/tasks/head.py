@@ -21,9 +21,10 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from sides.mjnames import object_id
 from sides.slave.sot import Feature
 from sides.slave.tasks.rotation import ROT_DIM, SiteOrientation
-from sides.slave.tasks.state import FloatArray, RobotState, object_id
+from sides.slave.tasks.state import FloatArray, RobotState
 
 HEAD_SITE: str = "head"
 

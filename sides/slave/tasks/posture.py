@@ -15,10 +15,11 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from sides.mjnames import object_id
 from sides.slave.robot import HALF_SITTING, LIMB_JOINTS
 from sides.slave.sot import Feature
 from sides.slave.tasks.gripper import GRIPPER_JOINTS
-from sides.slave.tasks.state import FloatArray, RobotState, object_id
+from sides.slave.tasks.state import FloatArray, RobotState
 
 ACTUATED_JOINTS: tuple[str, ...] = tuple(n for names in LIMB_JOINTS.values() for n in names)
 """The 30 actuated joints, in HRP-2's order."""

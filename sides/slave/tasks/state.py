@@ -34,14 +34,6 @@ FREE_JOINT_DOF: int = 6
 """Velocity entries of the free joint: linear (world), then angular (body frame)."""
 
 
-def object_id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
-    """The id of the MuJoCo object ``name`` of type ``kind``; KeyError if there is none."""
-    index = mujoco.mj_name2id(model, kind, name)
-    if index < 0:
-        raise KeyError(f"no {kind.name} named {name!r} in the model")
-    return int(index)
-
-
 class RobotState:
     """The model, the controller's data and q, with the kinematics current (see the module).
 
