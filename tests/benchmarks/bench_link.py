@@ -35,7 +35,7 @@ from rich.table import Table
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from fmus import link_model  # noqa: E402
+from fmus import link_binding as link_model  # noqa: E402
 from fmus.link_model import Channel, ModelParams, PacketModel, library  # noqa: E402
 from sides.network.link import LinkParams, PacketLink  # noqa: E402
 
