@@ -1,4 +1,4 @@
-# The operator leads the robot about 2 m forward and back (issue 6; paper Sec. III-C/D).
+# The operator leads the robot about 2 m forward and back (paper Sec. III-C/D).
 #
 # The operator at the mobile haptic interface walks 2 m forward, waits, and walks back,
 # holding the handles; the forces cross the paper's link (50 Hz, ~280 ms round trip,
