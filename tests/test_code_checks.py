@@ -22,6 +22,8 @@ BIN = Path(sys.executable).parent
 #: The packages mypy checks (``[tool.mypy] files``) and the most type: ignores left in them.
 PRODUCT_PACKAGES = ("sides", "orchestrator", "fmus")
 MAX_TYPE_IGNORES = 5
+#: The longest product module, lines: a room one reader can hold (about 500).
+MAX_PRODUCT_FILE_LINES = 520
 _TYPE_IGNORE = re.compile(r"type:\s*ignore")
 #: An ignore that names its error codes and says why after them: ``[codes]  # reason``.
 _REASONED_IGNORE = re.compile(r"type:\s*ignore\[[\w\-, ]+\]\s*#\s*\S")
@@ -84,3 +86,13 @@ def test_no_test_or_benchmark_patches_a_product_object() -> None:
         if _PATCHING.search(line)
     ]
     assert not found, "patching a product object (use a public seam):\n" + "\n".join(found)
+
+
+def test_no_product_file_is_over_about_500_lines() -> None:
+    long = [
+        f"{path.relative_to(ROOT)}: {n} lines"
+        for package in PRODUCT_PACKAGES
+        for path in sorted((ROOT / package).rglob("*.py"))
+        if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_PRODUCT_FILE_LINES
+    ]
+    assert not long, f"split these (at most {MAX_PRODUCT_FILE_LINES} lines):\n" + "\n".join(long)
