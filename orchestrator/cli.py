@@ -162,6 +162,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output folder (default: beside the recording)")
 
     p = sub.add_parser(
+        "table",
+        help="the metrics of several runs side by side (Markdown), and an overlay plot",
+        description="Print the runs' metrics as a Markdown table (docs/measures.md).",
+    )
+    p.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="run folders or run.mcap")
+    p.add_argument("--out", type=Path, help="also write the table to this file")
+    p.add_argument("--plot", type=Path, help="the runs' x position over time, to this image")
+
+    p = sub.add_parser(
         "compare",
         help="check that two recordings hold the same messages (timing channels left out)",
     )
@@ -307,6 +316,18 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_table(args: argparse.Namespace) -> int:
+    from orchestrator.table import TableError, table
+
+    try:
+        text = table(args.runs, out=args.out, plot=args.plot)
+    except TableError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    sys.stdout.write(text)
+    return EXIT_OK
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from orchestrator.compare import compare_recordings, version_differences
 
@@ -397,6 +418,7 @@ COMMANDS = {
     "site": _cmd_site,
     "validate": _cmd_validate,
     "report": _cmd_report,
+    "table": _cmd_table,
     "compare": _cmd_compare,
     "schema": _cmd_schema,
     "fmu": _cmd_fmu,

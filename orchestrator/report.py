@@ -20,7 +20,7 @@ import numpy as np
 from mcap.reader import make_reader
 
 from sides.bus import keys
-from sides.bus.messages import Batch, Decoder, LinkStats, SlaveOut, Telemetry, Timing
+from sides.bus.messages import Batch, Decoder, LinkStats, MasterOut, SlaveOut, Telemetry, Timing
 from sides.units import NS_PER_MS, NS_PER_S
 
 #: The keys of metrics.json (DESIGN.md §4), in the order they are written.
@@ -47,6 +47,16 @@ METRIC_KEYS: tuple[str, ...] = (
     "late_ms_max",
     "late_ms_p999",
     "delivery_late_ms_max",
+    "ee_tracking_rms_delay_removed_m",
+    "force_tracking_rms_N",
+    "passivity_energy_min_J",
+    "passivity_negative_share",
+    "passivity_energy_min_master_J",
+    "passivity_energy_min_robot_J",
+    "body_velocity_opposite_share",
+    "body_oscillation_band_power_m2",
+    "body_oscillation_band_power_master_m2",
+    "walking_speed_m_s",
 )
 #: The sites whose realtime deadlines the metrics count (``deadlines_missed_<site>``).
 REALTIME_SITES = ("master", "slave", "network")
@@ -98,6 +108,9 @@ class RunData:
     link_stats: LinkStats | None = None
     #: round trips seen by the master: arrival of slave/out minus the master sample it answers
     round_trips_ns: list[int] = field(default_factory=list)
+    #: master/out as the master sent it, and as the robot received it: (due_ns, message)
+    master_out: list[MasterOut] = field(default_factory=list)
+    master_out_delivered: list[tuple[int, MasterOut]] = field(default_factory=list)
     last_t_ns: int = 0
 
 
@@ -137,6 +150,19 @@ def read_run(mcap_path: Path) -> RunData:
                         inner = decoder.decode(item.key, item.payload)
                         if isinstance(inner, SlaveOut) and inner.master_t_ns >= 0:
                             data.round_trips_ns.append(item.due_ns - inner.master_t_ns)
+            elif topic == keys.MASTER_OUT:
+                msg = decoder.decode(topic, message.data)
+                if isinstance(msg, MasterOut):
+                    data.master_out.append(msg)
+            elif topic == keys.to_site("slave"):
+                msg = decoder.decode(topic, message.data)
+                if isinstance(msg, Batch):
+                    for item in msg.items:
+                        if item.key != keys.MASTER_OUT:
+                            continue
+                        inner = decoder.decode(item.key, item.payload)
+                        if isinstance(inner, MasterOut):
+                            data.master_out_delivered.append((item.due_ns, inner))
     return data
 
 
@@ -254,6 +280,9 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
         metrics["rtt_measured_ms"] = float(np.median(data.round_trips_ns)) / NS_PER_MS
     if data.metadata.get("run", {}).get("mode") == "realtime":
         metrics |= realtime_metrics(data)
+    from orchestrator.run_measures import measure_run  # it imports this module's names
+
+    metrics |= measure_run(data)
     metrics["outcome"] = outcome.get("outcome")
     if outcome.get("failure"):
         metrics["failure"] = outcome["failure"]
