@@ -28,10 +28,10 @@ def master_admittance_parameters(admittance: Any) -> dict[str, float]:
     return out
 
 
-def slave_admittance_parameters(mass_kg: float, damping_ns_per_m: float) -> dict[str, float]:
+def slave_admittance_parameters(mass_kg: float, damping_n_s_per_m: float) -> dict[str, float]:
     """Eq. (4)'s diagonal M and B on the translations (rotations keep the FMU's defaults)."""
     out: dict[str, float] = {}
     for axis in TRANSLATIONS:
         out[f"M_{axis}"] = mass_kg
-        out[f"B_{axis}"] = damping_ns_per_m
+        out[f"B_{axis}"] = damping_n_s_per_m
     return out

@@ -36,7 +36,7 @@ from sides.bus.session import BusConfig, free_tcp_port, open_session
 
 from .conftest import ROOT, site_command, telewalk, telewalk_command, write_scenario
 
-#: A lost site must be reported within this wall time (the issue's bound).
+#: A lost site must be reported within this wall time, s.
 REPORT_BOUND_S = 1.0
 
 

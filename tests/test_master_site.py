@@ -46,7 +46,7 @@ from tests.support.master_site import STEP_NS, master_scenario
 
 LOOPBACK_EXAMPLE = ROOT / "scenarios" / "examples" / "mhi-loopback.yaml"
 ROUND_TRIP_NS = 280_000_000
-#: Tolerance of the admittance checks in the running site (the issue's 2 %).
+#: Tolerance of the admittance checks in the running site: eq. (8) within 2 %.
 ADMITTANCE_RTOL = 0.02
 #: How close to a joint limit counts as hitting it.
 LIMIT_MARGIN = 1e-3
@@ -106,8 +106,8 @@ def test_eq8_translation_in_the_running_site(stiffness: float, force_n: float) -
     assert abs(p1[1] - start[1]) < 0.01 * abs(p1[0] - start[0])
 
 
-@pytest.mark.parametrize(("stiffness", "torque_nm"), [(0.0, 0.3), (2.0, 0.3)], ids=["K=0", "K>0"])
-def test_eq8_rotation_in_the_running_site(stiffness: float, torque_nm: float) -> None:
+@pytest.mark.parametrize(("stiffness", "torque_n_m"), [(0.0, 0.3), (2.0, 0.3)], ids=["K=0", "K>0"])
+def test_eq8_rotation_in_the_running_site(stiffness: float, torque_n_m: float) -> None:
     adm = {
         "mass_kg": 2.0,
         "damping_Ns_per_m": 50.0,
@@ -117,15 +117,15 @@ def test_eq8_rotation_in_the_running_site(stiffness: float, torque_nm: float) ->
     }
     site, pushing = _pushed_site(adm)
     yaw_start = quat_yaw(site._handle_pose("right").quat)
-    pushing.push = np.array([0, 0, 0, 0, 0, torque_nm])
+    pushing.push = np.array([0, 0, 0, 0, 0, torque_n_m])
     _run(site, 1.5)
     y0 = quat_yaw(site._handle_pose("right").quat)
     _run(site, 0.5)
     y1 = quat_yaw(site._handle_pose("right").quat)
     if stiffness == 0.0:
-        assert (y1 - y0) / 0.5 == pytest.approx(torque_nm / 1.0, rel=ADMITTANCE_RTOL)
+        assert (y1 - y0) / 0.5 == pytest.approx(torque_n_m / 1.0, rel=ADMITTANCE_RTOL)
     else:
-        assert y1 - yaw_start == pytest.approx(torque_nm / stiffness, rel=ADMITTANCE_RTOL)
+        assert y1 - yaw_start == pytest.approx(torque_n_m / stiffness, rel=ADMITTANCE_RTOL)
 
 
 def _echo(site: MasterMhi, t_ns: int, seq: int) -> SlaveOut:

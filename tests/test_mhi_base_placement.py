@@ -67,7 +67,7 @@ from sides.master.workspace import (
 
 SEED = 20240611
 FAST_PAIRS = 20  # the default suite
-FULL_PAIRS = 200  # the issue's number, with --full
+FULL_PAIRS = 200  # the full check, with --full
 REL_TOL = 0.01  # the geometric solution within 1 % of the brute force's best
 MIRROR_Q1_TOL_RAD = 1e-3  # q1_right = −q1_left at the geometric solution
 MIRROR_POSITION_TOL_M = 1e-12  # the left shoulder site mirrors the right one (base frame)
@@ -458,7 +458,7 @@ def check_random_pairs(mhi: MhiModel, data: mujoco.MjData, n_pairs: int) -> None
 
 
 def test_geometric_placement_is_within_1_percent_of_brute_force(mhi: MhiModel, data: mujoco.MjData):
-    """The issue's check on FAST_PAIRS random pairs (the default suite)."""
+    """The 1 % check on FAST_PAIRS random pairs (the default suite)."""
     check_random_pairs(mhi, data, FAST_PAIRS)
 
 
@@ -466,7 +466,7 @@ def test_geometric_placement_is_within_1_percent_of_brute_force(mhi: MhiModel, d
 def test_geometric_placement_is_within_1_percent_of_brute_force_200_pairs(
     mhi: MhiModel, data: mujoco.MjData
 ):
-    """The issue's check on all FULL_PAIRS random pairs (``--full``)."""
+    """The 1 % check on all FULL_PAIRS random pairs (``--full``)."""
     check_random_pairs(mhi, data, FULL_PAIRS)
 
 

@@ -8,12 +8,10 @@ robot has not fallen 3 s after it; a walk is within the bounds when the robot do
 the ZMP measured at the ankles stays at least 1 cm inside the support polygon and the feet
 under 1°.
 
-The forces sit between measured limits (``bench_push.py --conditions walking``, on the
-pinned set, the robot holding the hands): forward, the planner mode survives 338 N (fell at
-347 N), the MPC 328 N (fell at 338 N); sideways, the planner mode 291 N (fell at 300 N), the
-MPC 300 N (fell at 309 N) and, with its footprints fixed (no capture step), 272 N (fell at
-281 N). The README states them with the speeds; what was tried beyond them is
-``docs/walking-experiments.md``.
+Each force sits on the side of the limits ``tests/benchmarks/bench_push.py`` measures that
+its test asserts (the sideways 290 N between the MPC's limit with the capture step and its
+limit on fixed footprints); the limits and the walks' speeds are in
+docs/walking-experiments.md#push-limits-holding-the-hands.
 """
 
 from __future__ import annotations
@@ -27,17 +25,17 @@ from tests.support.robot_site import Generator
 SURVIVED_FORWARD_PUSH_N = 200.0
 FATAL_FORWARD_PUSH_N = 450.0
 #: A sideways push (to the left) the MPC survives walking with its capture step and not on
-#: fixed footprints (measured at this force: survived, fell).
+#: fixed footprints.
 CAPTURED_SIDEWAYS_PUSH_N = 290.0
-#: A sideways push both survive standing (measured: 506 N both, from half-sitting).
+#: A sideways push both survive standing.
 SURVIVED_SIDEWAYS_STANDING_PUSH_N = 300.0
 #: The walk both do within the bounds: 0.8 s steps (the paper's), the measured waist speed at
 #: least this (0.1 m strides: 0.125 m/s nominal).
 PAPER_STEP_PERIOD_S = 0.8
 STRIDE_M = 0.1
 MIN_SPEED_M_S = 0.1
-#: The MPC's walk at 0.5 s steps: 0.1 m strides (measured: 0.197 m/s, ZMP margin 2.75 cm,
-#: feet 0.57°).
+#: The MPC's walk at 0.5 s steps: 0.1 m strides (its measured speed and margins: the docs
+#: section of the module docstring).
 MPC_FAST_PERIOD_S = 0.5
 MPC_FAST_MIN_SPEED_M_S = 0.18
 

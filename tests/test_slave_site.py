@@ -48,10 +48,10 @@ def test_the_robot_stands_holding_hands_with_the_collaborator() -> None:
 
 #: The collaborator's push-pull: a sine of the person's body (the leader), ramped in over
 #: the first seconds, with a stiff grip and the person's force capped at 30 N per hand (the
-#: issue's ±30 N; uncapped, the grip's spring gives 40–50 N spikes whenever a hand reaches
-#: the edge of its workspace). The amplitude is what makes the grip reach the cap: with both
-#: hands in one level of the stack they give way more than with the right hand above the
-#: left, and at 0.15 m the person's force peaked at 27.7 N.
+#: ±30 N the robot must stand; uncapped, the grip's spring gives 40–50 N spikes whenever a
+#: hand reaches the edge of its workspace). The amplitude is what makes the grip reach the
+#: cap: with both hands in one level of the stack they give way more than with the right hand
+#: above the left, and at 0.15 m the person's force peaked at 27.7 N.
 PUSH_PULL_AMPLITUDE_M = 0.18
 PUSH_PULL_FREQUENCY_HZ = 0.5
 PUSH_PULL_RAMP_S = 2.0
@@ -136,7 +136,8 @@ def test_the_robot_stands_while_the_collaborator_pushes_and_pulls_at_30_n() -> N
 
 @pytest.mark.slow
 def test_the_robot_stands_30_s_while_the_collaborator_pushes_and_pulls_at_30_n() -> None:
-    """The issue's bound: 30 s, ±30 N, ZMP ≥ 1 cm inside the support polygon, feet < 1°."""
+    """30 s of ±30 N within the balance bounds: ZMP ≥ 1 cm inside the support polygon, feet
+    under 1°."""
     site = _push_pull_site(30.0)
     stats = _stand(site, 30.0)
     assert stats["f_max"] >= 0.95 * PUSH_PULL_FORCE_N
@@ -370,10 +371,10 @@ def test_a_pull_on_both_hands_walks_the_robot_after_it_and_it_stops(
     generator: str, force_n: float
 ) -> None:
     """Driven only by hand forces (no footstep script): a forward pull of 20, 30 or 40 N (the
-    issue's range) on both hands for 5 s, the collaborator holding them. The step decision
-    (Sec. III-D) takes at least 3 steps forward, each foot ahead of where it was, and decides
-    no step later than two step periods after the pull ends; the robot stays up, its ZMP 1 cm
-    inside the support polygon and the feet under 1°.
+    range the walking is specified for) on both hands for 5 s, the collaborator holding them.
+    The step decision (Sec. III-D) takes at least 3 steps forward, each foot ahead of where it
+    was, and decides no step later than two step periods after the pull ends; the robot stays
+    up, its ZMP 1 cm inside the support polygon and the feet under 1°.
     (Steps decided before the pull ended still land: the planner mode's 3.2 s window
     freezes them, the paper's design.)"""
     site = SlaveHrp2(site_context("slave", walking_scenario(generator)))

@@ -1,5 +1,5 @@
 """The walking patterns of tests/support/walk_patterns.py in MuJoCo, with both
-pattern generators, held to the issue's bounds: no fall, the measured ZMP at least 1 cm inside
+pattern generators, held to the bounds: no fall, the measured ZMP at least 1 cm inside
 the support polygon, the feet under 1°, the CoM within 2 cm RMS of the plan — and the pattern
 covered (slow: run with ``--full``)."""
 
@@ -47,7 +47,7 @@ def _assert_pattern_covered(result: PatternResult) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("generator", GENERATORS)
 @pytest.mark.parametrize("pattern", PATTERNS)
-def test_walk_pattern_within_the_issue_bounds(pattern: str, generator: str) -> None:
+def test_walk_pattern_within_the_balance_bounds(pattern: str, generator: str) -> None:
     result = run_pattern(pattern, generator)  # type: ignore[arg-type]
     summary = (
         f"{pattern}/{generator}: fell {result.fell}, ZMP margin {result.zmp_margin_min_m:.4f} m, "

@@ -16,7 +16,7 @@ from orchestrator.compare import compare_recordings
 from .conftest import ROOT, SHARED_CHECKS, telewalk
 
 WALK_TOGETHER = ROOT / "scenarios" / "walk-together.yaml"
-#: The issue's bounds for the run.
+#: The run's bounds: at least this many steps, this far each way, this close hand tracking.
 MIN_STEPS = 10
 MIN_TRAVEL_EACH_WAY_M = 1.5
 MAX_EE_TRACKING_RMS_M = 0.05

@@ -21,10 +21,11 @@ STABILIZER_WRENCH_FILTER_S = 2.0
 """The stabilizer's feed-forward filter T, s. The cart-table from the CoM to the ZMP,
 p = c − c̈/ω², has a zero at s = +ω (ω = √(g/z_c) = 3.5 rad/s): no causal compensation of the
 hand forces can lower the ZMP's excursion near and above ω without raising it elsewhere
-(Bode's sensitivity integral), and measured, a compensation fast enough to act at 0.5 Hz
-(T = 0.6 s, k = 0.5/s) took the ZMP margin of a ±30 N, 0.5 Hz push-pull from 3.4 cm (no
-stabilizer) to 0.5 cm. With T = 2 s and k = 0.1/s it acts on what a person holds for seconds
-(4.0 cm on the same push-pull, 2.0 cm at 1 Hz where the uncompensated robot had 0.1 cm)."""
+(Bode's sensitivity integral): a compensation fast enough to act on a 0.5 Hz push-pull
+(T = 0.6 s, k = 0.5/s) makes its ZMP excursion larger than no stabilizer does. With T = 2 s and
+k = 0.1/s the stabilizer acts on what a person holds for seconds, and a push-pull at 0.5 or
+1 Hz keeps more margin than without it (the margins measured:
+docs/walking-experiments.md#the-stabilizers-speed)."""
 STABILIZER_ZMP_GAIN_PER_S = 0.1
 """The stabilizer's ZMP integral gain k, 1/s (see :data:`STABILIZER_WRENCH_FILTER_S`)."""
 
@@ -89,9 +90,8 @@ class SlaveSiteConfig(BaseModel):
         description="Joints the stack's clamp keeps this far inside the model's range, rad "
         "(both bounds). The elbows: straight (at their upper bound, 0) the arm's Jacobian "
         "loses the direction along the arm, so a hand pulled out to full stretch could not be "
-        "drawn back while the body walked on. Measured, 40 N pull on both hands for 5 s: with "
-        "straight elbows the walking body carried the released hands 0.2 m forward against "
-        "the person's pull; 0.15 rad (8.6°) from straight they stay within 1 cm.",
+        "drawn back while the body walked on; 0.15 rad (8.6°) from straight it can "
+        "(docs/walking-experiments.md#the-elbows-margin).",
     )
     waist_speed_limit_m_s: float = Field(
         1.0, gt=0, description="Speed limit of the free-floating waist in the stack's clamp."

@@ -40,7 +40,7 @@ from sides.master.site import MasterMhi  # noqa: E402
 from tests.conftest import site_context  # noqa: E402
 from tests.support.master_site import STEP_NS, master_scenario  # noqa: E402
 
-#: The issue's target for one whole 1 ms tick, p50 (inside a run), ms.
+#: The target for one whole 1 ms tick, p50 (inside a run), ms.
 TICK_TARGET_MS = 0.1
 WALK_SPEED_M_S = 0.3
 WALK_S = 100.0

@@ -86,7 +86,7 @@ def push_table(
                     f"+{direction}",
                     condition,
                     f"{result.survived_n:.0f}",
-                    f"{result.impulse_ns:.1f}",
+                    f"{result.impulse_n_s:.1f}",
                     f"{result.failed_n:.0f}",
                     str(result.infeasible),
                 )

@@ -336,7 +336,7 @@ class LargestPush:
     infeasible: int
 
     @property
-    def impulse_ns(self) -> float:
+    def impulse_n_s(self) -> float:
         """The impulse of the largest push survived, N·s."""
         return self.survived_n * PUSH_DURATION_S
 
@@ -383,7 +383,7 @@ class WalkOutcome:
 
     @property
     def counts(self) -> bool:
-        """Within the issue's bounds: no fall, ZMP margin ≥ 1 cm, feet under 1°."""
+        """Within the balance bounds: no fall, ZMP margin ≥ 1 cm, feet under 1°."""
         return (
             not self.fell
             and self.margin_m >= ZMP_MARGIN_MIN_M

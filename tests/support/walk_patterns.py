@@ -28,7 +28,7 @@ stabilizer's offset) — the CoM taken in the controller's world, relative to th
 where the controller has it (``site.controller.sensed_to_controller``), as the plan is — the
 soles' drift from the controller's at the end (they slip a few millimetres per step; it is
 not a CoM tracking error), the MPC's infeasible QPs, what was achieved (the waist's
-displacement and turn), simulated and wall seconds. The issue's bounds: no fall, ZMP margin
+displacement and turn), simulated and wall seconds. The bounds: no fall, ZMP margin
 ≥ 1 cm, feet < 1°, CoM within 2 cm RMS of the plan (:attr:`PatternResult.bounds_met`;
 ``tests/test_walk_patterns.py`` asserts them).
 """
@@ -92,7 +92,7 @@ ARC_TURN_RAD = 0.2
 
 _STOP: Wish = (0.0, 0.0, 0.0)
 COM_RMS_MAX_M = 0.02
-"""The issue's bound on the CoM's RMS distance to the plan, m (with ZMP_MARGIN_MIN_M and
+"""The bound on the CoM's RMS distance to the plan, m (with ZMP_MARGIN_MIN_M and
 FOOT_TILT_MAX_RAD from tests/support/robot_site.py)."""
 
 
@@ -233,7 +233,7 @@ class PatternResult:
 
     @property
     def bounds_met(self) -> bool:
-        """The issue's bounds: no fall, ZMP ≥ 1 cm inside, feet < 1°, CoM ≤ 2 cm RMS."""
+        """The bounds: no fall, ZMP ≥ 1 cm inside, feet < 1°, CoM ≤ 2 cm RMS."""
         return (
             not self.fell
             and self.zmp_margin_min_m >= ZMP_MARGIN_MIN_M

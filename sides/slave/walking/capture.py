@@ -67,45 +67,33 @@ class CaptureStepConfig(BaseModel):
         ge=0,
         description="κ_l, the share of the lateral DCM error (beyond the dead zone) the next "
         "footprints are moved by; 0 (with forward_gain 0): the footprints are never adapted. "
-        "Measured (tests/benchmarks/bench_push.py --directions y --conditions walking: 0.1 s "
-        "push to the left on the waist at mid single support, 0.1 m strides every 0.8 s): "
-        "with these defaults 319 N survived (fell at 328 N), with κ_l = 0 (fixed footprints) "
-        "253 N (fell at 262 N). Scanned (δ = 4 cm, no retarget, no hold): κ_l = 0.75 and 1.5 "
-        "fell at 260 N, κ_l = 1 survived 280 N; with δ = 7 cm, retarget and hold, κ_l = 0.5 "
-        "fell at 320 N as well.",
+        "Why 1, and the sideways pushes it survives: "
+        "docs/walking-experiments.md#the-capture-steps-settings.",
     )
     forward_gain: float = Field(
         0.0,
         ge=0,
         description="κ_f, the same along the heading. 0: forward, the measured CoM resets the "
-        "MPC's state instead (mpc.feedback_dead_zone_m), which survives more (a forward push "
-        "at mid single support: 360 N with the reset, 340 N open loop with κ_f = 1).",
+        "MPC's state instead (mpc.feedback_dead_zone_m), which survives larger forward pushes "
+        "than moving the footprints (docs/walking-experiments.md#the-capture-steps-settings).",
     )
     dead_zone_m: float = Field(
         0.10,
         ge=0,
-        description="δ, the DCM error (less its bias) below which no footprint moves, m. "
-        "Measured (0.1 m strides every 0.8 s, 0.1 s pushes at mid single support of a right "
-        "swing): unpushed the lateral error stays within 3.6 cm; a 360 N forward push makes "
-        "5.9 cm sideways (with δ = 4 cm that held the forward feedback: 340 N survived "
-        "forward instead of 360 N); a push to the left of 250 N or more, 12–17 cm. Pushed "
-        "to the right (toward the swing foot, which catches it), the robot rebounds and the "
-        "error reaches 17 cm the other way: with δ = 7 cm the capture step over-stepped it "
-        "and 250 and 300 N fell (fixed footprints: 350 N survived, 400 N fell); with 10 cm, "
-        "every push to the right up to 400 N survived, to the left up to 310 N (320 N fell).",
+        description="δ, the DCM error (less its bias) below which no footprint moves, m: above "
+        "the sideways error of the unpushed walk and of a forward push (which, moving a "
+        "footprint, would also hold the forward feedback: feedback_hold_s), and above the "
+        "rebound after a push toward the swing foot, which a smaller δ over-steps "
+        "(docs/walking-experiments.md#the-capture-steps-settings).",
     )
     feedback_hold_s: float = Field(
         1.0,
         ge=0,
         description="While the capture step moves a footprint sideways, and this long after, "
         "the measured CoM does not reset the MPC's state (along the heading either), s. "
-        "After a sideways push the feet slip and roll (the right foot 9 cm back at 300 N) and "
-        "the CoM estimate, which takes the loaded foot on its footprint, jumps by as much "
-        "forward: resetting the plan to it chased a phantom. Measured, pushed to the left "
-        "with κ_l = 1, δ = 7 cm, no retarget: 300 N survived with a 1 s hold (and with 2 s "
-        "or 0.5 s); without a hold 260 and 300 N fell (280 N survived); holding only while "
-        "the footprint moves (0 s), 260 N fell; the hold without moving the footprints, "
-        "300 N fell.",
+        "After a sideways push the feet slip and roll and the CoM estimate, which takes the "
+        "loaded foot on its footprint, jumps by as much forward: resetting the plan to it "
+        "chased a phantom (docs/walking-experiments.md#the-capture-steps-settings).",
     )
     swing_retarget_m_s: float = Field(
         0.3,
@@ -113,8 +101,7 @@ class CaptureStepConfig(BaseModel):
         description="The footprint the swing foot is flying to (frozen) moves toward its "
         "nominal place plus the capture step, within the step limits, at most this fast, "
         "m/s (the swing trajectory follows it: no jump); 0: the swing target never moves. "
-        "Measured, pushed to the left with κ_l = 1, δ = 7 cm: without, 300 N survived and "
-        "310 N fell; with 0.3 m/s, 320 N survived and 340 N fell (0.6 m/s: 330 N fell).",
+        "Why 0.3 m/s: docs/walking-experiments.md#the-capture-steps-settings.",
     )
 
     @property

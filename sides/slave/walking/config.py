@@ -18,8 +18,8 @@ from sides.slave.walking.preview import DEFAULT_PREVIEW_S, DEFAULT_Q_ZMP, DEFAUL
 MPC_SAFETY_MARGIN_M = 0.045
 """How far inside the soles the online generator keeps its (cart-table) ZMP, m: the robot's
 measured ZMP is 5–7 cm RMS off the cart-table's while walking (mostly the servos' lag behind
-the plan), so the MPC's default 1 cm left 1–2 mm of measured margin; 4.5 cm leaves above
-1 cm for 0.1–0.2 m steps."""
+the plan), and 4.5 cm is what keeps the measured one at least 1 cm inside for 0.1–0.2 m steps
+(docs/walking-experiments.md#3-three-mass-zmp-in-the-mpc-walkingmpc_multibody_zmp)."""
 MPC_RECOVERY_MARGIN_M = 0.015
 """The online generator's margin while its state is reset by a measured CoM off the plan (a
 push), and its QP's fallback margin when the 4.5 cm one is infeasible, m: the whole sole less

@@ -24,8 +24,8 @@ step (measured: 3 cm behind the plan after ten 0.2 m steps). The ankle sensors g
 and the kinematics the points where the hands' wrenches act, *relative to the loaded sole*;
 placed on that sole where the controller has it, they are where the pattern generator's
 references are expressed. Compared in the simulator's world instead, the drift reads as a
-ZMP error that the stabilizer integrates into a CoM offset (measured: the 3 m forward and
-back walk's smallest ZMP margin 0.01 cm in the simulator's world, 0.20 cm mapped).
+ZMP error that the stabilizer integrates into a CoM offset (the margins with and without the
+mapping: docs/walking-experiments.md#the-com-estimators-anchoring).
 """
 
 from __future__ import annotations

@@ -72,10 +72,9 @@ class StepLimits(BaseModel):
     max_forward_m: float = Field(
         0.20,
         gt=0,
-        description="Longest step forward, m. (The issue allows up to 0.25 m; in MuJoCo the "
-        "planner mode keeps its balance bounds up to about 0.2 m steps at 0.8 s: pulled at "
-        "30 N with 0.25 m, the rear sole's CoP came within 0.7 cm of its heel; with 0.2 m, "
-        "3.8 cm.)",
+        description="Longest step forward, m: the longest with which the planner mode keeps "
+        "its balance bounds at 0.8 s steps (0.25 m does not: "
+        "docs/walking-experiments.md#the-longest-step-forward).",
     )
     max_backward_m: float = Field(0.15, gt=0, description="Longest step backward, m.")
     max_turn_rad: float = Field(

@@ -49,8 +49,8 @@ LOGGER = logging.getLogger(__name__)
 XY = slice(0, 2)
 FEEDBACK_GAINS: tuple[float, float] = (1.0, 0.0)
 """The shares (along the feet's heading, across it) of the measured CoM's excess beyond the
-dead zones that reset the state: all along, none across (module docstring; measured:
-docs/walking-experiments.md)."""
+dead zones that reset the state: all along, none across (module docstring; why none across:
+docs/walking-experiments.md#4-lateral-gain-of-the-mpc-state-feedback-walkingmpc_feedback_lateral_gain)."""
 
 
 @dataclass

@@ -96,8 +96,8 @@ class StepDecisionConfig(BaseModel):
         description="How far the feed-forward may plan the body past the hands while they are "
         "held back at the end of their reach (their position then understates the pull), m. "
         "No more than the dead band: when the pull ends, the body the lead planned past the "
-        "hands must not read as a wish to step back (measured, 40 N pull on both hands: with "
-        "0.1 m the robot stepped back 5 cm 1.1 s after the pull).",
+        "hands must not read as a wish to step back (with 0.1 m it did: "
+        "docs/walking-experiments.md#the-lead-past-blocked-hands).",
     )
     velocity_dead_band_m_s: float = Field(
         0.02,
@@ -217,12 +217,10 @@ def worth_taking(
 
     Stalled, the walk starts anew as far as the hands are concerned, and a step below the start
     threshold freezes the same tiny steps: when a pull on hands held at the end of their reach
-    ends, the arms relax and the hands' midpoint swings sideways, which asked for 1.2 cm side
-    steps and then a 1.7 cm step back for 2.4 s after the pull (measured: 40 N on both hands
-    for 5 s, the arms of ``hold_hands``). (The same threshold on every step against the walk's
-    way was tried and dropped: it refused the scripted forward-back pattern's 3.7 cm turning
-    step, the walk stopped and restarted with a 0.15 m step back, and the ZMP reached the
-    support polygon's edge.)"""
+    ends, the arms relax and the hands' midpoint swings sideways and back, which asks for
+    centimetre side steps and a step back after the pull. A walk under way is left alone: the
+    threshold on every step would refuse a short turning step and stop the walk
+    (docs/walk-together.md#the-fix-the-robot-holds-the-hands)."""
     if idle or not np.asarray(way_m, dtype=float).any():
         return worth_starting(step, config)
     return True
