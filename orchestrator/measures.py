@@ -22,6 +22,20 @@ import numpy as np
 import numpy.typing as npt
 from scipy import signal
 
+#: The keys :func:`orchestrator.run_measures.measure_run` fills, in metrics.json's order.
+MEASURE_KEYS: tuple[str, ...] = (
+    "ee_tracking_rms_delay_removed_m",
+    "force_tracking_rms_N",
+    "passivity_energy_min_J",
+    "passivity_negative_share",
+    "passivity_energy_min_master_J",
+    "passivity_energy_min_robot_J",
+    "body_velocity_opposite_share",
+    "body_oscillation_band_power_m2",
+    "body_oscillation_band_power_master_m2",
+    "walking_speed_m_s",
+)
+
 FloatArray = npt.NDArray[np.float64]
 
 #: The bodies' positions are smoothed over this window (centred), s: one pair of 0.8 s steps,

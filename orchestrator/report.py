@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from mcap.reader import make_reader
 
+from orchestrator.measures import MEASURE_KEYS
 from sides.bus import keys
 from sides.bus.messages import Batch, Decoder, LinkStats, MasterOut, SlaveOut, Telemetry, Timing
 from sides.units import NS_PER_MS, NS_PER_S
@@ -47,16 +48,7 @@ METRIC_KEYS: tuple[str, ...] = (
     "late_ms_max",
     "late_ms_p999",
     "delivery_late_ms_max",
-    "ee_tracking_rms_delay_removed_m",
-    "force_tracking_rms_N",
-    "passivity_energy_min_J",
-    "passivity_negative_share",
-    "passivity_energy_min_master_J",
-    "passivity_energy_min_robot_J",
-    "body_velocity_opposite_share",
-    "body_oscillation_band_power_m2",
-    "body_oscillation_band_power_master_m2",
-    "walking_speed_m_s",
+    *MEASURE_KEYS,
 )
 #: The sites whose realtime deadlines the metrics count (``deadlines_missed_<site>``).
 REALTIME_SITES = ("master", "slave", "network")

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from orchestrator import measures
+from orchestrator.measures import MEASURE_KEYS
 from orchestrator.report import (
     BODY,
     HAND_RIGHT,
@@ -24,19 +25,6 @@ from orchestrator.report import (
 from sides.bus import keys
 from sides.units import NS_PER_MS, NS_PER_S
 
-#: The keys :func:`measure_run` fills, in metrics.json's order.
-MEASURE_KEYS: tuple[str, ...] = (
-    "ee_tracking_rms_delay_removed_m",
-    "force_tracking_rms_N",
-    "passivity_energy_min_J",
-    "passivity_negative_share",
-    "passivity_energy_min_master_J",
-    "passivity_energy_min_robot_J",
-    "body_velocity_opposite_share",
-    "body_oscillation_band_power_m2",
-    "body_oscillation_band_power_master_m2",
-    "walking_speed_m_s",
-)
 #: The robot's telemetry: the right wrist's measured force, world, the environment's on the
 #: hand (sides/slave/site.py).
 HAND_FORCE_RIGHT = "hand_force_right"

@@ -118,16 +118,8 @@ class JointLimits:
     def velocity_bounds(self, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """(q̇_lo, q̇_hi) at the position ``q`` (n,) [rad/s or m/s]: the dampers and the
         speeds together (the box every velocity of the stack ends up in)."""
-        pos = np.asarray(q, dtype=np.float64).reshape(-1)
-        if pos.shape != (self.n_dof,):
-            raise DimensionError(
-                f"JointLimits: position of shape {pos.shape}, expected ({self.n_dof},)"
-            )
-        rate = self.range_fraction / self.dt_s
-        with np.errstate(invalid="ignore"):
-            lo = np.maximum(-self.qdot_max, rate * (self.q_min - pos))
-            hi = np.minimum(self.qdot_max, rate * (self.q_max - pos))
-        return lo, hi
+        lo, hi = self.position_bounds(q)
+        return np.maximum(-self.qdot_max, lo), np.minimum(self.qdot_max, hi)
 
 
 @dataclass
