@@ -285,8 +285,14 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
     return metrics
 
 
-def plot_tracking(data: RunData, path: Path) -> None:
-    """The paper's Fig. 6/7: x of body (dashed), right hand (solid); master black, robot grey."""
+def plot_tracking(
+    data: RunData,
+    path: Path,
+    rtt_ms: float | None = None,
+    loss: float | None = None,
+) -> None:
+    """The paper's Fig. 6/7: x of body (dashed), right hand (solid); master black, robot grey;
+    the link's measured round trip ``rtt_ms`` and loss (a share) in the title when known."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -310,7 +316,13 @@ def plot_tracking(data: RunData, path: Path) -> None:
     ax.set_xlabel("time in s")
     ax.set_ylabel("position x in m")
     name = data.metadata.get("scenario", {}).get("name", "")
-    ax.set_title(f"Position tracking of body and end-effectors — {name}")
+    link = []
+    if rtt_ms is not None and math.isfinite(rtt_ms):
+        link.append(f"round trip {rtt_ms:.0f} ms")
+    if loss is not None and math.isfinite(loss):
+        link.append(f"loss {100.0 * loss:.1f} %")
+    title = f"Position tracking of body and end-effectors — {name}"
+    ax.set_title(title + (f"\n({', '.join(link)})" if link else ""))
     if drawn:
         ax.legend(loc="best")
     else:
@@ -327,5 +339,7 @@ def write_outputs(mcap_path: Path, out_dir: Path) -> dict[str, Any]:
     metrics = compute_metrics(data)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    plot_tracking(data, out_dir / "tracking.png")
+    plot_tracking(
+        data, out_dir / "tracking.png", metrics.get("rtt_measured_ms"), metrics.get("loss_measured")
+    )
     return metrics
