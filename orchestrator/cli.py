@@ -171,6 +171,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=Path, help="the runs' x position over time, to this image")
 
     p = sub.add_parser(
+        "paper",
+        help="run the paper's Fig. 6 and Fig. 7 scenarios and make the README's figures",
+        description="Run scenarios/fig6-operator-leads.yaml and fig7-collaborator-leads.yaml, "
+        "then write each tracking.png, the table of their measures and the overlay plot.",
+    )
+    p.add_argument("--scenarios", type=Path, default=Path("scenarios"), help="their folder")
+    p.add_argument("--runs", type=Path, default=Path("runs"), help="where the runs go")
+    p.add_argument(
+        "--figures", type=Path, default=Path("docs/figures"), help="where the figures go"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser(
         "compare",
         help="check that two recordings hold the same messages (timing channels left out)",
     )
@@ -328,6 +341,12 @@ def _cmd_table(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from orchestrator.paper import main as paper
+
+    return paper(args.scenarios, args.runs, args.figures, progress=not args.no_progress)
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from orchestrator.compare import compare_recordings, version_differences
 
@@ -419,6 +438,7 @@ COMMANDS = {
     "validate": _cmd_validate,
     "report": _cmd_report,
     "table": _cmd_table,
+    "paper": _cmd_paper,
     "compare": _cmd_compare,
     "schema": _cmd_schema,
     "fmu": _cmd_fmu,
