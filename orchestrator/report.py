@@ -48,6 +48,9 @@ METRIC_KEYS: tuple[str, ...] = (
     "late_ms_max",
     "late_ms_p999",
     "delivery_late_ms_max",
+    "camera_frames_sent",
+    "camera_frames_received",
+    "camera_frames_rejected",
     *MEASURE_KEYS,
 )
 #: The sites whose realtime deadlines the metrics count (``deadlines_missed_<site>``).
@@ -74,6 +77,11 @@ WORLD_OFFSET = "world_offset"
 SOT_SOLVE = "sot_solve_ms"
 PG_SOLVE = "pg_solve_ms"
 P99 = 99.0
+#: The robot site's head-camera topics (``slave/camera/left``, ``…/right``).
+CAMERA_TOPIC_PREFIX = "slave/camera/"
+#: The master's timing counters of the frames its head-mounted display decoded and refused.
+FRAMES_RECEIVED = "frames_received"
+FRAMES_REJECTED = "frames_rejected"
 #: Link keys whose loss is the measured loss of the link (control traffic, not camera frames).
 CONTROL_LINK_KEYS = (keys.MASTER_OUT, keys.SLAVE_OUT)
 MASTER_COLOR = "black"
@@ -103,6 +111,8 @@ class RunData:
     #: master/out as the master sent it, and as the robot received it: (due_ns, message)
     master_out: list[MasterOut] = field(default_factory=list)
     master_out_delivered: list[tuple[int, MasterOut]] = field(default_factory=list)
+    #: head-camera frames the robot site sent (``slave/camera/<eye>`` messages recorded)
+    camera_frames_sent: int = 0
     last_t_ns: int = 0
 
 
@@ -117,7 +127,9 @@ def read_run(mcap_path: Path) -> RunData:
         for _schema, channel, message in reader.iter_messages(log_time_order=True):
             topic = channel.topic
             data.last_t_ns = max(data.last_t_ns, message.log_time)
-            if topic.endswith("/telemetry"):
+            if topic.startswith(CAMERA_TOPIC_PREFIX):
+                data.camera_frames_sent += 1
+            elif topic.endswith("/telemetry"):
                 msg = decoder.decode(topic, message.data)
                 if isinstance(msg, Telemetry):
                     for name, value in msg.values.items():
@@ -272,6 +284,15 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
         metrics["rtt_measured_ms"] = float(np.median(data.round_trips_ns)) / NS_PER_MS
     if data.metadata.get("run", {}).get("mode") == "realtime":
         metrics |= realtime_metrics(data)
+    if data.camera_frames_sent:  # the cameras were on: what reached the operator's display
+        master = data.timing.get("master", {})
+        metrics["camera_frames_sent"] = data.camera_frames_sent
+        for key, counter in (
+            ("camera_frames_received", FRAMES_RECEIVED),
+            ("camera_frames_rejected", FRAMES_REJECTED),
+        ):
+            counts = master.get(counter, [])
+            metrics[key] = int(max(counts)) if counts else None
     from orchestrator.run_measures import measure_run  # it imports this module's names
 
     metrics |= measure_run(data)

@@ -83,6 +83,9 @@ ROWS: dict[str, tuple[str, Callable[[float], str]]] = {
     "late_ms_max": ("tick late, largest [ms]", _fixed(2)),
     "late_ms_p999": ("tick late p99.9 [ms]", _fixed(2)),
     "delivery_late_ms_max": ("delivery late, largest [ms]", _fixed(2)),
+    "camera_frames_sent": ("camera frames sent", _integer),
+    "camera_frames_received": ("camera frames received by the operator's display", _integer),
+    "camera_frames_rejected": ("camera frames the display could not show", _integer),
 }
 
 

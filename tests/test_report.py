@@ -46,3 +46,19 @@ def test_without_a_robot_the_robot_keys_are_null(tmp_path: Path) -> None:
     m = compute_metrics(read_run(_record(tmp_path / "c.mcap", [], [])))
     for key in ("fell", "zmp_margin_min_m", "sot_solve_ms_p99", "pg_solve_ms_p99"):
         assert m[key] is None
+
+
+def test_the_camera_frames_sent_and_received_are_reported_when_the_cameras_are_on() -> None:
+    """Frames sent: the robot's camera messages recorded; received and rejected: the master's
+    counters (cumulative, so their largest value); all null with the cameras off."""
+    from orchestrator.report import RunData, compute_metrics
+
+    off = compute_metrics(RunData())
+    assert off["camera_frames_sent"] is None and off["camera_frames_received"] is None
+    data = RunData()
+    data.camera_frames_sent = 10
+    data.timing["master"]["frames_received"] = [3.0, 9.0]
+    data.timing["master"]["frames_rejected"] = [0.0, 1.0]
+    metrics = compute_metrics(data)
+    assert (metrics["camera_frames_sent"], metrics["camera_frames_received"]) == (10, 9)
+    assert metrics["camera_frames_rejected"] == 1
