@@ -171,6 +171,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=Path, help="the runs' x position over time, to this image")
 
     p = sub.add_parser(
+        "render",
+        help="the run as a video: both sites side by side, replayed from the recording",
+        description="Replay RUN.mcap in MuJoCo, headless, both sites side by side with the "
+        "time and the forces written over them, into an MP4 (H.264).",
+    )
+    p.add_argument("recording", type=Path, help="a run.mcap")
+    p.add_argument("--out", type=Path, help="the video (default: run.mp4 beside the recording)")
+    p.add_argument("--fps", type=int, default=25, help="frames per second (default 25)")
+
+    p = sub.add_parser(
         "paper",
         help="run the paper's Fig. 6 and Fig. 7 scenarios and make the README's figures",
         description="Run scenarios/fig6-operator-leads.yaml and fig7-collaborator-leads.yaml, "
@@ -341,6 +351,22 @@ def _cmd_table(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_render(args: argparse.Namespace) -> int:
+    from orchestrator.render import RenderError, render
+
+    out = args.out or args.recording.with_name("run.mp4")
+    if args.fps <= 0:
+        print(f"--fps must be > 0, got {args.fps}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        frames = render(args.recording, out, fps=args.fps)
+    except RenderError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{out}: {frames} frames at {args.fps} fps")
+    return EXIT_OK
+
+
 def _cmd_paper(args: argparse.Namespace) -> int:
     from orchestrator.paper import main as paper
 
@@ -439,6 +465,7 @@ COMMANDS = {
     "report": _cmd_report,
     "table": _cmd_table,
     "paper": _cmd_paper,
+    "render": _cmd_render,
     "compare": _cmd_compare,
     "schema": _cmd_schema,
     "fmu": _cmd_fmu,

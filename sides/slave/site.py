@@ -10,7 +10,8 @@ head cameras and the telemetry.
 At the link rate it publishes ``slave/out`` (both hand poses, the waist pose, the last
 master message applied), head-camera JPEGs at ``slave.cameras.rate_hz`` (rendered
 headless), telemetry (CoM, ZMP from the ankle sensors and its margin in the support
-polygon, task errors per level, the joints at a limit, the stabilizer's offset, ``fell``) and
+polygon, task errors per level, the joints at a limit, the stabilizer's offset, ``fell``, and
+``qpos``, the whole configuration, to replay the robot) and
 timing (``sot_solve_ms``, the slowest solve of the step, ``sot_solves``, the most solves
 a limits loop took, and, walking, ``pg_solve_ms``, the slowest pattern-generator period);
 walking, the telemetry adds ``steps_taken`` and ``step_wish``. A fall (waist too low or
@@ -374,6 +375,9 @@ class SlaveHrp2(Participant):
         # The right wrist's measured force (world, the environment's on the hand, weight
         # tared) of the last control period: the robot side of docs/measures.md's force error.
         values["hand_force_right"] = controller.hands.measured["right"][:3].tolist()
+        # The whole configuration (the free waist's position and quaternion, then the joints
+        # in the model's order), so that a recording can replay the robot afterwards.
+        values["qpos"] = self.sim.qpos.tolist()
         self.ctx.telemetry(t_ns, values)
 
     def safe_stop(self, reason: str) -> None:
