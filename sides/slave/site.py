@@ -107,8 +107,6 @@ class SlaveHrp2(Participant):
         self.dt_s = float(self.model.opt.timestep)
         self.dt_ns = round(self.dt_s * NS_PER_S)
         self.ticker = Ticker(self.dt_ns)
-        self.control_every = round(config.control_period_s / self.dt_s)
-        self.control_dt_s = self.control_every * self.dt_s
         self._ticks = 0
         self._cycle_began = 0.0  # perf_counter at the current control period's start
         sc = ctx.scenario.slave
@@ -125,6 +123,8 @@ class SlaveHrp2(Participant):
             log=ctx.log,
             clock=clock,
         )
+        self.control_every = self.controller.control_every
+        self.control_dt_s = self.controller.control_dt_s
         self.last_master = (-1, -1)
         self.collaborator: HandHolder = (
             holder if holder is not None else self._holding_person(config, sc.collaborator)

@@ -77,8 +77,9 @@ class RobotController:
         self.phase_ms = dict.fromkeys(PHASES, 0.0)
         """The last period's parts (:data:`PHASES`), ms by :attr:`clock`."""
         model = robot.model
-        control_every = round(config.control_period_s / float(model.opt.timestep))
-        self.control_dt_s = control_every * float(model.opt.timestep)
+        self.control_every = round(config.control_period_s / float(model.opt.timestep))
+        """The physics steps in one control period."""
+        self.control_dt_s = self.control_every * float(model.opt.timestep)
         """The control period, s: a whole number of physics steps."""
         self.state = RobotState(model, q=sensed.qpos.copy())
         self.stack = RobotStack(robot, self.state, config, clock)

@@ -155,7 +155,9 @@ class HandsControl:
         io = self._io
         for hand in HANDS:
             f_meas, tau_meas = hand_wrench(self.robot, sensed, hand)
-            self._measured[hand] = np.concatenate([f_meas, tau_meas])
+            measured = self._measured[hand]  # in place: no array made in the 5 ms loop
+            measured[:3] = f_meas
+            measured[3:] = tau_meas
             grasp = sensed.site_xpos[self.robot.hands[hand].grasp_site_id]
             wrenches.append(
                 HandWrench(

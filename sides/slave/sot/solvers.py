@@ -186,8 +186,8 @@ class CompiledSolver(Solver):
 
 
 class CasadiBuffer(Protocol):
-    """``casadi.FunctionBuffer`` as its binding is called: the stub asks for a ``size`` that
-    the binding takes from the buffer it is given."""
+    """``casadi.FunctionBuffer`` as its binding is called (CasADi's type hints ask for a
+    ``size`` argument that the binding takes from the buffer it is given)."""
 
     def set_arg(self, i: int, a: memoryview, /) -> None: ...
     def set_res(self, i: int, a: memoryview, /) -> None: ...
@@ -200,8 +200,8 @@ def bind_buffer(
     """``function``'s CasADi buffer with its inputs and outputs bound, in place, to the
     nonzeros of ``args`` and ``results`` (contiguous float64 vectors, in the function's
     order), and its evaluation: a call reads and writes those arrays, with no conversion to
-    DM. ``arr.data`` is ``memoryview(arr)`` (numpy's stubs give ndarray no ``__buffer__``
-    before Python 3.12)."""
+    DM. ``arr.data`` is ``memoryview(arr)`` (numpy's type hints give ndarray no
+    ``__buffer__`` before Python 3.12)."""
     buffer, evaluate = cast("tuple[CasadiBuffer, Callable[[], None]]", function.buffer())
     for i, arr in enumerate(args):
         buffer.set_arg(i, arr.data)

@@ -84,7 +84,6 @@ class MpcGenerator(PlannedWalk):
         self.plan = StepPlan(
             right, left, feet_quats, sole_height_m, dt_s, config, settings.window_s
         )
-        self.dt_s = float(dt_s)
         com = np.asarray(com_m, dtype=np.float64)
         self.com_height_m = float(com[2])
         self.gravity_m_s2 = float(gravity_m_s2)
@@ -104,6 +103,11 @@ class MpcGenerator(PlannedWalk):
         #: The swing targets as they froze, by touchdown time (s): the retarget's nominal.
         self._swing_nominal: dict[float, Footprint] = {}
         self._capture_hold_until_s = -math.inf  # no state reset until then (:mod:`.capture`)
+
+    @property
+    def dt_s(self) -> float:
+        """The control period, s (the step plan's)."""
+        return self.plan.dt_s
 
     # -- the pattern generator's face ---------------------------------------------------------
 

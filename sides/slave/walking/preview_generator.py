@@ -62,7 +62,6 @@ class PreviewGenerator(PlannedWalk):
         self.plan = StepPlan(
             right, left, feet_quats, sole_height_m, dt_s, config, settings.window_s
         )
-        self.dt_s = float(dt_s)
         com = np.asarray(com_m, dtype=np.float64)
         self.com_height_m = float(com[2])
         gains = preview_gains(
@@ -90,6 +89,11 @@ class PreviewGenerator(PlannedWalk):
         centre = np.array([(right.x_m + left.x_m) / 2.0, (right.y_m + left.y_m) / 2.0])
         self.rest_offset_m = com[XY] - centre  # the CoM's offset from the feet at rest
         self._support: list[SupportPoint] = [SupportPoint(0.0, *com[XY])]
+
+    @property
+    def dt_s(self) -> float:
+        """The control period, s (the step plan's)."""
+        return self.plan.dt_s
 
     # -- the pattern generator's face ---------------------------------------------------------
 
