@@ -11,7 +11,9 @@
   outside the simulation), so a run with garbage on the bus records exactly
   what a clean run records.
 - Standard Foxglove schemas for what has one (poses, compressed images) on
-  extra ``viz/…`` channels, so Foxglove shows them without configuration.
+  extra ``viz/…`` channels, so Foxglove shows them without configuration; the
+  run's :class:`ViewSource` objects add more such views (the sites' models as
+  scene entities, :mod:`orchestrator.scene`).
 - Metadata: the scenario text, the seed, the run id and package versions;
   at the end, the run's outcome and wall time.
 - :meth:`Recorder.close` is idempotent and called on every way out, so the
@@ -23,10 +25,10 @@ from __future__ import annotations
 import functools
 import json
 import logging
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from mcap.writer import CompressionType, Writer
 
@@ -62,6 +64,53 @@ _QUAT = {
     "type": "object",
     "properties": {k: {"type": "number"} for k in ("x", "y", "z", "w")},
 }
+_POSE = {"type": "object", "properties": {"position": _VEC3, "orientation": _QUAT}}
+_COLOR = {
+    "type": "object",
+    "properties": {k: {"type": "number"} for k in ("r", "g", "b", "a")},
+}
+
+
+def _array(items: dict[str, Any]) -> dict[str, Any]:
+    return {"type": "array", "items": items}
+
+
+def _primitive(**fields: dict[str, Any]) -> dict[str, Any]:
+    """A scene primitive's schema: its pose, its color and ``fields``."""
+    return {"type": "object", "properties": {"pose": _POSE, "color": _COLOR, **fields}}
+
+
+_SCENE_ENTITY = {
+    "title": "foxglove.SceneEntity",
+    "type": "object",
+    "properties": {
+        "timestamp": _TIME,
+        "frame_id": {"type": "string"},
+        "id": {"type": "string"},
+        "lifetime": _TIME,
+        "frame_locked": {"type": "boolean"},
+        "metadata": _array(
+            {
+                "type": "object",
+                "properties": {"key": {"type": "string"}, "value": {"type": "string"}},
+            }
+        ),
+        "cubes": _array(_primitive(size=_VEC3)),
+        "spheres": _array(_primitive(size=_VEC3)),
+        "cylinders": _array(
+            _primitive(size=_VEC3, bottom_scale={"type": "number"}, top_scale={"type": "number"})
+        ),
+        "triangles": _array(
+            _primitive(
+                points=_array(_VEC3),
+                colors=_array(_COLOR),
+                indices=_array({"type": "integer", "minimum": 0}),
+            )
+        ),
+        # Kinds the recorder does not write (always empty lists).
+        **{kind: _array({"type": "object"}) for kind in ("arrows", "lines", "texts", "models")},
+    },
+}
 #: The JSON Schemas of the Foxglove message types the recorder writes.
 FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = {
     "foxglove.PoseInFrame": {
@@ -95,6 +144,23 @@ FOXGLOVE_SCHEMAS: dict[str, dict[str, Any]] = {
             }
         },
     },
+    "foxglove.SceneUpdate": {
+        "title": "foxglove.SceneUpdate",
+        "type": "object",
+        "properties": {
+            "deletions": _array(
+                {
+                    "type": "object",
+                    "properties": {
+                        "timestamp": _TIME,
+                        "type": {"type": "integer"},
+                        "id": {"type": "string"},
+                    },
+                }
+            ),
+            "entities": _array(_SCENE_ENTITY),
+        },
+    },
     "foxglove.CompressedImage": {
         "title": "foxglove.CompressedImage",
         "type": "object",
@@ -124,7 +190,8 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def _stamp(t_ns: int) -> dict[str, int]:
+def foxglove_time(t_ns: int) -> dict[str, int]:
+    """A Foxglove ``time`` (``sec``, ``nsec``) of a simulated time in ns."""
     return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
 
 
@@ -132,7 +199,7 @@ def _pose_view(t_ns: int, frame: str, pose: Pose) -> dict[str, Any]:
     w, x, y, z = pose.orientation
     px, py, pz = pose.position
     return {
-        "timestamp": _stamp(t_ns),
+        "timestamp": foxglove_time(t_ns),
         "frame_id": frame,
         "pose": {
             "position": {"x": px, "y": py, "z": pz},
@@ -145,7 +212,7 @@ def _transform(t_ns: int, parent: str, child: str, pose: Pose) -> dict[str, Any]
     w, x, y, z = pose.orientation
     px, py, pz = pose.position
     return {
-        "timestamp": _stamp(t_ns),
+        "timestamp": foxglove_time(t_ns),
         "parent_frame_id": parent,
         "child_frame_id": child,
         "translation": {"x": px, "y": py, "z": pz},
@@ -157,11 +224,24 @@ def _transform(t_ns: int, parent: str, child: str, pose: Pose) -> dict[str, Any]
 SLAVE_WORLD = "slave_world"
 
 
-def foxglove_views(topic: str, msg: Message) -> list[tuple[str, str, dict[str, Any]]]:
+#: A Foxglove view of a message: its ``viz/…`` topic, its schema name (a key of
+#: :data:`FOXGLOVE_SCHEMAS`) and its JSON object, or that object already encoded (UTF-8 JSON).
+FoxgloveView = tuple[str, str, dict[str, Any] | bytes]
+
+
+class ViewSource(Protocol):
+    """More Foxglove views of the recorded messages, from state they keep (a model)."""
+
+    def views(self, topic: str, msg: Message) -> list[FoxgloveView]:
+        """The views of ``msg``, recorded on ``topic`` (none for most messages)."""
+        ...
+
+
+def foxglove_views(topic: str, msg: Message) -> list[FoxgloveView]:
     """Foxglove-typed views of a message: (topic, schema name, JSON object) each."""
     if isinstance(msg, SlaveOut):
         frames = (("right_hand", msg.right), ("left_hand", msg.left), ("body", msg.body))
-        views = [
+        views: list[FoxgloveView] = [
             (f"viz/{topic}/{name}", "foxglove.PoseInFrame", _pose_view(msg.t_ns, SLAVE_WORLD, p))
             for name, p in frames
         ]
@@ -170,7 +250,7 @@ def foxglove_views(topic: str, msg: Message) -> list[tuple[str, str, dict[str, A
         return views
     if isinstance(msg, CameraFrame):
         view = {
-            "timestamp": _stamp(msg.t_ns),
+            "timestamp": foxglove_time(msg.t_ns),
             "frame_id": f"camera_{msg.side}",
             "data": msg.data,
             "format": msg.format,
@@ -180,10 +260,19 @@ def foxglove_views(topic: str, msg: Message) -> list[tuple[str, str, dict[str, A
 
 
 class Recorder:
-    """Writes a run's messages into one MCAP file."""
+    """Writes a run's messages into one MCAP file.
 
-    def __init__(self, path: Path, metadata: dict[str, dict[str, str]]) -> None:
+    ``view_sources`` add their Foxglove views of every message to :func:`foxglove_views`' ones.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        metadata: dict[str, dict[str, str]],
+        view_sources: Sequence[ViewSource] = (),
+    ) -> None:
         self.path = path
+        self._view_sources = tuple(view_sources)
         path.parent.mkdir(parents=True, exist_ok=True)
         self._fh = path.open("wb")
         self._writer = Writer(
@@ -222,13 +311,16 @@ class Recorder:
             cid, log_time=msg.t_ns, publish_time=msg.t_ns, data=data, sequence=msg.seq & 0xFFFFFFFF
         )
         self.messages_written += 1
-        for view_topic, schema_name, view in foxglove_views(topic, msg):
+        views = foxglove_views(topic, msg)
+        for source in self._view_sources:
+            views.extend(source.views(topic, msg))
+        for view_topic, schema_name, view in views:
             vid = self._channel_id(view_topic, schema_name, _foxglove_schema_text(schema_name))
             self._writer.add_message(
                 vid,
                 log_time=msg.t_ns,
                 publish_time=msg.t_ns,
-                data=json.dumps(view).encode(),
+                data=view if isinstance(view, bytes) else json.dumps(view).encode(),
                 sequence=msg.seq & 0xFFFFFFFF,
             )
 

@@ -25,8 +25,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from orchestrator.replay import MASTER_ARM_JOINTS, MASTER_BASE_POSE, ROBOT_QPOS, master_qpos
 from orchestrator.report import RunData, read_run
-from sides.master.device import MhiModel, default_mhi
+from sides.master.device import default_mhi
 from sides.slave.robot import HumanoidModel
 from sides.units import NS_PER_S
 
@@ -93,15 +94,6 @@ def _at(times_ns: np.ndarray, values: list[Any], t_ns: int) -> Any | None:
     return values[i] if i >= 0 else None
 
 
-def _master_qpos(mhi: MhiModel, base: Any, right: Any, left: Any, qpos0: np.ndarray) -> np.ndarray:
-    """The device's qpos from its recorded base pose (x, y, yaw) and arms' joints."""
-    q = qpos0.copy()
-    q[mhi.base.qpos_adr] = base
-    q[mhi.arms["right"].qpos_adr] = right
-    q[mhi.arms["left"].qpos_adr] = left
-    return q
-
-
 def _overlay(image: np.ndarray, lines: list[str]) -> np.ndarray:
     """``lines`` written at the top left of ``image``, white on a dark band."""
     from PIL import Image, ImageDraw
@@ -126,15 +118,15 @@ def render(recording: Path, out: Path, fps: int = FPS) -> int:
     if not recording.is_file():
         raise RenderError(f"{recording}: no such recording")
     data = read_run(recording)
-    robot_t, robot_q = _series(data, "slave", "qpos")
+    robot_t, robot_q = _series(data, "slave", ROBOT_QPOS)
     if not robot_q:
         raise RenderError(
             f"{recording}: the robot's configuration (slave telemetry 'qpos') is not recorded; "
             "it is from before telewalk recorded it, or its robot is not the hrp2"
         )
-    base_t, base_q = _series(data, "master", "base_pose")
-    right_t, right_q = _series(data, "master", "q_right")
-    left_t, left_q = _series(data, "master", "q_left")
+    base_t, base_q = _series(data, "master", MASTER_BASE_POSE)
+    right_t, right_q = _series(data, "master", MASTER_ARM_JOINTS["right"])
+    left_t, left_q = _series(data, "master", MASTER_ARM_JOINTS["left"])
     force_t, force_v = _series(data, "slave", "hand_force_right")
     person = {h: _series(data, "slave", f"person_force_{h}") for h in ("right", "left")}
     robot = HumanoidModel()
@@ -162,7 +154,7 @@ def render(recording: Path, out: Path, fps: int = FPS) -> int:
                         _at(left_t, left_q, t_ns),
                     )
                     if base is not None and right is not None and left is not None:
-                        q = _master_qpos(mhi, base, right, left, qpos0_master)
+                        q = master_qpos(mhi, base, right, left, qpos0_master)
                         view = sites[0].frame(q, np.asarray(base)[:2])
                     else:
                         view = np.zeros((VIEW_HEIGHT_PX, VIEW_WIDTH_PX, 3), dtype=np.uint8)

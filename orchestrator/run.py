@@ -36,7 +36,8 @@ from orchestrator.options import (
     RunOptions,
 )
 from orchestrator.realtime_run import RealtimeRun
-from orchestrator.recorder import Recorder, package_versions
+from orchestrator.recorder import Recorder, ViewSource, package_versions
+from orchestrator.replay import REPLAYED_DEVICE, REPLAYED_ROBOT
 from orchestrator.report import write_outputs
 from sides.bus.session import BusConfig, BusError, free_tcp_port, open_session
 from sides.runtime import GIL_SWITCH_INTERVAL_S, install_stop_handlers, restore_signal_handlers
@@ -85,7 +86,9 @@ class Orchestrator:
             log.error("%s", exc)
             return EXIT_BAD_INPUT
         out.mkdir(parents=True, exist_ok=True)
-        hub.recorder = recorder = Recorder(out / "run.mcap", self._metadata(bus))
+        hub.recorder = recorder = Recorder(
+            out / "run.mcap", self._metadata(bus), view_sources=self._view_sources()
+        )
         hub.wall_start = time.perf_counter()
         outcome, failure = "completed", ""
         previous = install_stop_handlers(
@@ -137,6 +140,17 @@ class Orchestrator:
         if fell:
             log.error("the robot fell")
         return EXIT_FAILED
+
+    def _view_sources(self) -> list[ViewSource]:
+        """The robot and the device as Foxglove scenes (:mod:`orchestrator.scene`), their
+        models loaded now, before the run; none for the sites without a model to show, which
+        leave MuJoCo unimported."""
+        robot, device = str(self.scenario.slave.robot), str(self.scenario.master.device)
+        if robot != REPLAYED_ROBOT and device != REPLAYED_DEVICE:
+            return []
+        from orchestrator.scene import site_scenes
+
+        return list(site_scenes(robot, device))
 
     def _metadata(self, bus: BusConfig) -> dict[str, dict[str, str]]:
         meta = {
