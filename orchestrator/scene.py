@@ -46,7 +46,7 @@ log = logging.getLogger(__name__)
 
 #: The master site's world frame in Foxglove: the device's base moves in it.
 MASTER_WORLD = "master_world"
-#: A mesh with more triangles than this is shown as its bounding box: a triangle costs about
+#: A mesh with more triangles than this is shown as its bounding box: a triangle costs at most
 #: 100 bytes of JSON, so this keeps one mesh under about 0.5 MB in the scene message.
 MAX_MESH_TRIANGLES = 5000
 #: MuJoCo's default geom colour: a geom with it takes its material's colour (as MuJoCo draws).
