@@ -40,6 +40,7 @@ from sides.master.device import ARMS
 from sides.master.site import MasterMhi
 from sides.master.workspace import workspace_contains
 from sides.runtime import Inbound, SiteContext
+from sides.scenario import Scenario
 from sides.units import NS_PER_S
 from tests.conftest import ROOT, SHARED_CHECKS, site_context, telewalk
 from tests.support.master_site import STEP_NS, master_scenario
@@ -194,9 +195,13 @@ def _jpeg(width: int, height: int, shade: int) -> str:
 
 
 def test_camera_frames_are_decoded_at_the_rate_they_arrive() -> None:
+    """Decoded off the control loop (sides.master.display), collected as they are done; the
+    step that ends the run waits for the last of them, so its counts are exact."""
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 50.0, "stiffness_N_per_m": 100.0}
-    site = MasterMhi(site_context("master", master_scenario(adm)))
     rate_hz, seconds, w, h = 5.0, 2.0, 320, 240
+    doc = master_scenario(adm).to_data()
+    doc["duration_s"] = seconds
+    site = MasterMhi(site_context("master", Scenario.model_validate(doc)))
     period_ns = round(NS_PER_S / rate_hz)
     sent = 0
     for k in range(round(seconds * NS_PER_S / STEP_NS)):
@@ -212,7 +217,10 @@ def test_camera_frames_are_decoded_at_the_rate_they_arrive() -> None:
         site.step(t, STEP_NS, inbox)
         site.ctx.outbox.take()
     assert site.frames_received == sent == 2 * round(seconds * rate_hz)
+    assert site.ctx.timing["frames_received"] == sent  # the run's last timing values
+    assert site.frames_rejected == 0 and site.display.pending == 0
     assert site.hmd_view["left"].shape == (h, w, 3)
+    site.close()
 
 
 def test_bad_hand_poses_are_rejected_and_the_arms_stay_in_their_limits() -> None:

@@ -7,7 +7,8 @@ and the controller reads them (:mod:`sides.master.inner_loop` has the numerics):
 1. received hand poses (``net/to_master``: ``slave/out``) pass the guard
    (:mod:`sides.master.link_guard`) and become T_S, the robot hand in the world
    (the two worlds are aligned once, at the first pose received: DESIGN.md §2);
-   camera frames are decoded and kept as the head-mounted display's view;
+   camera frames go to the head-mounted display, whose worker thread decodes them off
+   this loop (:mod:`sides.master.display`);
 2. each handle's force/torque sensor, as the last physics step left it, measures the
    operator's wrench: f_M of eq. (8) (:class:`~sides.master.inner_loop.HandleWrenches`);
 3. ``mj_step1``: the kinematics, velocities and bias forces of the state now; the
@@ -45,8 +46,6 @@ lockstep mode, one tick (:attr:`MasterMhi.realtime_step_ns`) in realtime mode.
 
 from __future__ import annotations
 
-import base64
-import io
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, Protocol
@@ -71,6 +70,7 @@ from sides.master.base_placement import (
 )
 from sides.master.config import CONFIG, MasterSiteConfig
 from sides.master.device import ARMS, Arm, MhiModel
+from sides.master.display import HeadMountedDisplay
 from sides.master.ik import IkSettings, solve_ik
 from sides.master.inner_loop import (
     ArmJoints,
@@ -212,9 +212,7 @@ class MasterMhi(Participant):
             arm: self._floats(self._start_handles[arm]) for arm in ARMS
         }
         self._last_place: tuple[float, float, float] | None = None
-        self.frames_received = 0
-        self.frames_rejected = 0  # not decodable, or not the size they say
-        self.hmd_view: dict[str, np.ndarray] = {}
+        self.display = HeadMountedDisplay(ctx.log)
         self.last_out: MasterOut | None = None
         self._out_seq = 0
         self._configure_rates()
@@ -263,6 +261,21 @@ class MasterMhi(Participant):
 
     # -- state ----------------------------------------------------------------------------------
 
+    @property
+    def frames_received(self) -> int:
+        """Camera frames the head-mounted display decoded and showed (collected so far)."""
+        return self.display.frames_received
+
+    @property
+    def frames_rejected(self) -> int:
+        """Camera frames it could not show: not decodable, or not the size they say."""
+        return self.display.frames_rejected
+
+    @property
+    def hmd_view(self) -> dict[str, np.ndarray]:
+        """The head-mounted display's view: the last frame shown of each eye."""
+        return self.display.view
+
     def _handle_pose(self, arm: Arm) -> Pose:
         p, q = handle_pose(self.mhi, self.data, arm)
         return Pose(p, q)
@@ -287,25 +300,7 @@ class MasterMhi(Participant):
                     p = np.asarray(pose.position) + self._world_offset
                     self.guards[arm].offer(msg.t_ns / NS_PER_S, p, pose.orientation)
             elif isinstance(msg, CameraFrame):
-                self._show(msg)
-
-    def _show(self, frame: CameraFrame) -> None:
-        """Decode a camera frame into the head-mounted display's view of that eye."""
-        from PIL import Image  # only needed when frames arrive
-
-        try:
-            image = Image.open(io.BytesIO(base64.b64decode(frame.data, validate=True)))
-            view = np.asarray(image.convert("RGB"))
-        except (ValueError, OSError) as exc:
-            self.ctx.log.warning("camera frame %d (%s) not decoded: %s", frame.seq, frame.side, exc)
-            self.frames_rejected += 1
-            return
-        if view.shape[:2] != (frame.height, frame.width):
-            self.ctx.log.warning("camera frame %d has the wrong size %s", frame.seq, view.shape)
-            self.frames_rejected += 1
-            return
-        self.hmd_view[frame.side] = view
-        self.frames_received += 1
+                self.display.show(msg)  # decoded in the display's worker
 
     # -- control --------------------------------------------------------------------------------
 
@@ -401,7 +396,9 @@ class MasterMhi(Participant):
 
         Each tick's wall cost (receiving, control, physics, ``master/out`` when due) is
         sampled as ``tick_ms`` and its physics part as ``mj_step_ms``; telemetry is
-        published when a communication step ends.
+        published when a communication step ends. The camera frames decoded meanwhile are
+        collected after the ticks; the step that reaches the scenario's duration waits for
+        the last of them, so the run's final frame counts are exact.
 
         Raises:
             ValueError: ``h_ns`` is not a positive multiple of the tick.
@@ -425,6 +422,7 @@ class MasterMhi(Participant):
         self.ctx.timing["control_ms_per_tick"] = (
             (time.perf_counter() - began) * MS_PER_S / (h_ns / self.dt_ns)
         )
+        self.display.collect(wait=t_ns + h_ns >= self.ctx.scenario.duration_ns)
         self.ctx.timing["frames_received"] = float(self.frames_received)
         self.ctx.timing["frames_rejected"] = float(self.frames_rejected)
 
@@ -467,7 +465,9 @@ class MasterMhi(Participant):
         self.data.ctrl[self._base_ctrl] = 0.0
         self.ik.hold(self.data.qpos[self.joints.qpos])
         self.ctx.log.warning("master stopped: %s", reason)
+        self.display.close()
 
     def close(self) -> None:
+        self.display.close()
         for stepper in self.admittance.values():
             stepper.close()

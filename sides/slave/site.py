@@ -9,14 +9,15 @@ head cameras and the telemetry.
 
 At the link rate it publishes ``slave/out`` (both hand poses, the waist pose, the last
 master message applied), head-camera JPEGs at ``slave.cameras.rate_hz`` (rendered
-headless), telemetry (CoM, ZMP from the ankle sensors and its margin in the support
-polygon, task errors per level, the joints at a limit, the stabilizer's offset, ``fell``, and
-``qpos``, the whole configuration, to replay the robot) and
-timing (``sot_solve_ms``, the slowest solve of the step, ``sot_solves``, the most solves
-a limits loop took, and, walking, ``pg_solve_ms``, the slowest pattern-generator period);
-walking, the telemetry adds ``steps_taken`` and ``step_wish``. A fall (waist too low or
-tilted) is sticky: the servos hold, the report's ``fell`` turns true and the run exits 1
-(DESIGN.md §4).
+headless in a worker thread, off the control loop: :mod:`sides.slave.head_cameras`),
+telemetry (CoM, ZMP from the ankle sensors and its margin in the support polygon, task
+errors per level, the joints at a limit, the stabilizer's offset, ``fell``, and ``qpos``,
+the whole configuration, to replay the robot) and timing (``sot_solve_ms``, the slowest
+solve of the step, ``sot_solves``, the most solves a limits loop took, and, walking,
+``pg_solve_ms``, the slowest pattern-generator period; with the cameras on, their
+``camera_*`` values); walking, the telemetry adds ``steps_taken`` and ``step_wish``. A
+fall (waist too low or tilted) is sticky: the servos hold, the report's ``fell`` turns true
+and the run exits 1 (DESIGN.md §4).
 """
 
 from __future__ import annotations
@@ -35,7 +36,6 @@ import numpy.typing as npt
 
 from sides.bus import keys
 from sides.bus.messages import MasterOut, Pose, SlaveOut
-from sides.cameras import jpeg_base64, publish_frame
 from sides.geometry import Pose as RigidPose
 from sides.geometry import Quat, cross3
 from sides.runtime import Inbound, Participant, SiteContext, Ticker
@@ -43,6 +43,7 @@ from sides.slave.collaborator import Collaborator
 from sides.slave.config import CONFIG, SlaveSiteConfig
 from sides.slave.controller import AdmittanceDamping, RobotController, StepRule
 from sides.slave.controller.stack import HANDS
+from sides.slave.head_cameras import HEAD_CAMERAS, HeadCameraConfig, HeadCameras
 from sides.slave.robot import HumanoidModel
 from sides.slave.sensors import zmp_from_ankle_sensors
 from sides.slave.soles import support_margin_m, support_polygon
@@ -92,12 +93,14 @@ class SlaveHrp2(Participant):
         step_rule: StepRule = decide_step,
         holder: HandHolder | None = None,
         clock: Callable[[], float] = time.perf_counter,
+        cameras: HeadCameraConfig = HEAD_CAMERAS,
     ) -> None:
         """The site of ``ctx``'s scenario; ``step_rule`` decides the steps when walking (the
         paper's by default) and ``holder`` holds the hands (the scenario's collaborator by
         default): the seams through which tests and benchmarks script a walk or a push.
         ``clock`` (s) times the per-tick samples and the controller's parts (a benchmark
-        may give the thread's CPU time)."""
+        may give the thread's CPU time). ``cameras`` is the head cameras' pipeline (their
+        latency, their renderer; the scenario has their rate and size)."""
         super().__init__(ctx)
         self.config = config
         self.clock = clock
@@ -135,7 +138,7 @@ class SlaveHrp2(Participant):
         self.solve_ms: list[float] = []
         self.pg_ms: list[float] = []  # the pattern generator's periods of this step
         self.limit_solves = 0  # the most solves of a clamping loop in this step
-        self._renderer: Any = None
+        self.cameras = HeadCameras(ctx, self.model, self.dt_ns, cameras)
         self._ref_from: np.ndarray | None = None
         self._ref_to: np.ndarray | None = None
         self._configure_rates()
@@ -143,8 +146,7 @@ class SlaveHrp2(Participant):
     def _configure_rates(self) -> None:
         net = self.ctx.scenario.network
         self.out_period_ns = round(NS_PER_S / net.rates_hz.get(OUT_KEY, net.rate_hz))
-        cams = self.ctx.scenario.slave.cameras
-        self.camera_period_ns = round(NS_PER_S / cams.rate_hz) if cams.rate_hz > 0 else 0
+        self.cameras.configure()
 
     # -- the link and the controller ------------------------------------------------------------
 
@@ -248,7 +250,9 @@ class SlaveHrp2(Participant):
         communication step (lockstep) or one control period (realtime,
         :attr:`realtime_step_ns`). The controller runs every ``control_period_s``, the
         collaborator after it, then the physics ticks; telemetry and the step's timing values
-        go out when a communication step ends, ``slave/out`` and the cameras at their rates.
+        go out when a communication step ends, ``slave/out`` and the cameras at their rates
+        (a camera tick only captures the configuration: the frames are rendered in the
+        cameras' worker and published one latency later, :mod:`sides.slave.head_cameras`).
 
         Per-tick samples (``ctx.sample``, wall time in ms): ``control_ms`` each controller
         cycle (:meth:`_control`, no physics), ``mj_step_ms`` each physics step,
@@ -285,11 +289,7 @@ class SlaveHrp2(Participant):
             t_end = tick + self.dt_ns
             if t_end // self.out_period_ns > tick // self.out_period_ns:
                 self._publish_out(t_end)
-            if (
-                self.camera_period_ns
-                and t_end // self.camera_period_ns > tick // self.camera_period_ns
-            ):
-                self._camera(t_end)
+            self.cameras.tick(t_end, self.sim.qpos)
         if (t_ns + h_ns) % step_ns == 0:  # a communication step ends
             self._end_of_step(t_ns + h_ns)
 
@@ -298,6 +298,7 @@ class SlaveHrp2(Participant):
         that ends at ``t_ns``."""
         self._check_fall()
         self._telemetry(t_ns)
+        self.ctx.timing.update(self.cameras.take_timing())
         if self.solve_ms:
             self.ctx.timing["sot_solve_ms"] = max(self.solve_ms)
             self.ctx.timing["sot_solves"] = float(self.limit_solves)
@@ -328,20 +329,6 @@ class SlaveHrp2(Participant):
             master_seq=self.last_master[0],
             master_t_ns=self.last_master[1],
         )
-
-    def _camera(self, t_ns: int) -> None:
-        cams = self.ctx.scenario.slave.cameras
-        if self._renderer is None:
-            try:
-                self._renderer = mujoco.Renderer(self.model, cams.height, cams.width)
-            except Exception as exc:  # noqa: BLE001 - no GL here: the cameras go off, said once
-                self.ctx.log.warning("head cameras off: no OpenGL for rendering (%s)", exc)
-                self.camera_period_ns = 0
-                return
-        for eye, cam in (("left", "cam_left"), ("right", "cam_right")):
-            self._renderer.update_scene(self.sim, camera=cam)
-            frame = jpeg_base64(self._renderer.render())
-            publish_frame(self.ctx, eye, t_ns, cams.width, cams.height, frame)
 
     def _telemetry(self, t_ns: int) -> None:
         values: dict[str, float | list[float]] = {}
@@ -383,6 +370,8 @@ class SlaveHrp2(Participant):
     def safe_stop(self, reason: str) -> None:
         """Hold the current posture (the servos keep their references)."""
         self.ctx.log.warning("robot holding its posture: %s", reason)
+        self.cameras.close()
 
     def close(self) -> None:
+        self.cameras.close()
         self.controller.close()
