@@ -39,9 +39,12 @@ log = logging.getLogger(__name__)
 
 JPEG_QUALITY = 80
 """The frames' JPEG quality (PIL's 1–95 scale)."""
-#: The scheduling niceness of a worker thread: that of an ordinary thread (see
-#: :class:`WorkerScheduling` for why not lower).
-WORKER_NICENESS = 0
+#: A worker's niceness in lockstep mode: an ordinary thread (nothing has a deadline; the
+#: sooner the frames are done, the less the site waits for them).
+LOCKSTEP_WORKER_NICENESS = 0
+#: A worker's niceness in realtime mode: the lowest there is, so that on its site's CPUs it
+#: runs only when the control loop does not.
+REALTIME_WORKER_NICENESS = 19
 
 JobT = TypeVar("JobT")
 ResultT = TypeVar("ResultT")
@@ -75,23 +78,19 @@ def publish_frame(
 class WorkerScheduling:
     """How a :class:`FrameWorker`'s thread is scheduled: never ahead of the control loop.
 
-    The thread is started by the site's own thread and inherits its scheduling, which in
-    realtime mode is the plan of :mod:`sides.realtime`: ``SCHED_FIFO`` for the 1 ms sites
-    (a worker under it would run a whole decode before the next tick) and, for the robot,
-    a CPU of its own (a worker on it would stretch the 5 ms cycle). So the worker first
-    drops to ``SCHED_OTHER`` at ``niceness``, and with ``leave_control_cpus`` moves to the
-    CPUs the site's thread was not given when it was given only some of them (the robot's
-    partition); otherwise it stays on the site's CPUs.
-
-    The niceness stays that of an ordinary thread by default: Linux shares a process's
-    (autogroup's) weight among its CPUs by the weight of the threads on each, so a niced
-    worker on a CPU without its site's thread would get next to nothing there against any
-    other process, and its frames would come late. Where the system refuses a change, the
-    worker keeps what it has and says so.
+    The thread is started by the site's own thread and inherits its scheduling: in realtime
+    mode the plan of :mod:`sides.realtime`, ``SCHED_FIFO`` for the 1 ms sites (a worker under
+    it would run a whole decode before the next tick) and the robot pinned to a CPU of its
+    own. The worker drops to ``SCHED_OTHER`` at ``niceness`` and stays on its site's CPUs:
+    rendering on the CPU of the 1 ms sites made a ``SCHED_FIFO`` 1 ms ticker there miss its
+    deadlines (up to 12 ms late), rendering on the other CPU did not (``docs/speed.md``,
+    "Cameras off the control loops"). Linux shares a process's weight among its CPUs by its
+    threads' weights on each, so a niced worker on the same CPU as its site's thread takes
+    what that thread leaves, and no less against other processes. Where the system refuses
+    a change, the worker keeps what it has and says so.
     """
 
-    niceness: int = WORKER_NICENESS
-    leave_control_cpus: bool = False
+    niceness: int = LOCKSTEP_WORKER_NICENESS
 
     def apply(self, name: str) -> None:
         """Schedule the calling thread (the worker named ``name``) as this says."""
@@ -101,13 +100,14 @@ class WorkerScheduling:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
             if os.getpriority(os.PRIO_PROCESS, tid) < self.niceness:
                 os.setpriority(os.PRIO_PROCESS, tid, self.niceness)
-            if self.leave_control_cpus:
-                given = os.sched_getaffinity(0)  # inherited from the site's thread
-                rest = set(range(os.cpu_count() or 1)) - given
-                if rest:
-                    os.sched_setaffinity(0, rest)
         except (OSError, AttributeError) as exc:  # not Linux, or not allowed
             log.warning("the %s worker keeps its scheduling (%s)", name, exc)
+
+
+def worker_scheduling(mode: str) -> WorkerScheduling:
+    """A site's worker in ``mode`` (``lockstep`` or ``realtime``)."""
+    niceness = REALTIME_WORKER_NICENESS if mode == "realtime" else LOCKSTEP_WORKER_NICENESS
+    return WorkerScheduling(niceness=niceness)
 
 
 class FrameWorker(Generic[JobT, ResultT]):

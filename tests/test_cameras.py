@@ -15,7 +15,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from sides.cameras import FrameWorker, WorkerScheduling, jpeg_base64
+from sides.cameras import (
+    REALTIME_WORKER_NICENESS,
+    FrameWorker,
+    WorkerScheduling,
+    jpeg_base64,
+    worker_scheduling,
+)
 
 #: How long a test waits for a worker's result before it calls the worker stuck, s.
 RESULT_TIMEOUT_S = 10.0
@@ -117,27 +123,39 @@ def test_the_worker_runs_at_its_niceness() -> None:
     assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) < niceness  # ours unchanged
 
 
-@LINUX_ONLY
-@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two CPUs")
-def test_the_worker_leaves_the_cpus_given_to_the_control_loop() -> None:
-    """A control thread pinned to CPU 0 (the robot's partition in realtime mode) starts the
-    worker: the worker runs on the other CPUs, the control thread stays where it was."""
-    seen: dict[str, set[int]] = {}
+def test_realtime_workers_run_at_the_lowest_priority_lockstep_ones_as_ordinary_threads() -> None:
+    assert worker_scheduling("realtime").niceness == REALTIME_WORKER_NICENESS == 19
+    assert worker_scheduling("lockstep").niceness == 0
 
-    def own_cpus(_: int) -> set[int]:
-        return os.sched_getaffinity(0)
+
+@LINUX_ONLY
+def test_a_worker_started_by_a_fifo_control_loop_leaves_fifo_and_keeps_its_cpus() -> None:
+    """As the master's display worker in realtime mode: started by a SCHED_FIFO thread pinned
+    to one CPU, it runs under SCHED_OTHER on that CPU (rendering or decoding on another
+    site's CPU would take that site's time)."""
+    seen: dict[str, object] = {}
+
+    def own_scheduling(_: int) -> tuple[int, set[int]]:
+        return os.sched_getscheduler(0), os.sched_getaffinity(0)
 
     def control_loop() -> None:
-        os.sched_setaffinity(0, {0})
-        worker: FrameWorker[int, set[int]] = FrameWorker(
-            "test-cpus", own_cpus, scheduling=WorkerScheduling(leave_control_cpus=True)
+        try:
+            os.sched_setaffinity(0, {0})
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        except OSError as exc:
+            seen["refused"] = exc
+            return
+        worker: FrameWorker[int, tuple[int, set[int]]] = FrameWorker(
+            "test-fifo", own_scheduling, scheduling=worker_scheduling("realtime")
         )
         seen["worker"] = worker.submit(0).result(timeout=RESULT_TIMEOUT_S)
         worker.close()
-        seen["control"] = os.sched_getaffinity(0)
+        seen["control"] = os.sched_getscheduler(0)
 
     thread = threading.Thread(target=control_loop)
     thread.start()
     thread.join()
-    assert seen["control"] == {0}
-    assert seen["worker"] and 0 not in seen["worker"]
+    if "refused" in seen:
+        pytest.skip(f"no SCHED_FIFO here ({seen['refused']})")
+    assert seen["worker"] == (os.SCHED_OTHER, {0})
+    assert seen["control"] == os.SCHED_FIFO

@@ -74,8 +74,8 @@ class HeadMountedDisplay:
         name: str = "master-display",
     ) -> None:
         """``log`` says which frames were rejected; ``decode`` decodes one frame (in the
-        worker's thread); ``scheduling`` is the worker's (an ordinary thread by default:
-        the master's own threads run under ``SCHED_FIFO`` in realtime mode)."""
+        worker's thread); ``scheduling`` is the worker's (the site gives its mode's,
+        :func:`~sides.cameras.worker_scheduling`; the default: an ordinary thread)."""
         self.log = log
         self._worker: FrameWorker[CameraFrame, Decoded] = FrameWorker(
             name, decode, scheduling=scheduling

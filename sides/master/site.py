@@ -58,6 +58,7 @@ from fmus.stepper import FmuStepper
 from sides.admittances import master_admittance_parameters
 from sides.bus import keys
 from sides.bus.messages import ArmReference, CameraFrame, MasterOut, SlaveOut
+from sides.cameras import worker_scheduling
 from sides.geometry import FloatArray, Pose, Quat, Vec3, quat_canonical
 from sides.human.operator import Grip, Operator
 from sides.master.base_placement import (
@@ -212,7 +213,7 @@ class MasterMhi(Participant):
             arm: self._floats(self._start_handles[arm]) for arm in ARMS
         }
         self._last_place: tuple[float, float, float] | None = None
-        self.display = HeadMountedDisplay(ctx.log)
+        self.display = HeadMountedDisplay(ctx.log, scheduling=worker_scheduling(ctx.scenario.mode))
         self.last_out: MasterOut | None = None
         self._out_seq = 0
         self._configure_rates()

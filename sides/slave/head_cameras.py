@@ -32,13 +32,19 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
 from concurrent.futures import wait as wait_for
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Final, Protocol
 
 import mujoco
 import numpy as np
 
-from sides.cameras import FrameWorker, WorkerScheduling, jpeg_base64, publish_frame
+from sides.cameras import (
+    FrameWorker,
+    WorkerScheduling,
+    jpeg_base64,
+    publish_frame,
+    worker_scheduling,
+)
 from sides.runtime import SiteContext
 from sides.slave.robot import CAMERAS
 from sides.units import NS_PER_MS, NS_PER_S
@@ -145,10 +151,9 @@ class HeadCameraConfig:
     """From capture to publication, simulated ms (see :data:`CAMERA_LATENCY_MS`)."""
     renderer: RendererFactory = MujocoEyes
     """Makes what renders a capture (MuJoCo's offscreen renderer)."""
-    scheduling: WorkerScheduling = field(
-        default_factory=lambda: WorkerScheduling(leave_control_cpus=True)
-    )
-    """The worker thread's scheduling: off the robot's own CPU in realtime mode."""
+    scheduling: WorkerScheduling | None = None
+    """The worker thread's scheduling; None: by the mode (:func:`~sides.cameras.worker_scheduling`:
+    in realtime mode the lowest priority on the robot's own CPU)."""
 
 
 #: The default pipeline.
@@ -187,7 +192,7 @@ class HeadCameras:
             f"{ctx.role}-cameras",
             self._render,
             on_exit=self._eyes.close,
-            scheduling=config.scheduling,
+            scheduling=config.scheduling or worker_scheduling(ctx.scenario.mode),
         )
         self._in_flight: deque[tuple[Capture, Future[Rendered]]] = deque()
         self.off = False  # the worker failed: no more frames this run
