@@ -50,12 +50,13 @@ def test_grip_is_a_capped_spring_damper() -> None:
     assert np.linalg.norm(f["left"]) <= CONFIG.max_force_N + 1e-9
 
 
-def test_leader_keeps_its_path_and_follower_yields() -> None:
+def test_leader_gives_way_less_than_a_follower() -> None:
     hands = _at_rest({"right": np.array([0.2, -0.2, 0.85]), "left": np.array([0.2, 0.2, 0.85])})
     leader = Collaborator(CONFIG, _facing_robot("leader"))
     follower = Collaborator(CONFIG, _facing_robot("follower"))
     for k in range(500):
         a = leader.step(k * 0.001, 0.001, hands)
         b = follower.step(k * 0.001, 0.001, hands)
-    assert a.body.position[0] == pytest.approx(0.6)  # the leader stays where its path is
-    assert b.body.position[0] < 0.6 - 0.01  # the follower is pulled toward the robot
+    # both are pulled toward the robot; the leader holds to its path (B_lead, and its return)
+    assert b.body.position[0] < 0.6 - 0.01
+    assert b.body.position[0] < a.body.position[0] < 0.6 - 0.005

@@ -163,7 +163,7 @@ def test_looped_back_the_operator_walks_3_m_and_back_and_the_base_follows() -> N
     adm = {"mass_kg": 2.0, "damping_Ns_per_m": 150.0, "stiffness_N_per_m": 300.0}
     site = MasterMhi(site_context("master", master_scenario(adm, path)))
     in_flight: deque[tuple[int, SlaveOut]] = deque()  # one pose per 20 ms: the link's 50 Hz
-    base_x, worst_margin = [], math.inf
+    base_x, body_x, worst_margin = [], [], math.inf
     n_steps = round((4.0 + 2 * walk_s) * NS_PER_S / STEP_NS)
     for k in range(n_steps):
         t = k * STEP_NS
@@ -176,6 +176,7 @@ def test_looped_back_the_operator_walks_3_m_and_back_and_the_base_follows() -> N
         site.ctx.outbox.take()
         base = site.data.qpos[site.mhi.base.qpos_adr].copy()
         base_x.append(base[0])
+        body_x.append(site.operator.body_pose((t + STEP_NS) / NS_PER_S).position[0])
         for arm in ARMS:
             p = site._handle_pose(arm).position
             assert workspace_contains(site.mhi, arm, p, base), (arm, t / NS_PER_S, p, base)
@@ -184,8 +185,14 @@ def test_looped_back_the_operator_walks_3_m_and_back_and_the_base_follows() -> N
             margin = float(np.min(np.minimum(q - idx.q_lower, idx.q_upper - q)))
             worst_margin = min(worst_margin, margin)
     assert worst_margin > LIMIT_MARGIN  # no joint limit hit
-    assert max(base_x) - base_x[0] > distance_m - 0.3  # the base went along…
-    assert abs(base_x[-1] - base_x[0]) < 0.3  # …and came back
+    # The operator leads, held back by the device through the delayed loop (a leader gives
+    # way: sides.human.operator) but walking most of the path …
+    assert max(body_x) - body_x[0] > 0.75 * distance_m
+    # … and the base goes along with the operator's body …
+    assert max(base_x) - base_x[0] > max(body_x) - body_x[0] - 0.3
+    assert abs(body_x[-1] - body_x[0]) < 0.25 * distance_m  # the operator walks back …
+    # … and the base with the operator
+    assert abs((base_x[-1] - base_x[0]) - (body_x[-1] - body_x[0])) < 0.3
 
 
 def _jpeg(width: int, height: int, shade: int) -> str:

@@ -197,14 +197,44 @@ def run_pulled(op: Operator, delta: np.ndarray, steps: int) -> list:
     return outputs
 
 
-def test_leader_keeps_the_path_under_a_large_felt_force():
+def test_leader_gives_way_and_settles_at_felt_force_times_return_time_over_damping():
+    """ḋ = F / B_lead − d / T_return under a constant felt force F, integrated explicitly:
+    d_k = F T / B (1 − (1 − h/T)^k), toward F T / B."""
     op = Operator(CONFIG, scenario_operator(role="leader", path=WALK))
-    outputs = run_pulled(op, np.array([0.2, 0.1, 0.0]), 1000)
-    for out in [*outputs[::100], outputs[-1]]:
-        assert out.body.isclose(op.path_pose(out.t_s), 1e-12, 1e-12)
-        assert np.linalg.norm(out.felt_force_N) > 100.0  # it is pulled hard
-    np.testing.assert_allclose(op.drift, np.zeros(3))
-    np.testing.assert_allclose(op.body_pose(1.0).position, [0.1, 0.0, 0.0], atol=1e-12)
+    delta = np.array([0.02, 0.0, 0.01])  # no yaw moment
+    steps = 3000
+    outputs = run_pulled(op, delta, steps)
+    felt = 2.0 * K * delta
+    b_lead, t_return = CONFIG.leader_body_damping_Ns_per_m, CONFIG.leader_return_time_s
+    for out in outputs:
+        np.testing.assert_allclose(out.felt_force_N, felt, atol=1e-9)
+    settled = felt[:2] * t_return / b_lead
+    expected = settled * (1.0 - (1.0 - H / t_return) ** steps)
+    np.testing.assert_allclose(op.drift[:2], expected, rtol=1e-9)
+    np.testing.assert_allclose(op.drift[2], 0.0, atol=1e-12)
+    assert 0.4 * settled[0] < op.drift[0] < settled[0]  # 3 s of a 5 s return: under way
+
+
+def test_leader_holds_its_path_more_firmly_than_a_follower():
+    delta = np.array([0.02, 0.0, 0.01])
+    leader = Operator(CONFIG, scenario_operator(role="leader", path=WALK))
+    follower = Operator(CONFIG, scenario_operator(role="follower", path=WALK))
+    run_pulled(leader, delta, 500)
+    run_pulled(follower, delta, 500)
+    assert 0.0 < leader.drift[0] < 0.5 * follower.drift[0]
+
+
+def test_leader_comes_back_to_its_path_once_let_go():
+    op = Operator(CONFIG, scenario_operator(role="leader", path=WALK))
+    run_pulled(op, np.array([0.02, 0.0, 0.01]), 1000)
+    pulled = op.drift
+    steps = 2000
+    run_pulled(op, np.zeros(3), steps)  # the handles where the hands want them: nothing felt
+    # (rtol: the first step's handles move at the path's speed without the body's yield, and
+    # their damping is felt for that one step)
+    np.testing.assert_allclose(
+        op.drift, pulled * (1.0 - H / CONFIG.leader_return_time_s) ** steps, rtol=1e-3
+    )
 
 
 def test_follower_drifts_by_felt_force_over_body_damping():
@@ -260,14 +290,18 @@ def test_role_change_is_continuous():
     assert op.body_pose(0.2).isclose(before, 1e-12, 1e-12)
     drift = op.drift
     run_pulled(op, np.array([0.3, 0.0, 0.0]), 10)
-    np.testing.assert_allclose(op.drift, drift)
+    # the drift goes on from where it was, at most at the capped speed
+    moved = np.linalg.norm(op.drift[:2] - drift[:2])
+    assert 0.0 < moved <= CONFIG.max_body_speed_m_per_s * 10 * H + 1e-12
 
 
 def test_unstable_follower_is_refused():
-    with pytest.raises(ValueError, match="body_damping_Ns_per_m"):
+    with pytest.raises(ValueError, match="too large for the follower's body damping 200"):
         Operator(CONFIG, scenario_operator(role="follower", damping_Ns_per_m=150.0))
-    # a leader has no body loop: any damping goes
-    Operator(CONFIG, scenario_operator(role="leader", damping_Ns_per_m=150.0))
+    # a leader's body is damped more (B_lead): the same grip is refused only when stiffer
+    Operator(CONFIG, scenario_operator(role="leader", damping_Ns_per_m=100.0))
+    with pytest.raises(ValueError, match="too large for the leader's body damping 400"):
+        Operator(CONFIG, scenario_operator(role="leader", damping_Ns_per_m=150.0))
     assert Operator(CONFIG, scenario_operator(role="follower")).loop_spectral_radius() < 0.5
 
 

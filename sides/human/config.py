@@ -80,12 +80,34 @@ class OperatorConfig(BaseModel):
     body_yaw_damping_Nms_per_rad: float = Field(
         50.0, gt=0, description="Follower yaw damping B_yaw: ψ̇ += τ_felt,z / B_yaw, N·m·s/rad."
     )
+    leader_body_damping_Ns_per_m: float = Field(
+        400.0,
+        gt=0,
+        description="Leader body damping B_lead: a leader walks its path but gives way to what "
+        "holds it back, v += f_felt / B_lead − d / T_return, N·s/m (400: a 20 N drag slows "
+        "the leader by 0.05 m/s).",
+    )
+    leader_body_yaw_damping_Nms_per_rad: float = Field(
+        100.0, gt=0, description="Leader yaw damping: ψ̇ += τ_felt,z / B_lead,yaw, N·m·s/rad."
+    )
+    leader_return_time_s: float = Field(
+        5.0,
+        gt=0,
+        description="How fast a leader who gave way comes back to its path: the drift d from "
+        "it decays with this time constant, s.",
+    )
     max_body_speed_m_per_s: float = Field(
-        1.0, gt=0, description="Cap of the follower's compliance speed (a walking pace), m/s."
+        1.0, gt=0, description="Cap of the body's compliance speed (a walking pace), m/s."
     )
     max_body_yaw_rate_rad_per_s: float = Field(
-        1.0, gt=0, description="Cap of the follower's compliance yaw rate, rad/s."
+        1.0, gt=0, description="Cap of the body's compliance yaw rate, rad/s."
     )
+
+    def body_damping(self, role: Literal["leader", "follower"]) -> tuple[float, float]:
+        """How a body in ``role`` yields: (B N·s/m, B_yaw N·m·s/rad)."""
+        if role == "leader":
+            return self.leader_body_damping_Ns_per_m, self.leader_body_yaw_damping_Nms_per_rad
+        return self.body_damping_Ns_per_m, self.body_yaw_damping_Nms_per_rad
 
     def hand_offset_m(self, arm: Arm) -> FloatArray:
         """The wanted hand position of ``arm`` in the body frame, m."""

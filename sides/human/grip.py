@@ -1,4 +1,4 @@
-"""A person's two hands on their handles, and how a follower's body yields to them.
+"""A person's two hands on their handles, and how the person's body yields to them.
 
 - **Hands.** Each hand wants to be at a fixed offset from the body, given in the body frame
   (:class:`sides.human.config.OperatorConfig`): ``p_want = p_body + R(yaw)·o``,
@@ -14,14 +14,16 @@
   ``max_torque_Nm``), direction kept. The wrench is the one the operator applies at the
   handle, world axes — what ``master/out`` carries (DESIGN.md §2) and what eq. (8) takes as
   f_M after :func:`sides.master.poses.wrench_in_frame`.
-- **Follower's yield.** A follower's body yields to the felt wrench, the reaction ``−Σ f`` of
-  its grips, as a first-order (damper) compliance on top of the path:
+- **Yield.** The body yields to the felt wrench, the reaction ``−Σ f`` of its grips, as a
+  first-order (damper) compliance on top of the path:
 
   ``v_body = v_path + f_felt,xy / B_body``,  ``ψ̇_body = ψ̇_path + τ_felt,z / B_yaw``
 
   with ``τ_felt,z = −Σ (r × f + τ)_z`` about the body's vertical axis (``r = R·o``); the
   compliance velocity is capped at a walking speed. The body
-  (:class:`sides.human.operator.Operator`) integrates it as a drift on top of the path.
+  (:class:`sides.human.operator.Operator`) integrates it as a drift on top of the path. B
+  depends on the role: a follower gives way easily (it has no path of its own), a leader
+  holds to its path more firmly and comes back to it (:mod:`sides.human.operator`).
 - **Stability.** The hands' damping sees the body velocity of the previous step (a one-step
   reaction delay), an explicit scheme that converges when the spectral radius of
   ``diag(1/B_body, 1/B_body, 1/B_yaw)·A`` is below 1, ``A`` the grips' damping seen from the
@@ -40,7 +42,10 @@ import numpy as np
 from sides.geometry import FloatArray, Quat, Vec3, quat_error, quat_mul, vector_norm
 from sides.human.config import ARMS, OperatorConfig
 
-__all__ = ["Grip", "Grips", "cap_norm"]
+__all__ = ["BodyDamping", "Grip", "Grips", "cap_norm"]
+
+BodyDamping = tuple[float, float]
+"""How a body yields to what it feels: (B_body N·s/m, B_yaw N·m·s/rad)."""
 
 
 def cap_norm(v: FloatArray, limit: float) -> FloatArray:
@@ -73,7 +78,7 @@ class Grip:
         hand_quats: per arm, the orientation it wants (w, x, y, z; unit up to rounding).
         felt_force_N: ``−Σ f`` (3), world axes.
         felt_yaw_torque_Nm: its moment about the body's vertical axis.
-        compliance_velocity: the follower's yield ``(ẋ, ẏ, ψ̇)``, m/s and rad/s.
+        compliance_velocity: the body's yield ``(ẋ, ẏ, ψ̇)``, m/s and rad/s.
     """
 
     wrenches: tuple[tuple[float, ...], ...]
@@ -92,7 +97,7 @@ class Grips:
 
     Args:
         config: the body settings: where the hands want to be, the wrists' K_rot and D_rot,
-            the caps, the follower's body damping.
+            the caps, the bodies' damping per role.
     """
 
     def __init__(self, config: OperatorConfig) -> None:
@@ -107,9 +112,10 @@ class Grips:
             tuple(tuple(float(v) for v in config.hand_quat_in_body(arm)) for arm in ARMS),
         )
 
-    def loop_spectral_radius(self, damping: float) -> float:
-        """Spectral radius of ``W·A``, the follower's explicit body–grip iteration, for the
-        grips' damping D = ``damping`` (N·s/m).
+    def loop_spectral_radius(self, damping: float, body_damping: BodyDamping) -> float:
+        """Spectral radius of ``W·A``, the explicit body–grip iteration of a body that yields
+        with ``body_damping`` = (B_body N·s/m, B_yaw N·m·s/rad), for the grips' damping
+        D = ``damping`` (N·s/m).
 
         ``A`` (3×3, symmetric) maps a body velocity change ``(ẋ, ẏ, ψ̇)`` to the change of the
         felt wrench ``(F_x, F_y, τ_z)`` through the grips' damping: per hand with horizontal
@@ -129,7 +135,7 @@ class Grips:
                     [-d * ry, d * rx, d * (rx * rx + ry * ry) + d_rot],
                 ]
             )
-        b_body, b_yaw = c.body_damping_Ns_per_m, c.body_yaw_damping_Nms_per_rad
+        b_body, b_yaw = body_damping
         w = np.diag([1.0 / b_body, 1.0 / b_body, 1.0 / b_yaw])
         return float(np.max(np.abs(np.linalg.eigvals(w @ a))))
 
@@ -137,15 +143,16 @@ class Grips:
         self,
         stiffness: float,
         damping: float,
-        follower: bool,
+        body_damping: BodyDamping,
         body: Vec3,
         body_velocity: Vec3,
         positions: Sequence[Sequence[float]],
         quats: Sequence[Sequence[float]],
         twists: Sequence[Sequence[float]],
     ) -> Grip:
-        """The grips' wrenches on the handles, and for a ``follower`` the body's yield, for the
-        scenario's K = ``stiffness`` (N/m) and D = ``damping`` (N·s/m).
+        """The grips' wrenches on the handles and the body's yield to them, for the scenario's
+        K = ``stiffness`` (N/m) and D = ``damping`` (N·s/m) and the body's
+        ``body_damping`` = (B_body N·s/m, B_yaw N·m·s/rad) of its role.
 
         With the body at ``body = (x, y, ψ)`` moving at ``body_velocity = (ẋ, ẏ, ψ̇)``,
         ``R = R_z(ψ)`` and per hand the offset o, ``r = R o``:
@@ -204,15 +211,11 @@ class Grips:
             # (r × f)_z = r_x f_y − r_y f_x
             felt_yaw_torque -= lx * force[1] - ly * force[0] + torque[2]
 
-        compliance: Vec3 = (0.0, 0.0, 0.0)
-        if follower:
-            (cx, cy, _), _ = _capped(
-                (felt_x / c.body_damping_Ns_per_m, felt_y / c.body_damping_Ns_per_m, 0.0),
-                c.max_body_speed_m_per_s,
-            )
-            limit = c.max_body_yaw_rate_rad_per_s
-            c_yaw = min(max(felt_yaw_torque / c.body_yaw_damping_Nms_per_rad, -limit), limit)
-            compliance = (cx, cy, c_yaw)
+        b_body, b_yaw = body_damping
+        (cx, cy, _), _ = _capped((felt_x / b_body, felt_y / b_body, 0.0), c.max_body_speed_m_per_s)
+        limit = c.max_body_yaw_rate_rad_per_s
+        c_yaw = min(max(felt_yaw_torque / b_yaw, -limit), limit)
+        compliance: Vec3 = (cx, cy, c_yaw)
         return Grip(
             wrenches=tuple(wrenches),
             saturated=tuple(saturated),

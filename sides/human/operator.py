@@ -13,14 +13,20 @@ is a pure, deterministic model (no MuJoCo), in parts:
 - **Hands.** A spring–damper per hand toward where it wants to be, a fixed offset from the
   body (:class:`sides.human.config.OperatorConfig`), capped at a human limit
   (:mod:`sides.human.grip`, which states the model).
-- **Roles** (``role``). ``leader`` (Fig. 6): the body follows the path whatever it feels and
-  pulls the robot along. ``follower`` (Fig. 7): the body yields to the felt wrench, the
-  reaction of its grips, with the compliance velocity ``c`` of :mod:`sides.human.grip`.
-  It integrates as a drift ``d += c·h`` on top of the path, so ``body = path(t) + d``: a
-  leader keeps ``d`` constant (zero from the start), which also makes a role change by an
-  event continuous. The hands' damping sees the body velocity of the previous step (a
-  one-step reaction delay); :meth:`Operator.configure` checks that this explicit scheme
-  converges.
+- **Roles** (``role``). Either body yields to the felt wrench, the reaction of its grips,
+  with the compliance velocity ``c = f_felt / B`` of :mod:`sides.human.grip`, integrated as
+  a drift ``d += c·h`` on top of the path, so ``body = path(t) + d``. ``follower`` (Fig. 6's
+  collaborator, Fig. 7's operator): the path is where it stands, B is low (``B_body``), it
+  goes where it is guided. ``leader``: it walks its path and pulls the partner along, but it
+  is a person and not a rail: it gives way to what holds it back, through the larger
+  ``B_lead``, and comes back to its path once let go, ``ḋ = f_felt / B_lead − d / T_return``.
+  The paper (Sec. V-B) names this reaction as what keeps the robot's body from oscillating
+  when the collaborator leads: "the human collaborator on site notices oscillations caused
+  by the walking pattern generator more quickly and reacts immediately". The operator's
+  same reaction acts through the link's round trip (Fig. 6). The drift is kept when the role
+  changes by an event, so the change is continuous. The hands' damping sees the body
+  velocity of the previous step (a one-step reaction delay); :meth:`Operator.configure`
+  checks that this explicit scheme converges.
 - **Head and grippers.** The head orientation and gripper references sent to the robot
   (:mod:`sides.human.references`).
 
@@ -98,29 +104,31 @@ class Operator(HeadAndGrippers):
         self.path = PlanarPath(op.path)
         self.set_gripper(float(op.gripper.right), float(op.gripper.left))
         self.set_head(float(op.head.yaw_rad), float(op.head.pitch_rad))
-        if self.role == "follower":
-            radius = self.loop_spectral_radius()
-            if radius >= _STABILITY_LIMIT:
-                c = self.config
-                raise ValueError(
-                    f"follower operator: damping_Ns_per_m={self.damping_Ns_per_m:g} and "
-                    f"rotational_damping_Nms_per_rad={c.rotational_damping_Nms_per_rad:g} are "
-                    f"too large for body_damping_Ns_per_m={c.body_damping_Ns_per_m:g} and "
-                    f"body_yaw_damping_Nms_per_rad={c.body_yaw_damping_Nms_per_rad:g} (spectral "
-                    f"radius {radius:.3g} of the body-grip loop, must be < 1): raise the body "
-                    "damping or lower the grip damping"
-                )
+        radius = self.loop_spectral_radius()
+        if radius >= _STABILITY_LIMIT:
+            c = self.config
+            b_body, b_yaw = c.body_damping(self.role)
+            raise ValueError(
+                f"{self.role} operator: damping_Ns_per_m={self.damping_Ns_per_m:g} and "
+                f"rotational_damping_Nms_per_rad={c.rotational_damping_Nms_per_rad:g} are too "
+                f"large for the {self.role}'s body damping {b_body:g} N·s/m and yaw damping "
+                f"{b_yaw:g} N·m·s/rad (spectral radius {radius:.3g} of the body-grip loop, "
+                "must be < 1): raise the body damping or lower the grip damping"
+            )
 
     def loop_spectral_radius(self) -> float:
-        """Spectral radius of the follower's explicit body–grip iteration with the current
-        grip damping (:meth:`sides.human.grip.Grips.loop_spectral_radius`); below 1 the
-        one-step delay of the body's reaction converges."""
-        return self._grips.loop_spectral_radius(self.damping_Ns_per_m)
+        """Spectral radius of the body's explicit body–grip iteration with the current grip
+        damping and the role's body damping
+        (:meth:`sides.human.grip.Grips.loop_spectral_radius`); below 1 the one-step delay of
+        the body's reaction converges."""
+        return self._grips.loop_spectral_radius(
+            self.damping_Ns_per_m, self.config.body_damping(self.role)
+        )
 
     # -- state -----------------------------------------------------------------------------
 
     def path_pose(self, t_s: float) -> Pose:
-        """The intended path's pose at ``t_s`` (without the follower's drift)."""
+        """The intended path's pose at ``t_s`` (without the body's drift)."""
         return self.path.pose(t_s)
 
     def path_velocity(self, t_s: float) -> FloatArray:
@@ -136,7 +144,7 @@ class Operator(HeadAndGrippers):
 
     @property
     def drift(self) -> FloatArray:
-        """The follower's accumulated drift from the path ``(x m, y m, yaw rad)``."""
+        """The body's accumulated drift from the path ``(x m, y m, yaw rad)``."""
         return np.array(self._drift)
 
     # -- the step ------------------------------------------------------------------------------
@@ -224,7 +232,7 @@ class Operator(HeadAndGrippers):
         grip = self._grips.hold(
             self.stiffness_N_per_m,
             self.damping_Ns_per_m,
-            self.role == "follower",
+            self.config.body_damping(self.role),
             (x_path + drift_x, y_path + drift_y, wrap_angle(yaw_path + drift_yaw)),
             (vx_path + comp_x, vy_path + comp_y, yaw_rate_path + comp_yaw),
             positions,
@@ -232,6 +240,14 @@ class Operator(HeadAndGrippers):
             twists,
         )
         compliance = grip.compliance_velocity
+        if self.role == "leader":  # back to the path: ḋ = f_felt / B_lead − d / T_return
+            rate = 1.0 / self.config.leader_return_time_s
+            compliance = (
+                compliance[0] - drift_x * rate,
+                compliance[1] - drift_y * rate,
+                compliance[2] - drift_yaw * rate,
+            )
+            grip.compliance_velocity = compliance
         self._compliance = compliance
         self._drift = (
             drift_x + compliance[0] * h_s,

@@ -12,7 +12,10 @@ and the role decides who leads (Fig. 6, 7):
 
 - ``follower`` (the default; Fig. 6): the person holds loosely and is guided, the
   body yields to the felt force (v += f_felt / B_body);
-- ``leader`` (Fig. 7): the body walks its path whatever it feels, and guides the robot.
+- ``leader`` (Fig. 7): the body walks its path and guides the robot, giving way to what
+  holds it back and coming back to its path (v += f_felt / B_lead − d / T_return;
+  :mod:`sides.human.operator`): the person on site who "notices oscillations caused by the
+  walking pattern generator more quickly and reacts immediately" (Sec. V-B).
 
 What differs from the operator is only where the hands want to be: the person
 faces the robot, so the robot's *right* hand is in the person's *left* hand, in
