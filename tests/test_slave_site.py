@@ -58,6 +58,9 @@ PUSH_PULL_RAMP_S = 2.0
 PUSH_PULL_STIFFNESS_N_PER_M = 300.0
 PATH_SAMPLE_S = 0.05
 PUSH_PULL_FORCE_N = 30.0
+#: A leader who holds to its path (a person pushing through), N·s/m: the push-pull reaches
+#: its force whatever the robot does.
+FIRM_LEADER_DAMPING_NS_PER_M = 1.0e5
 
 
 def _from_half_sitting() -> SlaveSiteConfig:
@@ -73,7 +76,10 @@ def _push_pull_site(duration_s: float) -> SlaveHrp2:
     from sides.slave.collaborator import CollaboratorConfig
     from sides.slave.config import SlaveSiteConfig
 
-    person = CollaboratorConfig(max_force_N=PUSH_PULL_FORCE_N)
+    # a person who pushes through: the push-pull is the test's stimulus, ±30 N at the hands
+    person = CollaboratorConfig(
+        max_force_N=PUSH_PULL_FORCE_N, leader_body_damping_Ns_per_m=FIRM_LEADER_DAMPING_NS_PER_M
+    )
     return SlaveHrp2(
         site_context("slave", _push_pull(duration_s)), SlaveSiteConfig(collaborator=person)
     )

@@ -70,6 +70,12 @@ class CollaboratorConfig(BaseModel):
     body_damping_Ns_per_m: float = Field(
         150.0, gt=0, description="Follower body damping B_body: v += f_felt / B_body, N·s/m."
     )
+    leader_body_damping_Ns_per_m: float = Field(
+        OperatorConfig.model_fields["leader_body_damping_Ns_per_m"].default,
+        gt=0,
+        description="Leader body damping B_lead (v += f_felt / B_lead − d / T_return), N·s/m: "
+        "the operator's; a test that wants a person who pushes through sets it high.",
+    )
     rotational_stiffness_Nm_per_rad: float = Field(
         5.0,
         ge=0,
@@ -90,6 +96,7 @@ class CollaboratorConfig(BaseModel):
             left_hand_quat_in_body=self.robot_left_hand_quat,
             max_force_N=self.max_force_N,
             body_damping_Ns_per_m=self.body_damping_Ns_per_m,
+            leader_body_damping_Ns_per_m=self.leader_body_damping_Ns_per_m,
             rotational_stiffness_Nm_per_rad=self.rotational_stiffness_Nm_per_rad,
             rotational_damping_Nms_per_rad=self.rotational_damping_Nms_per_rad,
         )
