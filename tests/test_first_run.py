@@ -66,7 +66,13 @@ def test_a_site_that_dies_while_building_is_reported_within_seconds(tmp_path: Pa
     assert "the slave site was killed by signal 9 while building" in log, log[-3000:]
 
 
+#: The first run under load, s: its cold build took 293 s with two busy loops on this
+#: machine's 2 cores (more than pytest's default 300 s with the test around it).
+FIRST_RUN_TIMEOUT_S = 900.0
+
+
 @pytest.mark.slow
+@pytest.mark.timeout(FIRST_RUN_TIMEOUT_S)
 def test_a_first_run_on_an_empty_cache_completes_on_a_loaded_machine(tmp_path: Path) -> None:
     """No build timeout: the robot site compiles its solver under load for as long as it
     takes (past the 60 s start timeout on a slow day), and the run completes."""
@@ -85,7 +91,7 @@ def test_a_first_run_on_an_empty_cache_completes_on_a_loaded_machine(tmp_path: P
             cwd=ROOT,
             capture_output=True,
             text=True,
-            timeout=900,
+            timeout=FIRST_RUN_TIMEOUT_S,
             env=cold_env(tmp_path),
             check=False,
         )
