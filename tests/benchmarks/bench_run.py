@@ -98,9 +98,10 @@ def read_timing(run: RunTiming, mcap: Path) -> None:
                 run.samples[site][name].extend(float(v) for v in series)
 
 
-def scenario_variant(source: Path, folder: Path, **changes: Any) -> Path:
+def scenario_variant(source: Path, folder: Path, stem: str | None = None, **changes: Any) -> Path:
     """``source`` with top-level ``changes`` (None removes a key), events past the new
-    duration left out; written into ``folder``."""
+    duration left out; written into ``folder`` as ``<stem>-<changes>.yaml`` (``stem``: the
+    source's by default)."""
     doc = yaml.safe_load(source.read_text())
     for key, value in changes.items():
         if value is None:
@@ -110,7 +111,7 @@ def scenario_variant(source: Path, folder: Path, **changes: Any) -> Path:
     duration = float(doc["duration_s"])
     doc["events"] = [e for e in doc.get("events", []) if float(e["t"]) <= duration]
     suffix = "-".join(f"{k}{v}" for k, v in changes.items())
-    path = folder / f"{source.stem}-{suffix}.yaml"
+    path = folder / f"{stem or source.stem}-{suffix}.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
 
@@ -249,23 +250,28 @@ def main() -> None:
         folder = args.out or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
         runs: list[RunTiming] = []
-        for scenario in args.scenarios:
+        stems = [scenario.stem for scenario in args.scenarios]
+        for index, scenario in enumerate(args.scenarios):
+            # two files of one name (a scenario and its edited copy) get their own runs
+            stem = (
+                scenario.stem if stems.count(scenario.stem) == 1 else f"{index + 1}-{scenario.stem}"
+            )
             doc = yaml.safe_load(scenario.read_text())
             mode = args.mode or doc.get("mode", "lockstep")
             base: dict[str, Any] = {}
             if args.duration_s is not None:
                 base["duration_s"] = args.duration_s
             if not args.no_warmup:
-                warm = scenario_variant(scenario, folder, duration_s=WARMUP_S)
-                run_scenario(warm, folder / f"{scenario.stem}-warmup", "lockstep", "warm-up")
+                warm = scenario_variant(scenario, folder, stem, duration_s=WARMUP_S)
+                run_scenario(warm, folder / f"{stem}-warmup", "lockstep", "warm-up")
             settings = ["on", "off"] if args.lookahead == "both" else [args.lookahead]
             if mode != "lockstep":
                 settings = ["on"]
             for setting in settings:
-                variant = scenario_variant(scenario, folder, **base, lookahead=setting == "on")
-                label = f"{scenario.stem} {mode}" + (
-                    f", lookahead {setting}" if mode == "lockstep" else ""
+                variant = scenario_variant(
+                    scenario, folder, stem, **base, lookahead=setting == "on"
                 )
+                label = f"{stem} {mode}" + (f", lookahead {setting}" if mode == "lockstep" else "")
                 console.print(f"running {label} …")
                 runs.append(run_scenario(variant, folder / variant.stem, mode, label))
         for table in (tick_table(runs), step_table(runs), wait_table(runs), run_table(runs)):
