@@ -62,9 +62,12 @@ def site_context(role: str, scenario: Scenario) -> SiteContext:
     )
 
 
-def write_scenario(folder: Path, name: str = "scenario.yaml", **changes: Any) -> Path:
-    """The example scenario with ``changes`` (dotted paths, ``__`` for ``.``) written to a file."""
-    doc = yaml.safe_load(EXAMPLE.read_text())
+def write_scenario(
+    folder: Path, name: str = "scenario.yaml", *, source: Path = EXAMPLE, **changes: Any
+) -> Path:
+    """The scenario ``source`` (the 1-DOF example by default) with ``changes`` (dotted paths,
+    ``__`` for ``.``) written to ``folder / name``."""
+    doc = yaml.safe_load(source.read_text())
     for key, value in changes.items():
         set_dotted(doc, key.replace("__", "."), value)
     path = folder / name

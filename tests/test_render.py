@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.conftest import ROOT, telewalk
+from tests.conftest import ROOT, telewalk, write_scenario
 
 STANDING = ROOT / "scenarios" / "examples" / "mhi-hrp2-standing.yaml"
 
@@ -25,11 +25,9 @@ def test_both_sites_are_replayed_side_by_side_at_the_frame_rate(tmp_path: Path) 
     without the robot's configuration (the 1-DOF example) is refused with exit 2."""
     import av
 
-    doc = yaml.safe_load(STANDING.read_text())
-    doc["duration_s"] = 2
-    doc["slave"]["cameras"] = {"rate_hz": 0}
-    scenario = tmp_path / "standing.yaml"
-    scenario.write_text(yaml.safe_dump(doc, sort_keys=False))
+    scenario = write_scenario(
+        tmp_path, "standing.yaml", source=STANDING, duration_s=2, slave__cameras={"rate_hz": 0}
+    )
     run = tmp_path / "run"
     assert telewalk("run", str(scenario), "--out", str(run), "--no-progress").returncode == 0
     video = tmp_path / "run.mp4"

@@ -11,7 +11,6 @@ from typing import Any
 import mujoco
 import numpy as np
 import pytest
-import yaml
 from mcap.reader import make_reader
 
 from orchestrator.recorder import FOXGLOVE_SCHEMAS, SLAVE_WORLD, Recorder
@@ -28,7 +27,7 @@ from sides.bus import keys
 from sides.bus.messages import Message, Telemetry
 from sides.master.device import default_mhi
 from sides.slave.robot import HumanoidModel
-from tests.conftest import ROOT, telewalk
+from tests.conftest import ROOT, telewalk, write_scenario
 
 MS = 1_000_000
 H = 20 * MS
@@ -321,11 +320,9 @@ def test_a_recording_holds_both_scenes_and_frames_valid_for_their_schemas(tmp_pa
 
 @pytest.mark.slow
 def test_a_run_of_both_sites_records_their_scenes(tmp_path: Path) -> None:
-    doc = yaml.safe_load(STANDING.read_text())
-    doc["duration_s"] = 0.5
-    doc["slave"]["cameras"] = {"rate_hz": 0}
-    scenario = tmp_path / "standing.yaml"
-    scenario.write_text(yaml.safe_dump(doc, sort_keys=False))
+    scenario = write_scenario(
+        tmp_path, "standing.yaml", source=STANDING, duration_s=0.5, slave__cameras={"rate_hz": 0}
+    )
     run = tmp_path / "run"
     done = telewalk("run", str(scenario), "--out", str(run), "--no-progress")
     assert done.returncode == 0, done.stderr[-2000:]

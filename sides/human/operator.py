@@ -102,12 +102,17 @@ class Operator(HeadAndGrippers):
         self.stiffness_N_per_m = float(op.stiffness_N_per_m)
         self.damping_Ns_per_m = float(op.damping_Ns_per_m)
         self.path = PlanarPath(op.path)
+        # How the body yields in this role, and how fast it comes back to its path (a leader
+        # does; a follower's path is where it stands, nothing to come back to): decided here,
+        # where the role changes, not in the 1 kHz grip.
+        c = self.config
+        self._body_damping = c.body_damping(self.role)
+        self._return_rate_per_s = 1.0 / c.leader_return_time_s if self.role == "leader" else 0.0
         self.set_gripper(float(op.gripper.right), float(op.gripper.left))
         self.set_head(float(op.head.yaw_rad), float(op.head.pitch_rad))
         radius = self.loop_spectral_radius()
         if radius >= _STABILITY_LIMIT:
-            c = self.config
-            b_body, b_yaw = c.body_damping(self.role)
+            b_body, b_yaw = self._body_damping
             raise ValueError(
                 f"{self.role} operator: damping_Ns_per_m={self.damping_Ns_per_m:g} and "
                 f"rotational_damping_Nms_per_rad={c.rotational_damping_Nms_per_rad:g} are too "
@@ -121,9 +126,7 @@ class Operator(HeadAndGrippers):
         damping and the role's body damping
         (:meth:`sides.human.grip.Grips.loop_spectral_radius`); below 1 the one-step delay of
         the body's reaction converges."""
-        return self._grips.loop_spectral_radius(
-            self.damping_Ns_per_m, self.config.body_damping(self.role)
-        )
+        return self._grips.loop_spectral_radius(self.damping_Ns_per_m, self._body_damping)
 
     # -- state -----------------------------------------------------------------------------
 
@@ -232,22 +235,18 @@ class Operator(HeadAndGrippers):
         grip = self._grips.hold(
             self.stiffness_N_per_m,
             self.damping_Ns_per_m,
-            self.config.body_damping(self.role),
+            self._body_damping,
             (x_path + drift_x, y_path + drift_y, wrap_angle(yaw_path + drift_yaw)),
             (vx_path + comp_x, vy_path + comp_y, yaw_rate_path + comp_yaw),
             positions,
             quats,
             twists,
         )
-        compliance = grip.compliance_velocity
-        if self.role == "leader":  # back to the path: ḋ = f_felt / B_lead − d / T_return
-            rate = 1.0 / self.config.leader_return_time_s
-            compliance = (
-                compliance[0] - drift_x * rate,
-                compliance[1] - drift_y * rate,
-                compliance[2] - drift_yaw * rate,
-            )
-            grip.compliance_velocity = compliance
+        # back to the path: ḋ = f_felt / B − d / T_return (no return for a follower)
+        rate = self._return_rate_per_s
+        cx, cy, c_yaw = grip.compliance_velocity
+        compliance = (cx - drift_x * rate, cy - drift_y * rate, c_yaw - drift_yaw * rate)
+        grip.compliance_velocity = compliance
         self._compliance = compliance
         self._drift = (
             drift_x + compliance[0] * h_s,
