@@ -23,6 +23,8 @@ digest of everything that goes into them; nothing binary is committed.
 
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
 import functools
 import hashlib
 import logging
@@ -32,6 +34,7 @@ import subprocess
 import tempfile
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Literal
@@ -127,10 +130,10 @@ def _assemble_sources(spec: ModelSpec, fmi: FmiVersion, dest: Path) -> list[str]
     c_files = [GLUE[fmi], *COMMON_SOURCES, *spec.sources]
     headers = [C_DIR / h for h in COMMON_HEADERS] + _headers_next_to(spec.sources)
     headers += [C_DIR / "include" / h for h in FMI_HEADERS[fmi]]
-    for rel in c_files:
-        shutil.copy2(C_DIR / rel, dest / Path(rel).name)
-    for header in headers:
-        shutil.copy2(header, dest / header.name)
+    for source in [*(C_DIR / rel for rel in c_files), *headers]:
+        if not source.is_file():
+            raise BuildError(f"{spec.identifier}: no source file {source}")
+        shutil.copy2(source, dest / source.name)
     names = [Path(rel).name for rel in c_files]
     for name in spec.generated:
         try:
@@ -167,6 +170,17 @@ def _zip(folder: Path, fmu: Path) -> None:
     tmp.replace(fmu)  # atomic: a reader never sees half an FMU
 
 
+@dataclass(frozen=True)
+class FmuRequest:
+    """One FMU to build: ``spec`` for FMI ``fmi`` into ``out_dir/<identifier>.fmu``, with
+    ``starts`` (by name) replacing the default start values."""
+
+    spec: ModelSpec
+    fmi: FmiVersion
+    out_dir: Path
+    starts: Mapping[str, float | int | bool] | None = None
+
+
 def build_fmu(
     spec: ModelSpec,
     fmi: FmiVersion,
@@ -185,31 +199,65 @@ def build_fmu(
         BuildError: when a source is missing or the compiler fails (its message included).
         FmuError: when ``starts`` names an unknown or non-settable variable.
     """
-    if starts:
-        spec = spec.with_starts(starts)
-    with tempfile.TemporaryDirectory(prefix=f"{spec.identifier}-") as tmp:
-        root = Path(tmp)
-        sources = root / "sources"
-        c_files = _assemble_sources(spec, fmi, sources)
-        digest = source_digest(p.read_bytes() for p in sorted(sources.iterdir()))
-        token = spec.token(digest)
-        header, table = c_variable_table(spec, token)
-        (sources / "tw_vars.h").write_text(header)
-        (sources / "tw_vars.c").write_text(table)
-        c_files.append("tw_vars.c")
-        tool = generation_tool()
-        if fmi == 2:
-            xml = fmi2_model_description(spec, token, c_files, tool)
-        else:
-            xml = fmi3_model_description(spec, token, tool)
-            (sources / "buildDescription.xml").write_text(build_description(spec, c_files))
-        (root / "modelDescription.xml").write_text(xml)
-        library = root / "binaries" / PLATFORM_DIR[fmi] / f"{spec.identifier}.so"
-        _compile(sources, c_files, library)
-        fmu = out_dir / f"{spec.identifier}.fmu"
-        _zip(root, fmu)
-    log.info("built %s (FMI %d.0)", fmu, fmi)
-    return fmu
+    return build_fmus([FmuRequest(spec, fmi, out_dir, starts)])[0]
+
+
+def build_fmus(requests: Sequence[FmuRequest], *, workers: int | None = None) -> list[Path]:
+    """Build several FMUs, the compilers running ``workers`` at a time (default: one per CPU).
+
+    The sources of every FMU are assembled first, one after the other (code generation is
+    Python and holds the interpreter); only the compilers, separate processes, run side by
+    side. Each FMU is the one :func:`build_fmu` makes alone, byte for byte.
+
+    Returns:
+        The FMU files, in the order of ``requests``.
+
+    Raises:
+        BuildError: when a source is missing or a compiler fails (the first failure, by the
+            order of ``requests``; no FMU of a failed build is written).
+        FmuError: when a request's ``starts`` names an unknown or non-settable variable.
+    """
+    with contextlib.ExitStack() as stack:
+        staged = []
+        for request in requests:
+            spec = request.spec.with_starts(request.starts) if request.starts else request.spec
+            tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix=f"{spec.identifier}-"))
+            staged.append((spec, request, _stage(spec, request.fmi, Path(tmp))))
+        count = workers if workers is not None else (os.cpu_count() or 1)
+        with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, count)) as pool:
+            compiled = [pool.submit(_compile, *stage[1:]) for _spec, _req, stage in staged]
+            for future in compiled:
+                future.result()
+        fmus = []
+        for spec, request, (root, _sources, _c_files, _library) in staged:
+            fmu = request.out_dir / f"{spec.identifier}.fmu"
+            _zip(root, fmu)
+            log.info("built %s (FMI %d.0)", fmu, request.fmi)
+            fmus.append(fmu)
+    return fmus
+
+
+def _stage(spec: ModelSpec, fmi: FmiVersion, root: Path) -> tuple[Path, Path, list[str], Path]:
+    """Assemble the FMU's folder under ``root``: its sources (copied and generated), the
+    variable table and the model description. Returns (root, the sources' folder, the .c
+    file names, the library to compile)."""
+    sources = root / "sources"
+    c_files = _assemble_sources(spec, fmi, sources)
+    digest = source_digest(p.read_bytes() for p in sorted(sources.iterdir()))
+    token = spec.token(digest)
+    header, table = c_variable_table(spec, token)
+    (sources / "tw_vars.h").write_text(header)
+    (sources / "tw_vars.c").write_text(table)
+    c_files.append("tw_vars.c")
+    tool = generation_tool()
+    if fmi == 2:
+        xml = fmi2_model_description(spec, token, c_files, tool)
+    else:
+        xml = fmi3_model_description(spec, token, tool)
+        (sources / "buildDescription.xml").write_text(build_description(spec, c_files))
+    (root / "modelDescription.xml").write_text(xml)
+    library = root / "binaries" / PLATFORM_DIR[fmi] / f"{spec.identifier}.so"
+    return root, sources, c_files, library
 
 
 def _inputs_digest(spec: ModelSpec) -> str:
@@ -238,4 +286,6 @@ def build_all(
     out_dir: Path, specs: Sequence[ModelSpec], versions: Sequence[FmiVersion] = FMI_VERSIONS
 ) -> list[Path]:
     """Build every model for every version into ``out_dir/fmi2`` and ``out_dir/fmi3``."""
-    return [build_fmu(spec, v, out_dir / f"fmi{v}") for v in versions for spec in specs]
+    return build_fmus(
+        [FmuRequest(spec, v, out_dir / f"fmi{v}") for v in versions for spec in specs]
+    )

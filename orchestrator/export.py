@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from fmus.build import FMI_VERSIONS, ZIP_DATE, build_fmu
+from fmus.build import FMI_VERSIONS, ZIP_DATE, FmuRequest, build_fmus
 from fmus.description import ModelSpec
 from fmus.models.channel import SPEC as CHANNEL
 from fmus.models.master_admittance import SPEC as MASTER
@@ -207,14 +207,16 @@ def export(scenario: Scenario, out_dir: Path) -> Exported:
     """
     parts = instances(scenario)
     fmus: dict[tuple[str, int], Path] = {}
-    for fmi in FMI_VERSIONS:
-        for part in parts:
-            folder = out_dir / f"fmi{fmi}"
-            built = build_fmu(part.spec, fmi, folder / part.name, part.starts)
-            target = folder / f"{part.name}.fmu"
-            shutil.move(built, target)
-            (folder / part.name).rmdir()
-            fmus[part.name, fmi] = target
+    requests = [
+        FmuRequest(part.spec, fmi, out_dir / f"fmi{fmi}" / part.name, part.starts)
+        for fmi in FMI_VERSIONS
+        for part in parts
+    ]
+    for request, built in zip(requests, build_fmus(requests), strict=True):
+        target = request.out_dir.parent / f"{request.out_dir.name}.fmu"
+        shutil.move(built, target)
+        request.out_dir.rmdir()
+        fmus[request.out_dir.name, request.fmi] = target
     ssp = out_dir / SSP_NAME
     tmp = ssp.with_suffix(".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import signal
 
 #: The keys :func:`orchestrator.run_measures.measure_run` fills, in metrics.json's order.
 MEASURE_KEYS: tuple[str, ...] = (
@@ -293,6 +292,10 @@ def band_power_m2(
     the band times their width: a sine of amplitude A in the band gives A²/2. Non-uniform
     times are resampled at the median period first. None when the series is shorter than
     2 ``trim_s`` + ``segment_s``."""
+    # scipy.signal costs about a second to import; every `telewalk` command imports this
+    # module, so only the commands that measure an oscillation pay it.
+    from scipy import signal
+
     t = _times(times_s)
     x = np.asarray(position_m, dtype=float)
     if len(t) < 3:

@@ -20,9 +20,10 @@ import scipy.stats
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmus.build import build_fmu
-from fmus.exceptions import FmuError
+from fmus.build import FmuRequest, build_fmu, build_fmus
+from fmus.exceptions import BuildError, FmuError
 from fmus.models import MODELS
+from fmus.models.channel import SPEC as CHANNEL
 from fmus.models.master_admittance import SPEC as MASTER
 from fmus.models.slave_admittance import SPEC as SLAVE
 from fmus.stepper import FmuStepper
@@ -35,11 +36,9 @@ EXACT_RTOL = 1e-6
 @pytest.fixture(scope="session")
 def built(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Path]:
     out = tmp_path_factory.mktemp("fmus")
-    return {
-        (name, v): build_fmu(spec, v, out / f"fmi{v}")  # type: ignore[arg-type]
-        for name, spec in MODELS.items()
-        for v in VERSIONS
-    }
+    keys = [(name, v) for name in MODELS for v in VERSIONS]
+    requests = [FmuRequest(MODELS[name], v, out / f"fmi{v}") for name, v in keys]  # type: ignore[arg-type]
+    return dict(zip(keys, build_fmus(requests), strict=True))
 
 
 def _zoh_step(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -95,8 +94,17 @@ def test_model_description_units_and_sources(built: dict, version: int) -> None:
 
 
 def test_build_is_deterministic(built: dict, tmp_path: Path) -> None:
+    """Built alone, an FMU is byte for byte the one built beside the others in parallel."""
     again = build_fmu(MASTER, 2, tmp_path)
     assert again.read_bytes() == built["MasterAdmittance", 2].read_bytes()
+
+
+def test_a_missing_source_fails_the_build_naming_it_and_writes_no_fmu(tmp_path: Path) -> None:
+    broken = CHANNEL.model_copy(update={"sources": ("models/no_such_model.c",)})
+    requests = [FmuRequest(MASTER, 2, tmp_path / "ok"), FmuRequest(broken, 2, tmp_path / "bad")]
+    with pytest.raises(BuildError, match=r"no_such_model\.c"):
+        build_fmus(requests)
+    assert not list(tmp_path.rglob("*.fmu"))
 
 
 # -- exactness --------------------------------------------------------------------------------
@@ -305,7 +313,6 @@ def test_rebuilt_from_its_sources_simulates_identically(
 
 
 def _run_channel_fmu(fmu: Path, version: int, params: dict, n: int, h: float) -> np.ndarray:
-    from fmus.models.channel import SPEC as CHANNEL
 
     rows = []
     with FmuStepper(CHANNEL, step_s=h, parameters=params, fmi=version, fmu=fmu) as ch:

@@ -17,7 +17,7 @@ from fmpy.ssp.ssd import read_ssd
 from fmpy.validation import validate_fmu
 
 from fmus.stepper import FmuStepper
-from orchestrator.export import CONNECTIONS, Exported, export, instances
+from orchestrator.export import CONNECTIONS, SSP_NAME, Exported, instances
 from sides.scenario import load_scenario
 from tests.conftest import EXAMPLE, telewalk
 
@@ -37,7 +37,13 @@ WATCH = (
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory: pytest.TempPathFactory) -> Exported:
-    return export(load_scenario(EXAMPLE), tmp_path_factory.mktemp("export"))
+    """The example's loop exported once by the command a user runs."""
+    out = tmp_path_factory.mktemp("export")
+    done = telewalk("fmu", "export", "--scenario", str(EXAMPLE), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    names = [p.name for p in instances(load_scenario(EXAMPLE))]
+    fmus = {(name, v): out / f"fmi{v}" / f"{name}.fmu" for name in names for v in (2, 3)}
+    return Exported(fmus=fmus, ssp=out / SSP_NAME)
 
 
 def test_every_exported_fmu_is_valid(exported: Exported) -> None:
@@ -130,11 +136,14 @@ def test_libcosim_runs_the_ssp_as_telewalk_steps_the_fmus(exported: Exported) ->
     assert 0.13 <= (first_received - first_sent) * STEP_S <= 0.16
 
 
-def test_export_command(tmp_path: Path) -> None:
-    done = telewalk("fmu", "export", "--scenario", str(EXAMPLE), "--out", str(tmp_path))
-    assert done.returncode == 0, done.stderr
-    assert (tmp_path / "bilateral.ssp").is_file()
-    assert (tmp_path / "fmi3" / "Slave.fmu").is_file()
+def test_export_command_writes_every_file_and_refuses_a_missing_scenario(
+    exported: Exported, tmp_path: Path
+) -> None:
+    folder = exported.ssp.parent
+    assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()) == [
+        "bilateral.ssp",
+        *sorted(f"fmi{v}/{name}.fmu" for name, v in exported.fmus),
+    ]
     bad = telewalk(
         "fmu", "export", "--scenario", str(tmp_path / "nope.yaml"), "--out", str(tmp_path)
     )

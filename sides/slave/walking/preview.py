@@ -66,7 +66,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -206,6 +205,10 @@ def preview_gains(
     Gd(j) = (R + B̃ᵀPB̃)⁻¹ B̃ᵀ X_{j−1}, X_j = Ãcᵀ X_{j−1}, Ãc = Ã − B̃K.
     ``com_height_m`` should come from the robot model (≈ 0.81 m for HRP-2).
     """
+    # python-control (which loads scipy.signal and matplotlib) costs about 1.6 s to import;
+    # imported here, a robot site that walks by another generator, or stands, never pays it.
+    import control
+
     q = check_positive(q_zmp, "q_zmp")
     r = check_positive(r_jerk, "r_jerk")
     n = preview_samples(dt_s, preview_s)
