@@ -96,3 +96,28 @@ def test_no_product_file_is_over_about_500_lines() -> None:
         if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_PRODUCT_FILE_LINES
     ]
     assert not long, f"split these (at most {MAX_PRODUCT_FILE_LINES} lines):\n" + "\n".join(long)
+
+
+#: Packages that cost about a second or more to import and that a process's start does not
+#: need: each is imported by the one function that uses it.
+HEAVY_AT_START = ("scipy.signal", "control", "matplotlib")
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "orchestrator.cli",
+        "orchestrator.run",
+        "sides.slave.site",
+        "sides.master.site",
+        "sides.network.site",
+    ],
+)
+def test_a_process_starts_without_the_heavy_packages(module: str) -> None:
+    """Every `telewalk` command and every site process imports one of these first."""
+    code = (
+        f"import sys, {module}; print(' '.join(m for m in {HEAVY_AT_START!r} if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == [], f"{module} imports {done.stdout.strip()} at start"
