@@ -1,6 +1,7 @@
 """Cost of the robot site's 5 ms control cycle and of its parts; prints a table.
 
-    .venv/bin/python tests/benchmarks/bench_slave.py [--cycles 4000] [--walking] [--cpu]
+    .venv/bin/python tests/benchmarks/bench_slave.py [--cycles 4000] [--walking]
+        [--generator mpc] [--cpu]
 
 The robot site runs alone, in-process, standing and holding hands with the collaborator
 (``--walking``: walking forward, its step rule a scripted 0.1 m forward wish), stepped one
@@ -66,10 +67,12 @@ def _walk_forward(*_args: object) -> tuple[float, float, float]:
     return WALK_WISH
 
 
-def _site(walking: bool, clock: Callable[[], float]) -> SlaveHrp2:
-    """The robot site standing, or walking forward on a scripted wish, timed by ``clock``."""
+def _site(walking: bool, generator: str, clock: Callable[[], float]) -> SlaveHrp2:
+    """The robot site standing, or walking forward on a scripted wish by ``generator``'s
+    pattern, timed by ``clock``."""
     doc = robot_scenario().to_data()
     doc["slave"]["walking"] = walking
+    doc["slave"]["pattern_generator"] = generator
     ctx = site_context("slave", Scenario.model_validate(doc))
     return SlaveHrp2(ctx, step_rule=_walk_forward, clock=clock)
 
@@ -78,9 +81,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=4000, help="control cycles timed")
     parser.add_argument("--walking", action="store_true", help="walk instead of standing")
+    parser.add_argument(
+        "--generator", choices=("preview", "mpc"), default="preview", help="pattern generator"
+    )
     parser.add_argument("--cpu", action="store_true", help="CPU time instead of wall time")
     args = parser.parse_args()
-    site = _site(args.walking, time.thread_time if args.cpu else time.perf_counter)
+    site = _site(args.walking, args.generator, time.thread_time if args.cpu else time.perf_counter)
     controller = site.controller
     period_ns = SlaveHrp2.realtime_step_ns
     assert period_ns is not None
@@ -101,7 +107,7 @@ def main() -> None:
         clamp = controller.stack.last_clamp
         solves.append(0 if clamp is None else clamp.solves)
     samples = {name: np.asarray(v) for name, v in site.ctx.samples.items()}
-    mode = "walking" if args.walking else "standing"
+    mode = f"walking ({args.generator})" if args.walking else "standing"
     kind = "CPU" if args.cpu else "wall"
     table = Table(title=f"robot site {mode}, {args.cycles} control cycles of 5 ms (ms, {kind})")
     for col in ("measure", "p50", "p99", "mean", "target p50 / p99"):
