@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sides.slave.walking.footsteps import Footprint, footprint_after, other
-from sides.slave.walking.mpc import CartTableMpc
+from sides.slave.walking.mpc import CartTableMpc, cached_cart_table
 from sides.slave.walking.mpc_model import MpcConfig, prediction_matrices
 from sides.slave.walking.preview import cart_table
 from sides.slave.walking.support import (
@@ -400,3 +400,67 @@ def test_zmp_offsets_of_the_wrong_shape_raise():
     gen.set_supports([SupportRectangle(0.0, 10.0, 0.0, 0.0, 0.11, 0.16)])
     with pytest.raises(ValueError, match="zmp_offsets"):
         gen.step(0.0, zmp_offsets=lambda t, c, a: np.zeros((3, 2)))
+
+
+def test_the_cached_cart_table_is_the_cart_table_to_the_bit_and_read_only():
+    """:func:`cached_cart_table` on random intervals (and the same ones again, from the
+    cache): A and B are :func:`cart_table`'s to the bit, and cannot be written to."""
+    rng = np.random.default_rng(7)
+    intervals = rng.uniform(1e-6, 0.2, 200).tolist()
+    for interval in intervals + intervals:
+        a, b = cached_cart_table(interval, ZC, G)
+        a_ref, b_ref, _ = cart_table(interval, ZC, G)
+        assert a.tobytes() == a_ref.tobytes() and b.tobytes() == b_ref.tobytes()
+        with pytest.raises(ValueError, match="read-only"):
+            a[0, 1] = 0.0
+        with pytest.raises(ValueError, match="read-only"):
+            b[0] = 0.0
+
+
+def _predicted_com_loop(gen: CartTableMpc, t_s: float, times_s: list[float]) -> np.ndarray:
+    """The CoM and acceleration (2, n, 2) the way :meth:`CartTableMpc.predicted_com` was
+    written first: one uncached cart-table and one plan search per interval."""
+    state = gen.state
+    out = np.empty((2, len(times_s), 2))
+    previous = float(t_s)
+    for j, t in enumerate(times_s):
+        interval = float(t) - previous
+        if interval > 1e-9:
+            a, b, _ = cart_table(interval, ZC, G)
+            jerk = gen._shifted_plan_jerk(previous + 0.5 * interval)
+            state = a @ state + np.outer(b, jerk)
+        out[0, j], out[1, j] = state[0], state[2]
+        previous = float(t)
+    return out
+
+
+def test_the_predicted_com_and_the_plans_jerks_are_the_loops_to_the_bit():
+    """On a walk's plans and random increasing times (some repeated: no interval), the
+    predicted CoM and acceleration equal the per-interval loop to the bit, and the jerks found
+    at once equal :meth:`_shifted_plan_jerk` one by one (past the horizon: zero)."""
+    rng = np.random.default_rng(11)
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
+    gen.set_supports(support_schedule(walk_footprints(), 0.0, PERIOD, RATIO, 8.0))
+    before = rng.uniform(0.0, 2.0, 5).tolist()
+    assert gen._shifted_plan_jerks(before).tobytes() == np.zeros((5, 2)).tobytes()
+    for k in range(round(2.4 / DT)):
+        t = k * DT
+        if k % 40 == 0:
+            times = np.sort(t + rng.uniform(0.0, 2.0, 17))
+            times[3] = times[2]  # a repeated instant: no interval
+            com, acc = gen.predicted_com(t, times)
+            expected = _predicted_com_loop(gen, t, times.tolist())
+            assert com.tobytes() == expected[0].tobytes()
+            assert acc.tobytes() == expected[1].tobytes()
+            probes = (t + rng.uniform(-0.1, 2.0, 30)).tolist()
+            one_by_one = np.array([gen._shifted_plan_jerk(p) for p in probes])
+            assert gen._shifted_plan_jerks(probes).tobytes() == one_by_one.tobytes()
+        gen.step(t)
+
+
+def test_the_centre_at_an_instant_is_the_regions_centre():
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
+    gen.set_supports(support_schedule(walk_footprints(), 0.0, PERIOD, RATIO, 8.0))
+    for t in np.linspace(0.0, 6.0, 97):
+        centre = gen.centre_at(float(t))
+        assert centre.tobytes() == gen.regions_at(float(t))[0][0].tobytes()

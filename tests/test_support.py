@@ -20,10 +20,14 @@ from sides.slave.walking.support import (
     HULL_COLLINEAR_TOL_M,
     MAX_SUPPORT_EDGES,
     DegenerateHullError,
+    PolygonRowsCache,
+    SupportPolygon,
     SupportRectangle,
+    _feet_region,
     cached_polygon_area_m2,
     convex_hull,
     hull_polygon,
+    padded_schedule,
     polygon_area_m2,
     rectangle_polygon,
     sole_corners,
@@ -411,3 +415,118 @@ def test_polygon_area_of_a_turned_sole_and_of_a_hull():
 def test_bad_inputs_raise_value_error_naming_argument(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def _padded_reference(polygons: list[SupportPolygon]) -> tuple[np.ndarray, ...]:
+    """The (n, K, 2) normals, (n, K) offsets and (n,) areas the way :func:`padded_schedule`
+    first built them: one array filled polygon by polygon."""
+    n = len(polygons)
+    normals = np.zeros((n, MAX_SUPPORT_EDGES, 2))
+    offsets = np.full((n, MAX_SUPPORT_EDGES), np.inf)
+    for j, polygon in enumerate(polygons):
+        normals[j, : len(polygon.offsets_m)] = polygon.normals
+        offsets[j, : len(polygon.offsets_m)] = polygon.offsets_m
+    areas = np.array([cached_polygon_area_m2(p.normals, p.offsets_m) for p in polygons])
+    return normals, offsets, areas
+
+
+def _random_footprints(rng: np.random.Generator) -> list[Footprint]:
+    """A random walk's footprints: the stance, then turned steps, as the planner places them."""
+    prints = [
+        Footprint(0.0, -WIDTH / 2, 0.0, "right", 0.0),
+        Footprint(0.0, WIDTH / 2, 0.0, "left", INITIAL_DS - RATIO * PERIOD),
+    ]
+    for _ in range(8):
+        last = prints[-1]
+        prints.append(
+            footprint_after(
+                last,
+                float(rng.uniform(-0.05, 0.25)),
+                (-1.0 if last.side == "left" else 1.0) * WIDTH,
+                float(rng.uniform(-0.3, 0.3)),
+                t_s=last.t_s + PERIOD,
+            )
+        )
+    return prints
+
+
+def test_the_padded_schedule_is_the_filled_arrays_to_the_bit():
+    """On random walks' schedules (each asked again, as the planner does every cycle: the
+    rows then come from the cache) and on hand-made rectangles, the padded normals, offsets
+    and areas equal the arrays filled polygon by polygon to the bit."""
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        prints = _random_footprints(rng)
+        for t in (0.0, 2.0, 2.0, 3.3):
+            schedule = support_schedule(prints, t, PERIOD, RATIO, 1.6)
+            padded = padded_schedule(schedule)
+            normals, offsets, areas = _padded_reference(padded.polygons)
+            assert padded.normals.tobytes() == normals.tobytes()
+            assert padded.offsets_m.tobytes() == offsets.tobytes()
+            assert padded.areas_m2.tobytes() == areas.tobytes()
+    boxes = [
+        SupportRectangle(0.0, 1.0, 0.0, 0.0, 0.1, 0.05),
+        SupportRectangle(1.0, 2.0, 0.1, 0, 0.1, 0.2),
+    ]
+    padded = padded_schedule(boxes)
+    normals, offsets, areas = _padded_reference(padded.polygons)
+    assert padded.normals.tobytes() == normals.tobytes()
+    assert padded.areas_m2.tobytes() == areas.tobytes()
+    padded.normals[0, 0, 0] = 5.0  # the schedule's arrays are its own, not the cache's
+    assert padded_schedule(boxes).normals[0, 0, 0] == 1.0
+
+
+def test_the_rows_cache_tells_equal_tuples_with_other_zeros_apart():
+    """(−0.0, 1.0) == (0.0, 1.0), but the rows of each polygon keep its own zeros: the cache
+    is keyed by the tuples' identity, a hit is the same objects."""
+    square = rectangle_polygon(0.0, 1.0, (0.0, 0.0), 0.0, 0.1, 0.1)  # normals hold ±0.0
+    flipped = tuple((-x if x == 0.0 else x, y) for x, y in square.normals)
+    twin = square._replace(normals=flipped)
+    assert twin.normals == square.normals  # equal by value
+    cache = PolygonRowsCache(size=4)
+    for polygon in (square, twin, square, twin):
+        rows = cache.rows(polygon)
+        expected = np.zeros((MAX_SUPPORT_EDGES, 2))
+        expected[:4] = polygon.normals
+        assert rows.normals.tobytes() == expected.tobytes()
+        assert not rows.normals.flags.writeable and not rows.offsets_m.flags.writeable
+    assert cache.rows(square) is cache.rows(square)
+    for k in range(6):  # full: cleared, still right
+        other_box = rectangle_polygon(0.0, 1.0, (k, 0.0), 0.0, 0.1, 0.1)
+        assert cache.rows(other_box).offsets_m[0] == other_box.offsets_m[0]
+
+
+def test_the_padded_schedule_names_a_bad_edge_count_before_a_non_finite_polygon():
+    """As when one loop checked every polygon's edges before any finiteness: a schedule with
+    a NaN polygon first and a two-edged one after names the edges."""
+    square = rectangle_polygon(0.0, 1.0, (0.0, 0.0), 0.0, 0.1, 0.1)
+    nan = square._replace(offsets_m=(math.nan, *square.offsets_m[1:]))
+    flat = square._replace(
+        t_start_s=1.0, t_end_s=2.0, normals=square.normals[:2], offsets_m=(0.1, 0.1)
+    )
+    with pytest.raises(ValueError, match="normals \\(x, y\\) and as many offsets"):
+        padded_schedule([nan, flat])
+    with pytest.raises(ValueError, match="finite centres, normals and offsets"):
+        padded_schedule([nan, square._replace(t_start_s=1.0, t_end_s=2.0)])
+    skew = square._replace(normals=((2.0, 0.0), *square.normals[1:]))
+    with pytest.raises(ValueError, match="unit vectors"):
+        padded_schedule([skew])
+
+
+def test_the_feet_regions_cache_is_the_uncached_polygon():
+    """The support polygons keyed by the feet without their times are the polygons computed
+    afresh (the cache's function unwrapped) for the same feet."""
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        prints = _random_footprints(rng)
+        support_schedule(prints, 2.0, PERIOD, RATIO, 4.0)  # fills the cache
+        keys = [((f.x_m, f.y_m, f.yaw_rad, f.side),) for f in prints]
+        keys += [
+            tuple((f.x_m, f.y_m, f.yaw_rad, f.side) for f in pair)
+            for pair in itertools.pairwise(prints)
+        ]
+        for key in keys:
+            cached = _feet_region(key, HALF_L, HALF_W)
+            fresh = _feet_region.__wrapped__(key, HALF_L, HALF_W)
+            assert cached == fresh
+            assert np.array(cached.normals).tobytes() == np.array(fresh.normals).tobytes()

@@ -67,6 +67,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
+from functools import lru_cache
 from typing import NamedTuple
 
 import casadi as ca
@@ -98,7 +99,6 @@ from sides.slave.walking.support import (
     MIN_POLYGON_EDGES,
     Support,
     SupportPolygon,
-    cached_polygon_area_m2,
     padded_schedule,
 )
 
@@ -112,6 +112,25 @@ DAQP_SUCCESS_MIN_STATUS: int = 1
 BOUNDARY_FRACTION: float = 0.5
 """A sample within this fraction of dt of a support phase change is at the change: it gets
 the smaller of the two areas either side (module docstring)."""
+CART_TABLE_CACHE_SIZE: int = 256
+"""Cart-table discretizations remembered (:func:`cached_cart_table`): the prediction's
+intervals t_{j+1} − t_j take a few dozen distinct float values over a walk."""
+
+
+@lru_cache(maxsize=CART_TABLE_CACHE_SIZE)
+def cached_cart_table(
+    dt_s: float, com_height_m: float, gravity_m_s2: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`.preview.cart_table`'s (A, B) for the interval ``dt_s``, remembered and
+    read-only: A = [[1, T, T²/2], [0, 1, T], [0, 0, 1]], B = [T³/6, T²/2, T] — a pure
+    function of the three floats, so the cached arrays are the uncached ones to the bit.
+
+    (The key is the floats' equality; T = ±0 is no interval, ``cart_table`` rejects it, so
+    no two distinct bit patterns of an accepted key are equal.)"""
+    a, b, _ = cart_table(dt_s, com_height_m, gravity_m_s2)
+    a.flags.writeable = False
+    b.flags.writeable = False
+    return a, b
 
 
 ZmpOffsets = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
@@ -273,7 +292,7 @@ class CartTableMpc:
         n = len(polygons)
         self._schedule = polygons
         self._starts_s = times[:, 0]
-        self._areas = np.array([cached_polygon_area_m2(p.normals, p.offsets_m) for p in polygons])
+        self._areas = padded.areas_m2
         # The ZMP reference: the area's centre, except in a double support between two
         # single supports (an area larger than both neighbours): from the previous area's
         # centre to the next one's, linearly over the area's time (as the preview's).
@@ -294,7 +313,8 @@ class CartTableMpc:
         if not self._schedule:
             raise RuntimeError("set_supports() must be called before using the generator")
         times = np.atleast_1d(np.asarray(times_s, dtype=np.float64)) + TIME_TOL_S
-        return np.clip(np.searchsorted(self._starts_s, times, side="right") - 1, 0, None)
+        # max(·, 0) on integers: np.clip(·, 0, None)'s result without its wrappers
+        return np.maximum(self._starts_s.searchsorted(times, side="right") - 1, 0)
 
     def regions_at(self, times_s: ArrayLike) -> tuple[FloatArray, HalfPlanes]:
         """The ZMP references (n, 2) [m] (the areas' centres) and the margin-shrunk support
@@ -305,6 +325,11 @@ class CartTableMpc:
 
     rectangles_at = regions_at
     """The former name of :meth:`regions_at` (its first element, the centres, unchanged)."""
+
+    def centre_at(self, t_s: float) -> FloatArray:
+        """The ZMP reference (2,) [m] at ``t_s``: the centre of the area in force then
+        (:meth:`regions_at`'s first row, without the half-planes; a copy)."""
+        return self._centres[int(self._indices(t_s)[0])].copy()
 
     def region_at(self, t_s: float) -> SupportPolygon:
         """The support polygon (unshrunk) in force at ``t_s``."""
@@ -354,7 +379,7 @@ class CartTableMpc:
         """The ZMP references (n, 2) at ``times_s`` in the areas ``idx``: their centres, or
         the linear ramp of a double support (:meth:`set_supports`)."""
         start, end = self._starts_s[idx], self._ends_s[idx]
-        share = np.clip((times_s - start) / np.maximum(end - start, TIME_TOL_S), 0.0, 1.0)
+        share = ((times_s - start) / np.maximum(end - start, TIME_TOL_S)).clip(0.0, 1.0)
         return self._ramp_from[idx] + share[:, None] * (self._ramp_to[idx] - self._ramp_from[idx])
 
     def _solve(self, t_s: float, margin_m: float, sampling: QpSampling) -> FloatArray | None:
@@ -408,20 +433,41 @@ class CartTableMpc:
         after ``t_s``) from the current state under the previous plan's jerks
         (:meth:`_shifted_plan_jerk`, each interval's jerk taken at its middle; zero before
         any plan): x_{j+1} = A(T_j) x_j + B(T_j) u_j, the exact cart-table."""
-        times = np.asarray(times_s, dtype=np.float64)
+        times = np.asarray(times_s, dtype=np.float64).tolist()
         state = self._state.copy()
-        com = np.empty((times.size, XY_DIM))
-        acc = np.empty((times.size, XY_DIM))
+        com = np.empty((len(times), XY_DIM))
+        acc = np.empty((len(times), XY_DIM))
+        # The intervals T_j = t_j − t_{j−1} and their middles on Python floats (the same IEEE
+        # operations as on numpy's scalars), the plan's jerks at the middles in one search.
+        intervals: list[float] = []
+        middles: list[float] = []
         previous = float(t_s)
-        for j, t in enumerate(times):
-            interval = float(t) - previous
+        for t in times:
+            interval = t - previous
+            intervals.append(interval)
             if interval > TIME_TOL_S:
-                a, b, _ = cart_table(interval, self.com_height_m, self.gravity_m_s2)
-                jerk = self._shifted_plan_jerk(previous + HALF * interval)
-                state = a @ state + np.outer(b, jerk)
+                middles.append(previous + HALF * interval)
+            previous = t
+        jerks = iter(self._shifted_plan_jerks(middles))
+        for j, interval in enumerate(intervals):
+            if interval > TIME_TOL_S:
+                a, b = cached_cart_table(interval, self.com_height_m, self.gravity_m_s2)
+                # b uᵀ: np.outer(b, u)'s own product b[:, None] · u[None, :]
+                state = a @ state + b[:, None] * next(jerks)[None, :]
             com[j], acc[j] = state[POS], state[ACC]
-            previous = float(t)
         return com, acc
+
+    def _shifted_plan_jerks(self, times_s: Sequence[float]) -> FloatArray:
+        """:meth:`_shifted_plan_jerk` at each of ``times_s`` (n, 2): the same search for the
+        interval k of t − t_plan, on all of them at once."""
+        jerks = np.zeros((len(times_s), XY_DIM))
+        if self._plan is None:
+            return jerks
+        shifted = np.asarray(times_s, dtype=np.float64) - self._plan_t_s
+        k = self._plan_offsets_s.searchsorted(shifted, side="right")
+        inside = k < self.n_jerks
+        jerks[inside] = self._plan.reshape(XY_DIM, self.n_jerks)[:, k[inside]].T
+        return jerks
 
     def _shifted_plan_jerk(self, t_s: float) -> FloatArray:
         """The previous plan's jerk (2,) in force at ``t_s`` (zero past its horizon)."""

@@ -245,9 +245,12 @@ class MpcGenerator(PlannedWalk):
         plan, cfg = self.plan, self.config.mpc
         state = self.mpc.state
         feedback = self._feedback
-        self.capture_offset_m = self._capture_offset(measured_com_xy, measured_com_vel_xy, state)
-        com = self._measured(measured_com_xy, state[0], feedback.position)
-        vel = self._measured(measured_com_vel_xy, state[1], feedback.velocity)
+        _, heading = self.feet_frame()  # the frame of the feedback and of the capture step
+        self.capture_offset_m = self._capture_offset(
+            measured_com_xy, measured_com_vel_xy, state, heading
+        )
+        com = self._measured(measured_com_xy, state[0], feedback.position, heading)
+        vel = self._measured(measured_com_vel_xy, state[1], feedback.velocity, heading)
         if self.capture_offset_m[1] != 0.0:  # a sideways push: the capture step takes over
             self._capture_hold_until_s = plan.t_s + cfg.capture_step.feedback_hold_s
         if plan.t_s <= self._capture_hold_until_s:
@@ -276,37 +279,41 @@ class MpcGenerator(PlannedWalk):
             zmp_offsets=self._zmp_offsets(lean),
         )
         plan.advance()
-        centre, _ = self.mpc.regions_at(plan.t_s)
         feet = {side: plan.foot(side) for side in SIDES}
         return WalkingReference(
             np.array([out.com_m[0], out.com_m[1], self.com_height_m]),
             np.array([out.com_vel_m_s[0], out.com_vel_m_s[1], 0.0]),
-            np.asarray(centre, dtype=np.float64).reshape(-1, 2)[0].copy(),
+            self.mpc.centre_at(plan.t_s),
             feet,
             plan.walking,
         )
 
     def _measured(
-        self, measured: ArrayLike | None, model: np.ndarray, feedback: StateFeedback
+        self,
+        measured: ArrayLike | None,
+        model: np.ndarray,
+        feedback: StateFeedback,
+        heading_rad: float,
     ) -> np.ndarray | None:
         """The model's value moved toward ``measured`` by its excess over the dead zone about
         the slow bias estimate, by :data:`FEEDBACK_GAINS` along and across the feet's heading
-        (:class:`StateFeedback`; None: no measurement, or none beyond the dead zone). The
-        bias is held while recovering."""
+        ``heading_rad`` (:meth:`feet_frame`; :class:`StateFeedback`; None: no measurement, or
+        none beyond the dead zone). The bias is held while recovering."""
         recovering = self.plan.t_s < self._feedback.recovery_until_s
-        _, heading = self.feet_frame()
-        return feedback.reset_value(measured, model, hold_bias=recovering, heading_rad=heading)
+        return feedback.reset_value(measured, model, hold_bias=recovering, heading_rad=heading_rad)
 
     def _capture_offset(
         self,
         measured_com_xy: ArrayLike | None,
         measured_com_vel_xy: ArrayLike | None,
         state: np.ndarray,
+        heading_rad: float,
     ) -> np.ndarray:
         """The capture step Δf (forward, lateral) m for the next replanned footprint
         (:func:`.capture.capture_step_offset`): the measured DCM ξ = c + ċ/ω less the MPC
         state's (before this period's reset), less the feedback's slow biases b_c + b_v/ω,
-        in the feet's heading frame. Zero when off or without both measurements."""
+        in the feet's heading frame ``heading_rad`` (:meth:`feet_frame`). Zero when off or
+        without both measurements."""
         cap = self.config.mpc.capture_step
         if not cap.enabled or measured_com_xy is None or measured_com_vel_xy is None:
             return np.zeros(2)
@@ -314,16 +321,18 @@ class MpcGenerator(PlannedWalk):
         measured = divergent_component(measured_com_xy, measured_com_vel_xy, omega)
         model = divergent_component(state[0], state[1], omega)
         bias = self._feedback.position.bias + self._feedback.velocity.bias / omega
-        _, heading = self.feet_frame()
-        return capture_step_offset(measured - model - bias, heading, cap)
+        return capture_step_offset(measured - model - bias, heading_rad, cap)
 
     @staticmethod
     def _zmp_offsets(lean: np.ndarray) -> ZmpOffsets | None:
         """The MPC's known ZMP offsets: −``lean`` (the hands' wrenches); None without."""
-        if not np.any(lean):
+        if not lean.any():
             return None
+        negated = -lean
 
         def offsets(times_s: np.ndarray, com_m: np.ndarray, acc_m_s2: np.ndarray) -> np.ndarray:
-            return np.broadcast_to(-lean, (len(times_s), 2)).copy()
+            rows = np.empty((len(times_s), negated.size))
+            rows[:] = negated  # −lean on every row: np.broadcast_to(−lean, ·)'s copy
+            return rows
 
         return offsets

@@ -70,7 +70,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import replace
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -78,7 +77,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
-from sides.slave.walking.footsteps import Footprint
+from sides.slave.walking.footsteps import Footprint, Side
 from sides.slave.walking.preview import XY_DIM, FloatArray, _finite_array
 from sides.slave.walking.stabilizer import check_positive
 
@@ -281,12 +280,19 @@ def sole_corners(footprint: Footprint, half_length_m: float, half_width_m: float
     return local @ np.array([[c, s], [-s, c]]) + [footprint.x_m, footprint.y_m]
 
 
+FootKey = tuple[float, float, float, Side]
+"""A footprint without its time: (x_m, y_m, yaw_rad, side), :class:`Footprint`'s fields in
+its order — two keys are equal exactly when the footprints with t_s = 0 are."""
+
+
 @lru_cache(maxsize=REGION_CACHE_SIZE)
 def _feet_region(
-    feet: tuple[Footprint, ...], half_length_m: float, half_width_m: float
+    keys: tuple[FootKey, ...], half_length_m: float, half_width_m: float
 ) -> SupportPolygon:
-    """The support polygon of ``feet`` (one: its rotated sole; two: the hull of both), over
-    [0, 0) — the caller sets the times. Cached: the planner asks again every cycle."""
+    """The support polygon of the feet ``keys`` (one: its rotated sole; two: the hull of
+    both), over [0, 0) — the caller sets the times. Cached: the planner asks again every
+    cycle (the area does not depend on the time: the key has none)."""
+    feet = [Footprint(x, y, yaw, side, 0.0) for x, y, yaw, side in keys]
     centre = np.mean([(f.x_m, f.y_m) for f in feet], axis=0)
     if len(feet) == 1:
         (foot,) = feet
@@ -299,7 +305,7 @@ def _region(
     t_start_s: float, t_end_s: float, feet: Sequence[Footprint], half_l: float, half_w: float
 ) -> SupportPolygon:
     """The support polygon of ``feet`` over [t_start_s, t_end_s)."""
-    key = tuple(replace(f, t_s=0.0) for f in feet)  # the area does not depend on the time
+    key = tuple((f.x_m, f.y_m, f.yaw_rad, f.side) for f in feet)
     return _feet_region(key, half_l, half_w)._replace(t_start_s=t_start_s, t_end_s=t_end_s)
 
 
@@ -400,6 +406,78 @@ def cached_polygon_area_m2(
     return polygon_area_m2(normals, offsets)
 
 
+class PaddedRows(NamedTuple):
+    """One support polygon's half-planes padded to ``MAX_SUPPORT_EDGES`` rows, and what
+    :func:`padded_schedule` checks of them (:func:`padded_rows`)."""
+
+    normals: FloatArray
+    """(K, 2) outward normals, zero in the void padding rows (read-only)."""
+    offsets_m: FloatArray
+    """(K,) offsets [m], +∞ in the void padding rows (read-only)."""
+    finite: bool
+    """The normals and the real rows' offsets are finite."""
+    unit: bool
+    """The real rows' normals have norms within ``UNIT_NORMAL_TOL`` of 1."""
+    area_m2: float
+    """The polygon's area [m²] (:func:`cached_polygon_area_m2`; NaN unless finite and unit)."""
+
+
+def padded_rows(polygon: SupportPolygon) -> PaddedRows:
+    """``polygon``'s rows padded with void ones (n = 0, b = +∞) and their checks; a
+    ValueError if it has not 3 to ``MAX_SUPPORT_EDGES`` normals (x, y) and as many offsets."""
+    edges = len(polygon.offsets_m)
+    if not (MIN_POLYGON_EDGES <= edges <= MAX_SUPPORT_EDGES) or np.shape(polygon.normals) != (
+        edges,
+        XY_DIM,
+    ):
+        raise ValueError(
+            f"schedule polygons must have {MIN_POLYGON_EDGES} to {MAX_SUPPORT_EDGES} "
+            f"normals (x, y) and as many offsets, got {polygon}"
+        )
+    normals = np.zeros((MAX_SUPPORT_EDGES, XY_DIM))
+    offsets = np.full(MAX_SUPPORT_EDGES, np.inf)
+    normals[:edges] = polygon.normals
+    offsets[:edges] = polygon.offsets_m
+    finite = bool(np.isfinite(normals).all() and np.isfinite(offsets[:edges]).all())
+    unit = bool(np.allclose(np.linalg.norm(normals[:edges], axis=1), 1.0, atol=UNIT_NORMAL_TOL))
+    normals.flags.writeable = False
+    offsets.flags.writeable = False
+    checked = finite and unit  # padded_schedule raises for any other
+    area = cached_polygon_area_m2(polygon.normals, polygon.offsets_m) if checked else math.nan
+    return PaddedRows(normals, offsets, finite, unit, area)
+
+
+class PolygonRowsCache:
+    """:func:`padded_rows` remembered by the identity of a polygon's ``normals`` and
+    ``offsets_m`` objects (the schedule's polygons come from :func:`_feet_region`'s cache,
+    so the planner's same areas every cycle hold the same tuples).
+
+    An entry keeps both objects alive, so an id in the table is never another object's:
+    a hit is the very tuples the rows were computed from, the same bits — unlike a key by
+    equality, which would take (−0.0, 1.0) for (0.0, 1.0). Cleared when ``size`` entries
+    are held (one-off polygons, e.g. converted rectangles, only fill it)."""
+
+    def __init__(self, size: int = REGION_CACHE_SIZE) -> None:
+        self.size = size
+        self._entries: dict[tuple[int, int], tuple[object, object, PaddedRows]] = {}
+
+    def rows(self, polygon: SupportPolygon) -> PaddedRows:
+        """:func:`padded_rows` of ``polygon``."""
+        normals, offsets = polygon.normals, polygon.offsets_m
+        key = (id(normals), id(offsets))
+        entry = self._entries.get(key)
+        if entry is not None and entry[0] is normals and entry[1] is offsets:
+            return entry[2]
+        rows = padded_rows(polygon)
+        if len(self._entries) >= self.size:
+            self._entries.clear()
+        self._entries[key] = (normals, offsets, rows)
+        return rows
+
+
+_POLYGON_ROWS = PolygonRowsCache()
+
+
 class PaddedSchedule(NamedTuple):
     """A support schedule as arrays of one shape: n areas of ``MAX_SUPPORT_EDGES`` rows."""
 
@@ -413,6 +491,8 @@ class PaddedSchedule(NamedTuple):
     """(n, K, 2) outward unit normals, zero in the void padding rows."""
     offsets_m: FloatArray
     """(n, K) offsets [m], +∞ in the void padding rows."""
+    areas_m2: FloatArray
+    """(n,) each area's area [m²] (:func:`cached_polygon_area_m2`)."""
 
 
 def padded_schedule(schedule: Sequence[Support]) -> PaddedSchedule:
@@ -425,32 +505,20 @@ def padded_schedule(schedule: Sequence[Support]) -> PaddedSchedule:
             f"schedule must be a non-empty list of SupportPolygon or SupportRectangle, got {areas}"
         )
     polygons = [a.to_polygon() if isinstance(a, SupportRectangle) else a for a in areas]
-    n = len(polygons)
     times = np.array([(p.t_start_s, p.t_end_s) for p in polygons], dtype=np.float64)
     centres = np.array([(p.centre_x_m, p.centre_y_m) for p in polygons], dtype=np.float64)
-    normals = np.zeros((n, MAX_SUPPORT_EDGES, XY_DIM))
-    offsets = np.full((n, MAX_SUPPORT_EDGES), np.inf)
-    real = np.zeros((n, MAX_SUPPORT_EDGES), dtype=bool)  # not a void padding row
-    for j, polygon in enumerate(polygons):
-        edges = len(polygon.offsets_m)
-        if not (MIN_POLYGON_EDGES <= edges <= MAX_SUPPORT_EDGES) or np.shape(polygon.normals) != (
-            edges,
-            XY_DIM,
-        ):
-            raise ValueError(
-                f"schedule polygons must have {MIN_POLYGON_EDGES} to {MAX_SUPPORT_EDGES} "
-                f"normals (x, y) and as many offsets, got {polygon}"
-            )
-        normals[j, :edges] = polygon.normals
-        offsets[j, :edges] = polygon.offsets_m
-        real[j, :edges] = True
-    finite = np.isfinite(centres).all() and np.isfinite(normals).all()
-    if not (finite and np.isfinite(offsets[real]).all()):
+    # Each polygon's padded rows and checks (remembered: the same areas every cycle); every
+    # polygon's edge count is checked before any finiteness, as one loop over them did.
+    rows = [_POLYGON_ROWS.rows(p) for p in polygons]
+    if not (np.isfinite(centres).all() and all(r.finite for r in rows)):
         raise ValueError("schedule polygons must have finite centres, normals and offsets")
-    if not np.allclose(np.linalg.norm(normals[real], axis=1), 1.0, atol=UNIT_NORMAL_TOL):
+    if not all(r.unit for r in rows):
         raise ValueError("schedule polygons' normals must be unit vectors")
     if not np.isfinite(times).all():
         raise ValueError("schedule polygons must have finite times")
     if np.any(times[:, 1] <= times[:, 0]) or np.any(np.diff(times[:, 0]) < 0.0):
         raise ValueError("schedule areas must have t_end_s > t_start_s, ordered by start")
-    return PaddedSchedule(polygons, times, centres, normals, offsets)
+    normals = np.array([r.normals for r in rows])
+    offsets = np.array([r.offsets_m for r in rows])
+    sizes = np.array([r.area_m2 for r in rows])
+    return PaddedSchedule(polygons, times, centres, normals, offsets, sizes)
