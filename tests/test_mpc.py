@@ -464,3 +464,25 @@ def test_the_centre_at_an_instant_is_the_regions_centre():
     for t in np.linspace(0.0, 6.0, 97):
         centre = gen.centre_at(float(t))
         assert centre.tobytes() == gen.regions_at(float(t))[0][0].tobytes()
+
+
+def test_a_constant_zmp_offset_is_the_callable_that_returns_it_on_every_row():
+    """Δ given as a constant (2,) and as a callable returning it at every instant: the same
+    states, ZMPs and offsets to the bit over a walk (the constant predicts no CoM); a
+    constant of another shape raises."""
+    delta = np.array([-0.013, 0.004])
+    by_value, by_call = CartTableMpc([0.0, 0.0], ZC, G), CartTableMpc([0.0, 0.0], ZC, G)
+    schedule = support_schedule(walk_footprints(), 0.0, PERIOD, RATIO, 8.0)
+    by_value.set_supports(schedule)
+    by_call.set_supports(schedule)
+
+    def offsets(times: np.ndarray, com: np.ndarray, acc: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(delta, (len(times), 2)).copy()
+
+    for k in range(round(3.0 / DT)):
+        out = by_value.step(k * DT, zmp_offsets=delta)
+        expected = by_call.step(k * DT, zmp_offsets=offsets)
+        assert np.array(out).tobytes() == np.array(expected).tobytes()
+        assert by_value.last_zmp_offsets_m.tobytes() == by_call.last_zmp_offsets_m.tobytes()
+    with pytest.raises(ValueError, match="zmp_offsets"):
+        by_value.step(3.0, zmp_offsets=np.zeros(3))

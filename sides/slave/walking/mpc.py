@@ -484,7 +484,7 @@ class CartTableMpc:
         measured_com_xy: ArrayLike | None = None,
         measured_com_vel_xy: ArrayLike | None = None,
         safety_margin_m: float | None = None,
-        zmp_offsets: ZmpOffsets | None = None,
+        zmp_offsets: ZmpOffsets | ArrayLike | None = None,
     ) -> MpcOutput:
         """Advance from ``t_s`` to ``t_s`` + dt; return the state and model ZMP at t_s + dt.
 
@@ -503,6 +503,9 @@ class CartTableMpc:
         the shrunk polygon and tracks p_k + Δ_k to the reference:
 
             n_{s,i} · p_s ≤ b_{s,i} − μ − n_{s,i} · Δ_s,     ‖Z − (Z_ref − Δ)‖² .
+
+        ``zmp_offsets`` may also be a constant Δ (2,) [m], the same at every instant: then no
+        CoM is predicted for it (the same Δ_s as a callable returning it on every row).
         """
         t = float(t_s)
         if not np.isfinite(t):
@@ -523,9 +526,16 @@ class CartTableMpc:
         self.last_first_interval_s = float(sampling.sample_offsets_s[0])
         self._row_offsets = np.zeros((sampling.constraint_offsets_s.size, XY_DIM))
         if zmp_offsets is not None:
-            times = t + sampling.constraint_offsets_s
-            com, acc = self.predicted_com(t, times)
-            delta = np.asarray(zmp_offsets(times, com, acc), dtype=np.float64)
+            if callable(zmp_offsets):
+                times = t + sampling.constraint_offsets_s
+                com, acc = self.predicted_com(t, times)
+                delta = np.asarray(zmp_offsets(times, com, acc), dtype=np.float64)
+            else:
+                constant = np.asarray(zmp_offsets, dtype=np.float64)
+                if constant.shape != (XY_DIM,):
+                    raise ValueError(f"zmp_offsets must be a callable or a ({XY_DIM},) offset")
+                delta = np.empty_like(self._row_offsets)
+                delta[:] = constant  # Δ_s = Δ on every row
             if delta.shape != self._row_offsets.shape or not np.isfinite(delta).all():
                 raise ValueError(f"zmp_offsets must give finite {self._row_offsets.shape} offsets")
             self._row_offsets = delta

@@ -39,7 +39,7 @@ from sides.slave.walking.footsteps import (
     footprint_after,
 )
 from sides.slave.walking.generator import WalkingReference, checked_lean
-from sides.slave.walking.mpc import CartTableMpc, MpcOutput, ZmpOffsets
+from sides.slave.walking.mpc import CartTableMpc, MpcOutput
 from sides.slave.walking.state_feedback import StateFeedback
 from sides.slave.walking.step_plan import PlannedWalk, StepPlan
 from sides.slave.walking.support import support_schedule
@@ -324,15 +324,10 @@ class MpcGenerator(PlannedWalk):
         return capture_step_offset(measured - model - bias, heading_rad, cap)
 
     @staticmethod
-    def _zmp_offsets(lean: np.ndarray) -> ZmpOffsets | None:
-        """The MPC's known ZMP offsets: −``lean`` (the hands' wrenches); None without."""
+    def _zmp_offsets(lean: np.ndarray) -> np.ndarray | None:
+        """The MPC's known ZMP offset: −``lean`` (the hands' wrenches), the same at every
+        instant (a constant Δ: :meth:`.mpc.CartTableMpc.step` then predicts no CoM for it);
+        None without."""
         if not lean.any():
             return None
-        negated = -lean
-
-        def offsets(times_s: np.ndarray, com_m: np.ndarray, acc_m_s2: np.ndarray) -> np.ndarray:
-            rows = np.empty((len(times_s), negated.size))
-            rows[:] = negated  # −lean on every row: np.broadcast_to(−lean, ·)'s copy
-            return rows
-
-        return offsets
+        return -lean
