@@ -486,3 +486,21 @@ def test_a_constant_zmp_offset_is_the_callable_that_returns_it_on_every_row():
         assert by_value.last_zmp_offsets_m.tobytes() == by_call.last_zmp_offsets_m.tobytes()
     with pytest.raises(ValueError, match="zmp_offsets"):
         by_value.step(3.0, zmp_offsets=np.zeros(3))
+
+
+def test_the_instants_areas_in_one_search_are_the_separate_searches():
+    """:meth:`_instant_indices` (t + dt and the samples ∓ dt/2 in one search) gives the areas
+    of :meth:`_indices` at t + dt and of the smaller of the areas at the samples ∓ dt/2, on
+    random instants of a walk's schedule."""
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
+    gen.set_supports(support_schedule(walk_footprints(), 0.0, PERIOD, RATIO, 8.0))
+    rng = np.random.default_rng(13)
+    half = 0.5 * DT
+    for t in rng.uniform(0.0, 6.0, 50):
+        samples = np.sort(t + rng.uniform(0.0, 1.6, 16))
+        before, after = gen._indices(samples - half), gen._indices(samples + half)
+        smaller = np.where(gen._areas[before] < gen._areas[after], before, after)
+        areas, sample_areas = gen._instant_indices(float(t) + DT, samples)
+        assert np.array_equal(sample_areas, smaller)
+        assert np.array_equal(areas, np.concatenate([gen._indices(float(t) + DT), smaller]))
+        assert np.array_equal(gen._sample_indices(samples), smaller)

@@ -243,6 +243,10 @@ class CartTableMpc:
         self._ends_s = np.zeros(0)
         self._ramp_from = np.zeros((0, XY_DIM))
         self._ramp_to = np.zeros((0, XY_DIM))
+        self._ramp_step = np.zeros((0, XY_DIM))
+        """Each area's ramp to − from (2,) [m] (:meth:`_references`)."""
+        self._durations_s = np.zeros(0)
+        """Each area's max(t_end − t_start, ``TIME_TOL_S``) [s] (:meth:`_references`)."""
         self._row_offsets = np.zeros((base.constraint_offsets_s.size, XY_DIM))
         """Δ at this cycle's constrained instants (S, 2) [m] (:meth:`step`)."""
         self.last_zmp_offsets_m = self._row_offsets.copy()
@@ -306,6 +310,9 @@ class CartTableMpc:
             ramped = inner[between]
             self._ramp_from[ramped] = centres[ramped - 1]
             self._ramp_to[ramped] = centres[ramped + 1]
+        # per area, as _references used them per sample (the same operations, done once)
+        self._ramp_step = self._ramp_to - self._ramp_from
+        self._durations_s = np.maximum(self._ends_s - self._starts_s, TIME_TOL_S)
         self._centres, self._normals, self._offsets = centres, normals, offsets
 
     def _indices(self, times_s: ArrayLike) -> NDArray[np.intp]:
@@ -370,31 +377,42 @@ class CartTableMpc:
         """The area of each sample instant: at a phase change (within dt/2), the smaller of
         the areas just before and just after it — for the nested areas of a walk (a sole
         inside the hull of both), their intersection."""
+        return self._instant_indices(None, times_s)[1]
+
+    def _instant_indices(
+        self, control_s: float | None, times_s: FloatArray
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The areas of the constrained instants: that in force at ``control_s`` (if given:
+        t + dt) then :meth:`_sample_indices` of ``times_s``; and the samples' alone. One
+        search over t + dt, the samples − dt/2 and the samples + dt/2 (elementwise, so the
+        same indices as three)."""
         half = BOUNDARY_FRACTION * self.config.control_period_s
-        before = self._indices(times_s - half)
-        after = self._indices(times_s + half)
-        return np.where(self._areas[before] < self._areas[after], before, after)
+        n = times_s.size
+        probes = [times_s - half, times_s + half]
+        if control_s is not None:
+            probes.append(np.array([control_s]))
+        found = self._indices(np.concatenate(probes))
+        before, after = found[:n], found[n : 2 * n]
+        samples = np.where(self._areas[before] < self._areas[after], before, after)
+        return np.concatenate([found[2 * n :], samples]), samples
 
     def _references(self, times_s: FloatArray, idx: NDArray[np.intp]) -> FloatArray:
         """The ZMP references (n, 2) at ``times_s`` in the areas ``idx``: their centres, or
         the linear ramp of a double support (:meth:`set_supports`)."""
-        start, end = self._starts_s[idx], self._ends_s[idx]
-        share = ((times_s - start) / np.maximum(end - start, TIME_TOL_S)).clip(0.0, 1.0)
-        return self._ramp_from[idx] + share[:, None] * (self._ramp_to[idx] - self._ramp_from[idx])
+        share = ((times_s - self._starts_s[idx]) / self._durations_s[idx]).clip(0.0, 1.0)
+        return self._ramp_from[idx] + share[:, None] * self._ramp_step[idx]
 
     def _solve(self, t_s: float, margin_m: float, sampling: QpSampling) -> FloatArray | None:
         """The 2m jerks (x then y) of the QP at ``t_s`` with the margin μ = ``margin_m``, or
         None if DAQP failed."""
         cfg = self.config
         sample_times = t_s + sampling.sample_offsets_s
-        sample_idx = self._sample_indices(sample_times)
+        area_idx, sample_idx = self._instant_indices(t_s + cfg.control_period_s, sample_times)
         # Δ of the samples: the constrained instants less t + dt (if constrained)
         sample_delta = self._row_offsets[-sampling.sample_offsets_s.size :]
         centres = self._references(sample_times, sample_idx) - sample_delta
         free = sampling.pzx @ self._state  # (N, 2) f: the samples' ZMPs with zero jerk
         gradient = -(sampling.jerk_cost @ free + sampling.zmp_weights[:, None] * centres)
-        control_idx = self._indices(t_s + cfg.control_period_s)
-        area_idx = np.concatenate([control_idx, sample_idx])
         normals = self._normals[area_idx]  # (S, K, 2)
         # n · (p + Δ) ≤ b − μ (+∞ stays +∞: the void rows' normals are 0)
         offsets = (
@@ -508,7 +526,7 @@ class CartTableMpc:
         CoM is predicted for it (the same Δ_s as a callable returning it on every row).
         """
         t = float(t_s)
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             raise ValueError(f"t_s must be finite, got {t_s!r}")
         margin = self.config.safety_margin_m
         if safety_margin_m is not None:

@@ -70,9 +70,9 @@ class StateFeedback:
         rotation = np.array([[c, -s], [s, c]])
         deviation = rotation.T @ (error - self.bias)
         beyond = np.sign(deviation) * np.maximum(np.abs(deviation) - self.dead_zone, 0.0)
-        if not np.any(beyond != 0.0):
+        if not (beyond != 0.0).any():
             if not hold_bias:
                 self.bias += self.bias_gain * (error - self.bias)
             return None
         excess = rotation @ (self.gains * beyond)
-        return base + excess if np.any(excess != 0.0) else None
+        return base + excess if (excess != 0.0).any() else None

@@ -306,7 +306,8 @@ def _region(
 ) -> SupportPolygon:
     """The support polygon of ``feet`` over [t_start_s, t_end_s)."""
     key = tuple((f.x_m, f.y_m, f.yaw_rad, f.side) for f in feet)
-    return _feet_region(key, half_l, half_w)._replace(t_start_s=t_start_s, t_end_s=t_end_s)
+    area = _feet_region(key, half_l, half_w)
+    return SupportPolygon(t_start_s, t_end_s, *area[2:])  # ._replace of the two times
 
 
 def support_schedule(
@@ -349,7 +350,8 @@ def support_schedule(
     half_l = HALF * check_positive(sole_length_m, "sole_length_m")
     half_w = HALF * check_positive(sole_width_m, "sole_width_m")
     double_s = ratio * period
-    if np.any(np.diff(times[1:]) < double_s) or times[1] < times[0]:
+    # np.diff(times[1:]) is this difference of the shifted slices
+    if (times[2:] - times[1:-1] < double_s).any() or times[1] < times[0]:
         raise ValueError(
             "footprints times must be in order, later ones at least the double support apart"
         )
@@ -516,7 +518,8 @@ def padded_schedule(schedule: Sequence[Support]) -> PaddedSchedule:
         raise ValueError("schedule polygons' normals must be unit vectors")
     if not np.isfinite(times).all():
         raise ValueError("schedule polygons must have finite times")
-    if np.any(times[:, 1] <= times[:, 0]) or np.any(np.diff(times[:, 0]) < 0.0):
+    starts = times[:, 0]  # np.diff(starts) is starts[1:] − starts[:-1]
+    if (times[:, 1] <= starts).any() or (starts[1:] - starts[:-1] < 0.0).any():
         raise ValueError("schedule areas must have t_end_s > t_start_s, ordered by start")
     normals = np.array([r.normals for r in rows])
     offsets = np.array([r.offsets_m for r in rows])
