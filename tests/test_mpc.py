@@ -504,3 +504,24 @@ def test_the_instants_areas_in_one_search_are_the_separate_searches():
         assert np.array_equal(sample_areas, smaller)
         assert np.array_equal(areas, np.concatenate([gen._indices(float(t) + DT), smaller]))
         assert np.array_equal(gen._sample_indices(samples), smaller)
+
+
+def test_the_ramps_are_the_vectorised_rule_on_random_walks():
+    """The double supports between two single supports (an area larger than both
+    neighbours) ramp from the previous centre to the next: the areas compared one by one
+    give the rows the vectorised comparison gave, to the bit, on turning walks."""
+    gen = CartTableMpc([0.0, 0.0], ZC, G)
+    rng = np.random.default_rng(17)
+    for _ in range(10):
+        steps = [(float(rng.uniform(0.0, 0.2)), float(rng.uniform(-0.3, 0.3))) for _ in range(6)]
+        for t in (0.0, 1.9, 3.1):
+            gen.set_supports(support_schedule(turning_footprints(steps), t, PERIOD, RATIO, 1.6))
+            areas, centres = gen._areas, gen._centres
+            ramp_from, ramp_to = centres.copy(), centres.copy()
+            inner = np.arange(1, areas.size - 1)
+            between = (areas[inner] > areas[inner - 1]) & (areas[inner] > areas[inner + 1])
+            ramp_from[inner[between]] = centres[inner[between] - 1]
+            ramp_to[inner[between]] = centres[inner[between] + 1]
+            assert gen._ramp_from.tobytes() == ramp_from.tobytes()
+            assert gen._ramp_to.tobytes() == ramp_to.tobytes()
+            assert gen._ramp_step.tobytes() == (ramp_to - ramp_from).tobytes()

@@ -96,7 +96,6 @@ from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2, check_positive
 from sides.slave.walking.support import (
     HALF,
     MAX_SUPPORT_EDGES,
-    MIN_POLYGON_EDGES,
     Support,
     SupportPolygon,
     padded_schedule,
@@ -302,14 +301,11 @@ class CartTableMpc:
         # centre to the next one's, linearly over the area's time (as the preview's).
         self._ramp_from, self._ramp_to = centres.copy(), centres.copy()
         self._ends_s = times[:, 1]
-        if n > MIN_POLYGON_EDGES - 1:
-            inner = np.arange(1, n - 1)
-            between = (self._areas[inner] > self._areas[inner - 1]) & (
-                self._areas[inner] > self._areas[inner + 1]
-            )
-            ramped = inner[between]
-            self._ramp_from[ramped] = centres[ramped - 1]
-            self._ramp_to[ramped] = centres[ramped + 1]
+        sizes = self._areas.tolist()  # a handful of areas: compared as Python floats
+        for j in range(1, n - 1):
+            if sizes[j] > sizes[j - 1] and sizes[j] > sizes[j + 1]:
+                self._ramp_from[j] = centres[j - 1]
+                self._ramp_to[j] = centres[j + 1]
         # per area, as _references used them per sample (the same operations, done once)
         self._ramp_step = self._ramp_to - self._ramp_from
         self._durations_s = np.maximum(self._ends_s - self._starts_s, TIME_TOL_S)
