@@ -414,7 +414,7 @@ class CartTableMpc:
         offsets = (
             self._offsets[area_idx]
             - margin_m
-            - np.einsum("skj,sj->sk", self._normals[area_idx], self._row_offsets)
+            - np.einsum("skj,sj->sk", normals, self._row_offsets)
         )
         if sampling.sample_offsets_s[0] <= cfg.control_period_s + TIME_TOL_S:
             offsets[0] = np.inf  # t + dt is the sample 0 itself: its rows are void
