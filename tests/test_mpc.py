@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from sides.slave.walking.footsteps import Footprint, footprint_after, other
-from sides.slave.walking.mpc import CartTableMpc, cached_cart_table
-from sides.slave.walking.mpc_model import MpcConfig, prediction_matrices
+from sides.slave.walking.mpc import CartTableMpc
+from sides.slave.walking.mpc_model import MpcConfig, cached_cart_table, prediction_matrices
 from sides.slave.walking.preview import cart_table
 from sides.slave.walking.support import (
     MAX_SUPPORT_EDGES,
@@ -503,7 +503,6 @@ def test_the_instants_areas_in_one_search_are_the_separate_searches():
         areas, sample_areas = gen._instant_indices(float(t) + DT, samples)
         assert np.array_equal(sample_areas, smaller)
         assert np.array_equal(areas, np.concatenate([gen._indices(float(t) + DT), smaller]))
-        assert np.array_equal(gen._sample_indices(samples), smaller)
 
 
 def test_the_ramps_are_the_vectorised_rule_on_random_walks():

@@ -1,7 +1,8 @@
 """Tests of the walking's support geometry (sides/slave/walking/support.py): the convex hull
 against a brute-force reference, its collinear rule and degenerate inputs, the soles' hulls,
-the half-plane form, the support schedule and the polygons' areas; and the robot's support
-polygon (sides/slave/soles.py), which uses the same hull."""
+the half-plane form, the support schedule and the polygons' areas; the schedule padded to
+the QP's rows (sides/slave/walking/mpc_model.py); and the robot's support polygon
+(sides/slave/soles.py), which uses the same hull."""
 
 from __future__ import annotations
 
@@ -14,20 +15,19 @@ import pytest
 from sides.slave.soles import support_hull as robot_hull
 from sides.slave.soles import support_margin_m
 from sides.slave.walking.footsteps import Footprint, footprint_after
+from sides.slave.walking.mpc_model import PolygonRowsCache, padded_schedule
 from sides.slave.walking.support import (
     HRP2_SOLE_LENGTH_M,
     HRP2_SOLE_WIDTH_M,
     HULL_COLLINEAR_TOL_M,
     MAX_SUPPORT_EDGES,
     DegenerateHullError,
-    PolygonRowsCache,
     SupportPolygon,
     SupportRectangle,
     _feet_region,
     cached_polygon_area_m2,
     convex_hull,
     hull_polygon,
-    padded_schedule,
     polygon_area_m2,
     rectangle_polygon,
     sole_corners,

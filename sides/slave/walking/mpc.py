@@ -14,9 +14,10 @@ Support polygons as half-planes
 ===============================
 The support area in force at a constrained sample s is a convex polygon of K =
 ``MAX_SUPPORT_EDGES`` = 8 half-planes n_{s,i} · p ≤ b_{s,i} (outward unit normals; fewer edges
-padded with void rows n = 0, b = +∞, so that the QP keeps one shape: :mod:`.support`, with
-the geometry). Shrinking every offset by the safety margin μ keeps exactly the points at least
-μ inside the convex polygon. The ZMP reference is the feet's centre.
+padded with void rows n = 0, b = +∞, so that the QP keeps one shape: the geometry in
+:mod:`.support`, the padding in :mod:`.mpc_model`). Shrinking every offset by the safety
+margin μ keeps exactly the points at least μ inside the convex polygon. The ZMP reference is
+the feet's centre.
 
 QP per control cycle: the samples' ZMPs as the variables
 =========================================================
@@ -66,9 +67,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
-from functools import lru_cache
-from typing import NamedTuple
+from collections.abc import Sequence
 
 import casadi as ca
 import numpy as np
@@ -77,7 +76,11 @@ from numpy.typing import ArrayLike, NDArray
 from sides.slave.sot.solvers import bind_buffer
 from sides.slave.walking.mpc_model import (
     MpcConfig,
+    MpcOutput,
     QpSampling,
+    ZmpOffsets,
+    padded_schedule,
+    predicted_states,
     prediction_matrices,
     qp_sampling,
 )
@@ -96,9 +99,9 @@ from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2, check_positive
 from sides.slave.walking.support import (
     HALF,
     MAX_SUPPORT_EDGES,
+    HalfPlanes,
     Support,
     SupportPolygon,
-    padded_schedule,
 )
 
 LOGGER = logging.getLogger(__name__)
@@ -111,54 +114,6 @@ DAQP_SUCCESS_MIN_STATUS: int = 1
 BOUNDARY_FRACTION: float = 0.5
 """A sample within this fraction of dt of a support phase change is at the change: it gets
 the smaller of the two areas either side (module docstring)."""
-CART_TABLE_CACHE_SIZE: int = 256
-"""Cart-table discretizations remembered (:func:`cached_cart_table`): the prediction's
-intervals t_{j+1} − t_j take a few dozen distinct float values over a walk."""
-
-
-@lru_cache(maxsize=CART_TABLE_CACHE_SIZE)
-def cached_cart_table(
-    dt_s: float, com_height_m: float, gravity_m_s2: float
-) -> tuple[FloatArray, FloatArray]:
-    """:func:`.preview.cart_table`'s (A, B) for the interval ``dt_s``, remembered and
-    read-only: A = [[1, T, T²/2], [0, 1, T], [0, 0, 1]], B = [T³/6, T²/2, T] — a pure
-    function of the three floats, so the cached arrays are the uncached ones to the bit.
-
-    (The key is the floats' equality; T = ±0 is no interval, ``cart_table`` rejects it, so
-    no two distinct bit patterns of an accepted key are equal.)"""
-    a, b, _ = cart_table(dt_s, com_height_m, gravity_m_s2)
-    a.flags.writeable = False
-    b.flags.writeable = False
-    return a, b
-
-
-ZmpOffsets = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
-"""Δ(times (S,) s, CoM (S, 2) m, CoM acceleration (S, 2) m/s²) → (S, 2) m: a known offset of
-the robot's ZMP from the cart-table's at each instant, given the CoM there
-(:meth:`CartTableMpc.step`)."""
-
-
-class HalfPlanes(NamedTuple):
-    """The margin-shrunk support polygons at n instants: nᵢ · p ≤ bᵢ for every i."""
-
-    normals: FloatArray
-    """(n, K, 2) outward unit normals (zero in the void padding rows)."""
-    offsets_m: FloatArray
-    """(n, K) offsets bᵢ − μ [m] (+∞ in the void padding rows)."""
-
-    def margins_m(self, xy_m: ArrayLike) -> FloatArray:
-        """(n,) minᵢ (bᵢ − μ − nᵢ · p) [m] of the points ``xy_m`` (n, 2): ≥ 0 inside."""
-        points = np.asarray(xy_m, dtype=np.float64).reshape(-1, XY_DIM)
-        return np.min(self.offsets_m - np.einsum("nkj,nj->nk", self.normals, points), axis=1)
-
-
-class MpcOutput(NamedTuple):
-    """The generator's CoM state and model ZMP after one control period (each (2,), x y)."""
-
-    com_m: FloatArray
-    com_vel_m_s: FloatArray
-    com_acc_m_s2: FloatArray
-    zmp_m: FloatArray
 
 
 class CartTableMpc:
@@ -369,25 +324,17 @@ class CartTableMpc:
             return self._first_steps
         return int(steps)
 
-    def _sample_indices(self, times_s: FloatArray) -> NDArray[np.intp]:
-        """The area of each sample instant: at a phase change (within dt/2), the smaller of
-        the areas just before and just after it — for the nested areas of a walk (a sole
-        inside the hull of both), their intersection."""
-        return self._instant_indices(None, times_s)[1]
-
     def _instant_indices(
-        self, control_s: float | None, times_s: FloatArray
+        self, control_s: float, times_s: FloatArray
     ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-        """The areas of the constrained instants: that in force at ``control_s`` (if given:
-        t + dt) then :meth:`_sample_indices` of ``times_s``; and the samples' alone. One
-        search over t + dt, the samples − dt/2 and the samples + dt/2 (elementwise, so the
-        same indices as three)."""
+        """The areas of the constrained instants — the one in force at ``control_s`` (t + dt),
+        then the samples' — and the samples' alone. A sample at a phase change (within dt/2)
+        gets the smaller of the areas just before and just after it: for the nested areas of a
+        walk (a sole inside the hull of both), their intersection. One search over the samples
+        ∓ dt/2 and t + dt (elementwise: the same indices as three searches)."""
         half = BOUNDARY_FRACTION * self.config.control_period_s
         n = times_s.size
-        probes = [times_s - half, times_s + half]
-        if control_s is not None:
-            probes.append(np.array([control_s]))
-        found = self._indices(np.concatenate(probes))
+        found = self._indices(np.concatenate([times_s - half, times_s + half, [control_s]]))
         before, after = found[:n], found[n : 2 * n]
         samples = np.where(self._areas[before] < self._areas[after], before, after)
         return np.concatenate([found[2 * n :], samples]), samples
@@ -412,9 +359,7 @@ class CartTableMpc:
         normals = self._normals[area_idx]  # (S, K, 2)
         # n · (p + Δ) ≤ b − μ (+∞ stays +∞: the void rows' normals are 0)
         offsets = (
-            self._offsets[area_idx]
-            - margin_m
-            - np.einsum("skj,sj->sk", normals, self._row_offsets)
+            self._offsets[area_idx] - margin_m - np.einsum("skj,sj->sk", normals, self._row_offsets)
         )
         if sampling.sample_offsets_s[0] <= cfg.control_period_s + TIME_TOL_S:
             offsets[0] = np.inf  # t + dt is the sample 0 itself: its rows are void
@@ -448,28 +393,14 @@ class CartTableMpc:
         (:meth:`_shifted_plan_jerk`, each interval's jerk taken at its middle; zero before
         any plan): x_{j+1} = A(T_j) x_j + B(T_j) u_j, the exact cart-table."""
         times = np.asarray(times_s, dtype=np.float64).tolist()
-        state = self._state.copy()
-        com = np.empty((len(times), XY_DIM))
-        acc = np.empty((len(times), XY_DIM))
-        # The intervals T_j = t_j − t_{j−1} and their middles on Python floats (the same IEEE
-        # operations as on numpy's scalars), the plan's jerks at the middles in one search.
-        intervals: list[float] = []
-        middles: list[float] = []
-        previous = float(t_s)
-        for t in times:
-            interval = t - previous
-            intervals.append(interval)
-            if interval > TIME_TOL_S:
-                middles.append(previous + HALF * interval)
-            previous = t
-        jerks = iter(self._shifted_plan_jerks(middles))
-        for j, interval in enumerate(intervals):
-            if interval > TIME_TOL_S:
-                a, b = cached_cart_table(interval, self.com_height_m, self.gravity_m_s2)
-                # b uᵀ: np.outer(b, u)'s own product b[:, None] · u[None, :]
-                state = a @ state + b[:, None] * next(jerks)[None, :]
-            com[j], acc[j] = state[POS], state[ACC]
-        return com, acc
+        return predicted_states(
+            self._state,
+            float(t_s),
+            times,
+            self._shifted_plan_jerks,
+            (self.com_height_m, self.gravity_m_s2),
+            TIME_TOL_S,
+        )
 
     def _shifted_plan_jerks(self, times_s: Sequence[float]) -> FloatArray:
         """:meth:`_shifted_plan_jerk` at each of ``times_s`` (n, 2): the same search for the

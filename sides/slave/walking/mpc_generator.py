@@ -39,7 +39,8 @@ from sides.slave.walking.footsteps import (
     footprint_after,
 )
 from sides.slave.walking.generator import WalkingReference, checked_lean
-from sides.slave.walking.mpc import CartTableMpc, MpcOutput
+from sides.slave.walking.mpc import CartTableMpc
+from sides.slave.walking.mpc_model import MpcOutput
 from sides.slave.walking.state_feedback import StateFeedback
 from sides.slave.walking.step_plan import PlannedWalk, StepPlan
 from sides.slave.walking.support import support_schedule

@@ -1,5 +1,7 @@
 """The online MPC's prediction model: the cart-table over a horizon of samples, and the QP's
-matrices for one sampling (:mod:`.mpc` solves the QP every control period).
+matrices for one sampling (:mod:`.mpc` solves the QP every control period); the CoM predicted
+under a plan of jerks (:func:`predicted_states`); the support polygons padded to the QP's rows
+of one shape (:func:`padded_schedule`).
 
 Prediction model (Wieber 2006 notation)
 =======================================
@@ -31,6 +33,8 @@ jerks and the applied one stays about 0.)
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
+from functools import lru_cache
 from typing import NamedTuple, cast
 
 import numpy as np
@@ -38,15 +42,29 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from sides.slave.walking.preview import (
+    ACC,
     DEFAULT_COM_HEIGHT_M,
     DEFAULT_DT_S,
     POS,
     STATE_DIM,
+    XY_DIM,
     FloatArray,
     cart_table,
 )
 from sides.slave.walking.stabilizer import STANDARD_GRAVITY_M_S2, check_positive
-from sides.slave.walking.support import HALF, HRP2_SOLE_LENGTH_M, HRP2_SOLE_WIDTH_M
+from sides.slave.walking.support import (
+    HALF,
+    HRP2_SOLE_LENGTH_M,
+    HRP2_SOLE_WIDTH_M,
+    MAX_SUPPORT_EDGES,
+    MIN_POLYGON_EDGES,
+    REGION_CACHE_SIZE,
+    UNIT_NORMAL_TOL,
+    Support,
+    SupportPolygon,
+    SupportRectangle,
+    cached_polygon_area_m2,
+)
 
 DEFAULT_MPC_PERIOD_S: float = 0.1
 """Sampling period T_mpc of the MPC's prediction [s]."""
@@ -226,3 +244,200 @@ def qp_sampling(
         zmp_weights,
         np.block([[block, zeros], [zeros, block]]),
     )
+
+
+class MpcOutput(NamedTuple):
+    """The generator's CoM state and model ZMP after one control period (each (2,), x y)."""
+
+    com_m: FloatArray
+    com_vel_m_s: FloatArray
+    com_acc_m_s2: FloatArray
+    zmp_m: FloatArray
+
+
+ZmpOffsets = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
+"""Δ(times (S,) s, CoM (S, 2) m, CoM acceleration (S, 2) m/s²) → (S, 2) m: a known offset of
+the robot's ZMP from the cart-table's at each instant, given the CoM there
+(:meth:`CartTableMpc.step`)."""
+
+# -- the CoM predicted under a plan ----------------------------------------------------------
+
+
+CART_TABLE_CACHE_SIZE: int = 256
+"""Cart-table discretizations remembered (:func:`cached_cart_table`): the prediction's
+intervals t_{j+1} − t_j take a few dozen distinct float values over a walk."""
+
+
+@lru_cache(maxsize=CART_TABLE_CACHE_SIZE)
+def cached_cart_table(
+    dt_s: float, com_height_m: float, gravity_m_s2: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`.preview.cart_table`'s (A, B) for the interval ``dt_s``, remembered and
+    read-only: A = [[1, T, T²/2], [0, 1, T], [0, 0, 1]], B = [T³/6, T²/2, T] — a pure
+    function of the three floats, so the cached arrays are the uncached ones to the bit.
+
+    (The key is the floats' equality; T = ±0 is no interval, ``cart_table`` rejects it, so
+    no two distinct bit patterns of an accepted key are equal.)"""
+    a, b, _ = cart_table(dt_s, com_height_m, gravity_m_s2)
+    a.flags.writeable = False
+    b.flags.writeable = False
+    return a, b
+
+
+def predicted_states(
+    state: FloatArray,
+    t_s: float,
+    times_s: list[float],
+    jerks_at: Callable[[list[float]], FloatArray],
+    heights: tuple[float, float],
+    min_interval_s: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The CoM (n, 2) [m] and its acceleration (n, 2) [m/s²] at ``times_s`` (increasing,
+    after ``t_s``) from the cart-table ``state`` (3, 2) at ``t_s``, each interval's jerk
+    ``jerks_at(middles)`` (n', 2) at its middle: x_{j+1} = A(T_j) x_j + B(T_j) u_j, the exact
+    cart-table of ``heights`` = (z_c, g); an interval T_j = t_j − t_{j−1} not above
+    ``min_interval_s`` keeps the state."""
+    com = np.empty((len(times_s), XY_DIM))
+    acc = np.empty((len(times_s), XY_DIM))
+    # The intervals and their middles on Python floats (the same IEEE operations as on
+    # numpy's scalars), the jerks at the middles in one call.
+    intervals: list[float] = []
+    middles: list[float] = []
+    previous = t_s
+    for t in times_s:
+        interval = t - previous
+        intervals.append(interval)
+        if interval > min_interval_s:
+            middles.append(previous + HALF * interval)
+        previous = t
+    jerks = iter(jerks_at(middles))
+    x = state.copy()
+    for j, interval in enumerate(intervals):
+        if interval > min_interval_s:
+            a, b = cached_cart_table(interval, *heights)
+            # b uᵀ: np.outer(b, u)'s own product b[:, None] · u[None, :]
+            x = a @ x + b[:, None] * next(jerks)[None, :]
+        com[j], acc[j] = x[POS], x[ACC]
+    return com, acc
+
+
+# -- the support polygons as the QP's rows of one shape ---------------------------------------
+
+
+class PaddedRows(NamedTuple):
+    """One support polygon's half-planes padded to ``MAX_SUPPORT_EDGES`` rows, and what
+    :func:`padded_schedule` checks of them (:func:`padded_rows`)."""
+
+    normals: FloatArray
+    """(K, 2) outward normals, zero in the void padding rows (read-only)."""
+    offsets_m: FloatArray
+    """(K,) offsets [m], +∞ in the void padding rows (read-only)."""
+    finite: bool
+    """The normals and the real rows' offsets are finite."""
+    unit: bool
+    """The real rows' normals have norms within ``UNIT_NORMAL_TOL`` of 1."""
+    area_m2: float
+    """The polygon's area [m²] (:func:`cached_polygon_area_m2`; NaN unless finite and unit)."""
+
+
+def padded_rows(polygon: SupportPolygon) -> PaddedRows:
+    """``polygon``'s rows padded with void ones (n = 0, b = +∞) and their checks; a
+    ValueError if it has not 3 to ``MAX_SUPPORT_EDGES`` normals (x, y) and as many offsets."""
+    edges = len(polygon.offsets_m)
+    if not (MIN_POLYGON_EDGES <= edges <= MAX_SUPPORT_EDGES) or np.shape(polygon.normals) != (
+        edges,
+        XY_DIM,
+    ):
+        raise ValueError(
+            f"schedule polygons must have {MIN_POLYGON_EDGES} to {MAX_SUPPORT_EDGES} "
+            f"normals (x, y) and as many offsets, got {polygon}"
+        )
+    normals = np.zeros((MAX_SUPPORT_EDGES, XY_DIM))
+    offsets = np.full(MAX_SUPPORT_EDGES, np.inf)
+    normals[:edges] = polygon.normals
+    offsets[:edges] = polygon.offsets_m
+    finite = bool(np.isfinite(normals).all() and np.isfinite(offsets[:edges]).all())
+    unit = bool(np.allclose(np.linalg.norm(normals[:edges], axis=1), 1.0, atol=UNIT_NORMAL_TOL))
+    normals.flags.writeable = False
+    offsets.flags.writeable = False
+    checked = finite and unit  # padded_schedule raises for any other
+    area = cached_polygon_area_m2(polygon.normals, polygon.offsets_m) if checked else math.nan
+    return PaddedRows(normals, offsets, finite, unit, area)
+
+
+class PolygonRowsCache:
+    """:func:`padded_rows` remembered by the identity of a polygon's ``normals`` and
+    ``offsets_m`` objects (the schedule's polygons come from :func:`_feet_region`'s cache,
+    so the planner's same areas every cycle hold the same tuples).
+
+    An entry keeps both objects alive, so an id in the table is never another object's:
+    a hit is the very tuples the rows were computed from, the same bits — unlike a key by
+    equality, which would take (−0.0, 1.0) for (0.0, 1.0). Cleared when ``size`` entries
+    are held (one-off polygons, e.g. converted rectangles, only fill it)."""
+
+    def __init__(self, size: int = REGION_CACHE_SIZE) -> None:
+        self.size = size
+        self._entries: dict[tuple[int, int], tuple[object, object, PaddedRows]] = {}
+
+    def rows(self, polygon: SupportPolygon) -> PaddedRows:
+        """:func:`padded_rows` of ``polygon``."""
+        normals, offsets = polygon.normals, polygon.offsets_m
+        key = (id(normals), id(offsets))
+        entry = self._entries.get(key)
+        if entry is not None and entry[0] is normals and entry[1] is offsets:
+            return entry[2]
+        rows = padded_rows(polygon)
+        if len(self._entries) >= self.size:
+            self._entries.clear()
+        self._entries[key] = (normals, offsets, rows)
+        return rows
+
+
+_POLYGON_ROWS = PolygonRowsCache()
+
+
+class PaddedSchedule(NamedTuple):
+    """A support schedule as arrays of one shape: n areas of ``MAX_SUPPORT_EDGES`` rows."""
+
+    polygons: list[SupportPolygon]
+    """The areas, as polygons (rectangles converted)."""
+    times_s: FloatArray
+    """(n, 2) each area's [t_start, t_end) [s]."""
+    centres_m: FloatArray
+    """(n, 2) each area's centre [m]."""
+    normals: FloatArray
+    """(n, K, 2) outward unit normals, zero in the void padding rows."""
+    offsets_m: FloatArray
+    """(n, K) offsets [m], +∞ in the void padding rows."""
+    areas_m2: FloatArray
+    """(n,) each area's area [m²] (:func:`cached_polygon_area_m2`)."""
+
+
+def padded_schedule(schedule: Sequence[Support]) -> PaddedSchedule:
+    """``schedule`` (areas ordered by start time: :class:`SupportPolygon` of 3 to
+    ``MAX_SUPPORT_EDGES`` edges, or :class:`SupportRectangle`, converted) checked and padded
+    with void rows (n = 0, b = +∞: never active); a ValueError names what is wrong."""
+    areas = list(schedule)
+    if not areas or not all(isinstance(r, SupportRectangle | SupportPolygon) for r in areas):
+        raise ValueError(
+            f"schedule must be a non-empty list of SupportPolygon or SupportRectangle, got {areas}"
+        )
+    polygons = [a.to_polygon() if isinstance(a, SupportRectangle) else a for a in areas]
+    times = np.array([(p.t_start_s, p.t_end_s) for p in polygons], dtype=np.float64)
+    centres = np.array([(p.centre_x_m, p.centre_y_m) for p in polygons], dtype=np.float64)
+    # Each polygon's padded rows and checks (remembered: the same areas every cycle); every
+    # polygon's edge count is checked before any finiteness, as one loop over them did.
+    rows = [_POLYGON_ROWS.rows(p) for p in polygons]
+    if not (np.isfinite(centres).all() and all(r.finite for r in rows)):
+        raise ValueError("schedule polygons must have finite centres, normals and offsets")
+    if not all(r.unit for r in rows):
+        raise ValueError("schedule polygons' normals must be unit vectors")
+    if not np.isfinite(times).all():
+        raise ValueError("schedule polygons must have finite times")
+    starts = times[:, 0]  # np.diff(starts) is starts[1:] − starts[:-1]
+    if (times[:, 1] <= starts).any() or (starts[1:] - starts[:-1] < 0.0).any():
+        raise ValueError("schedule areas must have t_end_s > t_start_s, ordered by start")
+    normals = np.array([r.normals for r in rows])
+    offsets = np.array([r.offsets_m for r in rows])
+    sizes = np.array([r.area_m2 for r in rows])
+    return PaddedSchedule(polygons, times, centres, normals, offsets, sizes)

@@ -408,120 +408,15 @@ def cached_polygon_area_m2(
     return polygon_area_m2(normals, offsets)
 
 
-class PaddedRows(NamedTuple):
-    """One support polygon's half-planes padded to ``MAX_SUPPORT_EDGES`` rows, and what
-    :func:`padded_schedule` checks of them (:func:`padded_rows`)."""
+class HalfPlanes(NamedTuple):
+    """The margin-shrunk support polygons at n instants: nᵢ · p ≤ bᵢ for every i."""
 
     normals: FloatArray
-    """(K, 2) outward normals, zero in the void padding rows (read-only)."""
+    """(n, K, 2) outward unit normals (zero in the void padding rows)."""
     offsets_m: FloatArray
-    """(K,) offsets [m], +∞ in the void padding rows (read-only)."""
-    finite: bool
-    """The normals and the real rows' offsets are finite."""
-    unit: bool
-    """The real rows' normals have norms within ``UNIT_NORMAL_TOL`` of 1."""
-    area_m2: float
-    """The polygon's area [m²] (:func:`cached_polygon_area_m2`; NaN unless finite and unit)."""
+    """(n, K) offsets bᵢ − μ [m] (+∞ in the void padding rows)."""
 
-
-def padded_rows(polygon: SupportPolygon) -> PaddedRows:
-    """``polygon``'s rows padded with void ones (n = 0, b = +∞) and their checks; a
-    ValueError if it has not 3 to ``MAX_SUPPORT_EDGES`` normals (x, y) and as many offsets."""
-    edges = len(polygon.offsets_m)
-    if not (MIN_POLYGON_EDGES <= edges <= MAX_SUPPORT_EDGES) or np.shape(polygon.normals) != (
-        edges,
-        XY_DIM,
-    ):
-        raise ValueError(
-            f"schedule polygons must have {MIN_POLYGON_EDGES} to {MAX_SUPPORT_EDGES} "
-            f"normals (x, y) and as many offsets, got {polygon}"
-        )
-    normals = np.zeros((MAX_SUPPORT_EDGES, XY_DIM))
-    offsets = np.full(MAX_SUPPORT_EDGES, np.inf)
-    normals[:edges] = polygon.normals
-    offsets[:edges] = polygon.offsets_m
-    finite = bool(np.isfinite(normals).all() and np.isfinite(offsets[:edges]).all())
-    unit = bool(np.allclose(np.linalg.norm(normals[:edges], axis=1), 1.0, atol=UNIT_NORMAL_TOL))
-    normals.flags.writeable = False
-    offsets.flags.writeable = False
-    checked = finite and unit  # padded_schedule raises for any other
-    area = cached_polygon_area_m2(polygon.normals, polygon.offsets_m) if checked else math.nan
-    return PaddedRows(normals, offsets, finite, unit, area)
-
-
-class PolygonRowsCache:
-    """:func:`padded_rows` remembered by the identity of a polygon's ``normals`` and
-    ``offsets_m`` objects (the schedule's polygons come from :func:`_feet_region`'s cache,
-    so the planner's same areas every cycle hold the same tuples).
-
-    An entry keeps both objects alive, so an id in the table is never another object's:
-    a hit is the very tuples the rows were computed from, the same bits — unlike a key by
-    equality, which would take (−0.0, 1.0) for (0.0, 1.0). Cleared when ``size`` entries
-    are held (one-off polygons, e.g. converted rectangles, only fill it)."""
-
-    def __init__(self, size: int = REGION_CACHE_SIZE) -> None:
-        self.size = size
-        self._entries: dict[tuple[int, int], tuple[object, object, PaddedRows]] = {}
-
-    def rows(self, polygon: SupportPolygon) -> PaddedRows:
-        """:func:`padded_rows` of ``polygon``."""
-        normals, offsets = polygon.normals, polygon.offsets_m
-        key = (id(normals), id(offsets))
-        entry = self._entries.get(key)
-        if entry is not None and entry[0] is normals and entry[1] is offsets:
-            return entry[2]
-        rows = padded_rows(polygon)
-        if len(self._entries) >= self.size:
-            self._entries.clear()
-        self._entries[key] = (normals, offsets, rows)
-        return rows
-
-
-_POLYGON_ROWS = PolygonRowsCache()
-
-
-class PaddedSchedule(NamedTuple):
-    """A support schedule as arrays of one shape: n areas of ``MAX_SUPPORT_EDGES`` rows."""
-
-    polygons: list[SupportPolygon]
-    """The areas, as polygons (rectangles converted)."""
-    times_s: FloatArray
-    """(n, 2) each area's [t_start, t_end) [s]."""
-    centres_m: FloatArray
-    """(n, 2) each area's centre [m]."""
-    normals: FloatArray
-    """(n, K, 2) outward unit normals, zero in the void padding rows."""
-    offsets_m: FloatArray
-    """(n, K) offsets [m], +∞ in the void padding rows."""
-    areas_m2: FloatArray
-    """(n,) each area's area [m²] (:func:`cached_polygon_area_m2`)."""
-
-
-def padded_schedule(schedule: Sequence[Support]) -> PaddedSchedule:
-    """``schedule`` (areas ordered by start time: :class:`SupportPolygon` of 3 to
-    ``MAX_SUPPORT_EDGES`` edges, or :class:`SupportRectangle`, converted) checked and padded
-    with void rows (n = 0, b = +∞: never active); a ValueError names what is wrong."""
-    areas = list(schedule)
-    if not areas or not all(isinstance(r, SupportRectangle | SupportPolygon) for r in areas):
-        raise ValueError(
-            f"schedule must be a non-empty list of SupportPolygon or SupportRectangle, got {areas}"
-        )
-    polygons = [a.to_polygon() if isinstance(a, SupportRectangle) else a for a in areas]
-    times = np.array([(p.t_start_s, p.t_end_s) for p in polygons], dtype=np.float64)
-    centres = np.array([(p.centre_x_m, p.centre_y_m) for p in polygons], dtype=np.float64)
-    # Each polygon's padded rows and checks (remembered: the same areas every cycle); every
-    # polygon's edge count is checked before any finiteness, as one loop over them did.
-    rows = [_POLYGON_ROWS.rows(p) for p in polygons]
-    if not (np.isfinite(centres).all() and all(r.finite for r in rows)):
-        raise ValueError("schedule polygons must have finite centres, normals and offsets")
-    if not all(r.unit for r in rows):
-        raise ValueError("schedule polygons' normals must be unit vectors")
-    if not np.isfinite(times).all():
-        raise ValueError("schedule polygons must have finite times")
-    starts = times[:, 0]  # np.diff(starts) is starts[1:] − starts[:-1]
-    if (times[:, 1] <= starts).any() or (starts[1:] - starts[:-1] < 0.0).any():
-        raise ValueError("schedule areas must have t_end_s > t_start_s, ordered by start")
-    normals = np.array([r.normals for r in rows])
-    offsets = np.array([r.offsets_m for r in rows])
-    sizes = np.array([r.area_m2 for r in rows])
-    return PaddedSchedule(polygons, times, centres, normals, offsets, sizes)
+    def margins_m(self, xy_m: ArrayLike) -> FloatArray:
+        """(n,) minᵢ (bᵢ − μ − nᵢ · p) [m] of the points ``xy_m`` (n, 2): ≥ 0 inside."""
+        points = np.asarray(xy_m, dtype=np.float64).reshape(-1, XY_DIM)
+        return np.min(self.offsets_m - np.einsum("nkj,nj->nk", self.normals, points), axis=1)
