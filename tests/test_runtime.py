@@ -6,6 +6,7 @@ import pytest
 
 from sides.bus import keys
 from sides.bus.messages import IDENTITY, ArmReference, MasterOut, Telemetry
+from sides.network.site import NetworkSite
 from sides.realtime import RealtimeClock
 from sides.runtime import (
     BlockingWaits,
@@ -16,6 +17,8 @@ from sides.runtime import (
     Ticker,
     ordered,
 )
+from sides.runtime.lockstep_loop import lack
+from sides.runtime.participant import Participant
 
 MS = 1_000_000
 
@@ -89,6 +92,21 @@ def test_blocking_waits_count_one_wait_per_resumption() -> None:
     assert out["wait_ms"] >= 0.0
     waits.ready()
     assert not waits.waiting
+
+
+def test_a_missing_input_is_a_wait_only_once_the_queue_is_read() -> None:
+    waits = BlockingWaits()
+    lack("batch", waits, queued=True)  # the batch may be queued: read it first
+    assert not waits.waiting
+    lack("batch", waits, queued=False)
+    assert waits.waiting and waits.take()["waits_batch"] == 1.0
+
+
+def test_the_sites_wait_for_whole_windows_and_the_network_routes_step_by_step() -> None:
+    """The network is on every site's path: it resumes as soon as its next step can run, so
+    the slowest site finds its next window's batches ready (LockstepLoop.window_missing)."""
+    assert Participant.resumes_by_window
+    assert not NetworkSite.resumes_by_window
 
 
 def test_realtime_clock_counts_ticks_more_than_a_period_late() -> None:

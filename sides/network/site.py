@@ -111,6 +111,10 @@ class NetworkSite(Participant):
     listens: ClassVar[tuple[str, ...]] = tuple(r.pattern for r in ROUTES)
     waits_for: ClassVar[tuple[str, ...]] = RECIPIENTS
     receives_batches: ClassVar[bool] = False
+    #: The network routes step by step, as the sites' outputs come: it is on every site's
+    #: path (the slowest site's batches of its next window are all ready when it gets
+    #: there, instead of all waiting for the window's last step), and its steps are cheap.
+    resumes_by_window: ClassVar[bool] = False
     peers: ClassVar[tuple[str, ...]] = RECIPIENTS
     config: ClassVar[NetworkSiteConfig] = NetworkSiteConfig()
     realtime_step_ns: ClassVar[int | None] = config.realtime_step_ns

@@ -63,6 +63,19 @@ class BlockingWaits:
         return out
 
 
+def lack(kind: str, waits: BlockingWaits, *, queued: bool) -> None:
+    """The next step lacks ``kind``: a wait (:meth:`BlockingWaits.blocked`), unless items are
+    ``queued`` that have not been read yet.
+
+    A process that ran several steps in one go finds what came during them queued (the
+    next window's batches, most of all), and the missing input may be among it. Only with
+    the queue empty does it wait, and, having waited, hold out for a whole window
+    (:meth:`LockstepLoop.window_missing`): counted as a wait before the queue is read, the
+    slowest site waited at every window's end for the last batch of the next window."""
+    if not queued:
+        waits.blocked(kind)
+
+
 class LockstepLoop(SiteLoop):
     """Runs each granted step once its inputs are complete; see the module docstring."""
 
@@ -114,21 +127,22 @@ class LockstepLoop(SiteLoop):
             while True:
                 grant = grants.get(k)
                 if grant is None or not self.peers_ready():
-                    waits.blocked("grant")
+                    lack("grant", waits, queued=self.bus.queued())
                     break
                 if granted < k:
                     granted = k
                     self.set_sim_time(grant.t_ns)
                     p.on_grant(k, grant.t_ns, grant.h_ns)
                     self.bus.flush(p.ctx.outbox, k)
-                if waits.waiting:  # resume only when a whole window of steps can run
+                if waits.waiting and p.resumes_by_window:  # a whole window, or not at all
                     missing = self.window_missing(k, grants, batches, dones)
                     if missing is not None:
-                        waits.blocked(missing)
+                        lack(missing, waits, queued=self.bus.queued())
                         break
                 inbox = self.inputs(k, batches, dones, gathered, consumed)
                 if inbox is None:
-                    waits.blocked("batch" if p.receives_batches and k not in batches else "done")
+                    missing = "batch" if p.receives_batches and k not in batches else "done"
+                    lack(missing, waits, queued=self.bus.queued())
                     break
                 p.ctx.timing.update(waits.take())
                 self.apply_events(grant.events)
@@ -156,16 +170,23 @@ class LockstepLoop(SiteLoop):
         """What a process that waited lacks for running the rest of step k's window in one
         go: the first missing ``grant``, ``batch`` or ``done``, or None.
 
-        With lookahead L the steps fall into windows [cL, (c+1)L). A process that had to
-        wait resumes only when it can run to the end of its window: every process then
-        waits about once per L steps instead of once per step, which is what matters when
-        the sites are a continent apart. The windows are the same for every process, which
-        is what makes this deadlock-free: a site in window c needs the network to have
-        processed window c − 1 (its batches are those of window c), and the network in
-        window c needs the sites to have finished window c; so the process furthest
-        behind can always run. (Windows that start where each process happened to wait
-        can deadlock: the network waiting for steps the sites wait to be allowed to run.)
-        The steps themselves, and so the recording, are the same whatever the windows.
+        With lookahead L the steps fall into windows [cL, (c+1)L). A site that had to
+        wait resumes only when it can run to the end of its window: it then waits about
+        once per L steps instead of once per step, which is what matters when the sites are
+        a continent apart. The network (``resumes_by_window`` False) runs each step as soon
+        as the sites' outputs of that step are in: its step k makes the batch of step
+        k + L, so when the slowest site finishes window c − 1 the batches of window c up to
+        its last step are already out, and that site goes on without waiting. (With the
+        network also waiting for whole windows, the slowest site waited at every window's
+        end for the network to route the whole window it had just finished.)
+
+        Deadlock-free: a site in window c needs the network's steps up to cL − 1, which
+        need only the sites' outputs of window c − 1, finished; the network's step k needs
+        only the sites' step k, which needs the network's step k − L < k. So the process
+        furthest behind can always run. (Windows that start where each process happened to
+        wait can deadlock: the network waiting for steps the sites wait to be allowed to
+        run.) The steps themselves, and so the recording, are the same whatever the
+        windows.
         """
         p = self.p
         scenario = p.ctx.scenario

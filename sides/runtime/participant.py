@@ -111,6 +111,9 @@ class Participant(ABC):
     waits_for: ClassVar[tuple[str, ...]] = ()
     #: Whether step k waits for the network's delivery batch k.
     receives_batches: ClassVar[bool] = True
+    #: Lockstep with lookahead: whether, once it had to wait, the participant resumes only
+    #: when it can run the rest of its window (True), or as soon as its next step can run.
+    resumes_by_window: ClassVar[bool] = True
     #: Roles this participant exchanges messages with directly (besides the orchestrator).
     peers: ClassVar[tuple[str, ...]] = ("network",)
     #: The step of realtime mode; None means the scenario's communication step.

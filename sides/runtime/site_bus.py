@@ -108,6 +108,11 @@ class SiteBus:
         except queue.Empty:
             return None
 
+    def queued(self) -> bool:
+        """Whether an item is waiting in the queue now (it may be gone the next instant only
+        if another thread reads the queue, which none does)."""
+        return not self._queue.empty()
+
     def drain(self, timeout_s: float) -> list[Queued]:
         """Everything queued now, or the first item within ``timeout_s`` (none: empty)."""
         try:
