@@ -37,7 +37,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from fmus.description import (
     ModelSpec,
@@ -218,29 +218,38 @@ def build_fmus(requests: Sequence[FmuRequest], *, workers: int | None = None) ->
         FmuError: when a request's ``starts`` names an unknown or non-settable variable.
     """
     with contextlib.ExitStack() as stack:
-        staged = []
+        staged: list[_Staged] = []
         for request in requests:
             spec = request.spec.with_starts(request.starts) if request.starts else request.spec
             tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix=f"{spec.identifier}-"))
-            staged.append((spec, request, _stage(spec, request.fmi, Path(tmp))))
+            staged.append(_stage(spec, request.fmi, Path(tmp)))
         count = workers if workers is not None else (os.cpu_count() or 1)
         with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, count)) as pool:
-            compiled = [pool.submit(_compile, *stage[1:]) for _spec, _req, stage in staged]
+            compiled = [pool.submit(_compile, s.sources, s.c_files, s.library) for s in staged]
             for future in compiled:
                 future.result()
         fmus = []
-        for spec, request, (root, _sources, _c_files, _library) in staged:
-            fmu = request.out_dir / f"{spec.identifier}.fmu"
-            _zip(root, fmu)
+        for request, built in zip(requests, staged, strict=True):
+            fmu = request.out_dir / f"{built.identifier}.fmu"
+            _zip(built.root, fmu)
             log.info("built %s (FMI %d.0)", fmu, request.fmi)
             fmus.append(fmu)
     return fmus
 
 
-def _stage(spec: ModelSpec, fmi: FmiVersion, root: Path) -> tuple[Path, Path, list[str], Path]:
+class _Staged(NamedTuple):
+    """An FMU's folder, assembled and waiting for its library to be compiled."""
+
+    identifier: str
+    root: Path
+    sources: Path
+    c_files: list[str]
+    library: Path
+
+
+def _stage(spec: ModelSpec, fmi: FmiVersion, root: Path) -> _Staged:
     """Assemble the FMU's folder under ``root``: its sources (copied and generated), the
-    variable table and the model description. Returns (root, the sources' folder, the .c
-    file names, the library to compile)."""
+    variable table and the model description."""
     sources = root / "sources"
     c_files = _assemble_sources(spec, fmi, sources)
     digest = source_digest(p.read_bytes() for p in sorted(sources.iterdir()))
@@ -257,7 +266,7 @@ def _stage(spec: ModelSpec, fmi: FmiVersion, root: Path) -> tuple[Path, Path, li
         (sources / "buildDescription.xml").write_text(build_description(spec, c_files))
     (root / "modelDescription.xml").write_text(xml)
     library = root / "binaries" / PLATFORM_DIR[fmi] / f"{spec.identifier}.so"
-    return root, sources, c_files, library
+    return _Staged(spec.identifier, root, sources, c_files, library)
 
 
 def _inputs_digest(spec: ModelSpec) -> str:

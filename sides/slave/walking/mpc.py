@@ -403,8 +403,9 @@ class CartTableMpc:
         )
 
     def _shifted_plan_jerks(self, times_s: Sequence[float]) -> FloatArray:
-        """:meth:`_shifted_plan_jerk` at each of ``times_s`` (n, 2): the same search for the
-        interval k of t − t_plan, on all of them at once."""
+        """The previous plan's jerks (n, 2) in force at each of ``times_s``: the interval k of
+        t − t_plan found by one search over all of them (zero before any plan and past its
+        horizon)."""
         jerks = np.zeros((len(times_s), XY_DIM))
         if self._plan is None:
             return jerks
@@ -416,12 +417,7 @@ class CartTableMpc:
 
     def _shifted_plan_jerk(self, t_s: float) -> FloatArray:
         """The previous plan's jerk (2,) in force at ``t_s`` (zero past its horizon)."""
-        if self._plan is None:
-            return np.zeros(XY_DIM)
-        k = int(np.searchsorted(self._plan_offsets_s, t_s - self._plan_t_s, side="right"))
-        if k >= self.n_jerks:
-            return np.zeros(XY_DIM)
-        return self._plan.reshape(XY_DIM, self.n_jerks)[:, k].copy()
+        return self._shifted_plan_jerks([t_s])[0]
 
     def step(
         self,
